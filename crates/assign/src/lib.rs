@@ -1,0 +1,147 @@
+//! # swarmtrack-assign
+//!
+//! The assignment layer, Chapter 6 of the thesis: split the ground plane `Q`
+//! into one region per agent so that each target is tracked by the agent
+//! whose region holds it.
+//!
+//! * Regions ([`Region`]) are `geo::MultiPolygon<f64>` kept as unions of
+//!   convex pieces; the initial partition is the Voronoi partition (6.2) of
+//!   the agents' ground positions (Remark 6) or the power partition
+//!   (Definition 12, with squared distances).
+//! * Centroids (6.13): the mean of the targets an agent observes inside its
+//!   region; an empty region uses its area centroid.
+//! * The energy (6.9) `H(v, y) = sum_i sum_{t in v^i} ||y^i - t||^2` never
+//!   increases under the pairwise update (6.14)
+//!   `v_i' = (v_i ∪ v_j) ∩ B(C(v_i), C(v_j))` (Proposition 3).
+//! * Algorithms ([`AssignmentKind`]), each writing only its step
+//!   ([`AssignmentAlgorithm`]): central Lloyd (Voronoi of the centroids),
+//!   synchronous distributed (Algorithm 1, every neighbour pair once per
+//!   step, Gauss-Seidel in a fixed order).
+#![deny(missing_docs)]
+
+mod lloyd;
+pub mod partition;
+pub mod region;
+mod sync;
+
+pub use lloyd::LloydAssignment;
+pub use partition::{Partition, PartitionCheck};
+pub use region::{HalfPlane, Region};
+pub use sync::SyncAssignment;
+
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use swarmtrack_core::Vec2;
+
+/// What one agent tells a neighbour in an exchange of (6.14): its centroid
+/// and its region (the thesis counts only the centroid's two coordinates;
+/// the update needs the region too, DESIGN.md "Messages").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RegionMessage {
+    /// Sending agent.
+    pub from: usize,
+    /// Receiving agent.
+    pub to: usize,
+    /// `C(v_from)`.
+    pub centroid: [f64; 2],
+    /// `v_from` as convex rings.
+    pub region: Vec<Vec<[f64; 2]>>,
+}
+
+impl RegionMessage {
+    /// The message agent `from` sends to `to`.
+    pub fn new(from: usize, to: usize, centroid: &Vec2, region: &Region) -> Self {
+        Self { from, to, centroid: [centroid.x, centroid.y], region: region.to_rings() }
+    }
+
+    /// Size of its serde (JSON) encoding in bytes.
+    pub fn encoded_len(&self) -> usize {
+        serde_json::to_vec(self).map(|v| v.len()).unwrap_or(0)
+    }
+}
+
+/// Communication of one assignment step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct ExchangeStats {
+    /// Pairwise exchanges carried out (each an update (6.14)).
+    pub exchanges: usize,
+    /// Messages sent.
+    pub messages: usize,
+    /// Bytes sent (serde encoding of the messages).
+    pub bytes: usize,
+}
+
+impl std::ops::AddAssign for ExchangeStats {
+    fn add_assign(&mut self, o: Self) {
+        self.exchanges += o.exchanges;
+        self.messages += o.messages;
+        self.bytes += o.bytes;
+    }
+}
+
+/// What an assignment step may look at.
+pub struct AssignContext<'a> {
+    /// Per agent, the measured positions of the targets it observes
+    /// (anywhere; each agent uses those inside its own region).
+    pub observations: &'a [Vec<Vec2>],
+    /// Per agent, its power weight (all zero for Voronoi).
+    pub weights: &'a [f64],
+    /// The assignment random stream of the scenario.
+    pub rng: &'a mut ChaCha8Rng,
+}
+
+impl AssignContext<'_> {
+    /// Centroid (6.13) of each region from its agent's observations.
+    pub fn centroids(&self, partition: &Partition) -> Vec<Vec2> {
+        (0..partition.len())
+            .map(|i| partition.centroid(i, &self.observations[i]).unwrap_or_else(|| partition.area.centre()))
+            .collect()
+    }
+}
+
+/// One step of an assignment algorithm: updates the partition in place and
+/// reports its communication. The simulator owns the loop.
+pub trait AssignmentAlgorithm: Send {
+    /// The algorithm's name.
+    fn name(&self) -> &'static str;
+
+    /// Runs one time step.
+    fn step(&mut self, partition: &mut Partition, ctx: &mut AssignContext<'_>) -> ExchangeStats;
+}
+
+/// The assignment algorithms, as named in scenarios.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AssignmentKind {
+    /// Central Lloyd: the Voronoi partition of the centroids, computed
+    /// globally each step.
+    Lloyd,
+    /// Algorithm 1: every neighbour pair exchanges once per step.
+    #[default]
+    Sync,
+}
+
+impl AssignmentKind {
+    /// The name used in files.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            AssignmentKind::Lloyd => "lloyd",
+            AssignmentKind::Sync => "sync",
+        }
+    }
+
+    /// A fresh instance of the algorithm.
+    pub fn create(&self) -> Box<dyn AssignmentAlgorithm> {
+        match self {
+            AssignmentKind::Lloyd => Box::new(LloydAssignment),
+            AssignmentKind::Sync => Box::new(SyncAssignment),
+        }
+    }
+}
+
+impl fmt::Display for AssignmentKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}

@@ -1,0 +1,318 @@
+//! Partitions of `Q` (Definition 10), the Voronoi and power partitions
+//! (Definitions 11, 12), neighbours (6.11), centroids (6.13), the energy
+//! (6.9) and the pairwise update (6.14).
+
+use crate::region::{HalfPlane, Region};
+use swarmtrack_core::cost::{energy, target_centroids};
+use swarmtrack_core::{Area, Vec2};
+
+/// An ordered collection of regions, one per agent, whose union is `Q`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Partition {
+    /// The rectangle being partitioned.
+    pub area: Area,
+    /// Region `v^i` of agent `i`.
+    pub regions: Vec<Region>,
+}
+
+/// What [`Partition::check`] measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PartitionCheck {
+    /// `|sum_i |v^i| - |Q|| / |Q|`.
+    pub area_error: f64,
+    /// Largest pairwise intersection area, relative to `|Q|`.
+    pub max_overlap: f64,
+    /// Number of empty regions.
+    pub empty_regions: usize,
+    /// Number of pieces that are not convex (the representation's
+    /// invariant; 0 unless something is broken).
+    pub nonconvex_pieces: usize,
+}
+
+impl PartitionCheck {
+    /// Whether the regions cover `Q` with disjoint interiors to `tol`
+    /// (relative to `|Q|`) and none is empty.
+    pub fn is_valid(&self, tol: f64) -> bool {
+        self.area_error <= tol && self.max_overlap <= tol && self.empty_regions == 0 && self.nonconvex_pieces == 0
+    }
+}
+
+impl Partition {
+    /// Length below which two points are the same (m): 1e-12 of the scale
+    /// of `Q`'s coordinates.
+    pub fn eps(&self) -> f64 {
+        eps_for(&self.area)
+    }
+
+    /// Distance below which two region boundaries touch (m): 1e-9 of the
+    /// diagonal of `Q` (DESIGN.md, "Neighbours").
+    pub fn touch_tolerance(&self) -> f64 {
+        1e-9 * self.area.diameter()
+    }
+
+    /// Number of regions `n`.
+    pub fn len(&self) -> usize {
+        self.regions.len()
+    }
+
+    /// Whether there is no region.
+    pub fn is_empty(&self) -> bool {
+        self.regions.is_empty()
+    }
+
+    /// The Voronoi partition (6.2) of `Q` by `generators` (Definition 11).
+    pub fn voronoi(area: &Area, generators: &[Vec2]) -> Partition {
+        Self::power(area, generators, &vec![0.0; generators.len()])
+    }
+
+    /// The power partition of `Q` by `generators` with weights `weights`:
+    /// `v^i = {g : ||g - y_i||^2 - w_i <= ||g - y_j||^2 - w_j for all j}`
+    /// (Definition 12 with squared distances, DESIGN.md). Equal weights give
+    /// the Voronoi partition. Coincident generators are separated by a tiny
+    /// deterministic nudge (1e-7 of the diagonal of `Q`) so every cell keeps
+    /// an interior.
+    ///
+    /// # Panics
+    /// If `weights` and `generators` differ in length (a caller bug).
+    pub fn power(area: &Area, generators: &[Vec2], weights: &[f64]) -> Partition {
+        assert_eq!(generators.len(), weights.len(), "one weight per generator");
+        let eps = eps_for(area);
+        let mut ys: Vec<Vec2> = generators.to_vec();
+        let nudge = 1e-7 * area.diameter();
+        for i in 1..ys.len() {
+            while (0..i).any(|j| (ys[j] - ys[i]).norm() <= 10.0 * eps) {
+                let a = i as f64 * 2.399_963_229_728_653; // golden angle
+                ys[i] += Vec2::new(a.cos(), a.sin()) * nudge;
+            }
+        }
+        let w_max = weights.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mut order: Vec<usize> = Vec::with_capacity(ys.len());
+        let regions = (0..ys.len())
+            .map(|i| {
+                order.clear();
+                order.extend((0..ys.len()).filter(|&j| j != i));
+                order.sort_unstable_by(|&a, &b| {
+                    (ys[a] - ys[i]).norm_squared().total_cmp(&(ys[b] - ys[i]).norm_squared())
+                });
+                let mut cell = Region::rectangle(area);
+                for &j in order.iter() {
+                    // no farther generator can cut the cell once
+                    // (d - rho)^2 - w_max >= rho^2 - w_i, with rho the cell's
+                    // farthest point from y_i
+                    let d = (ys[j] - ys[i]).norm();
+                    let rho = cell
+                        .pieces()
+                        .iter()
+                        .flat_map(|p| crate::region::ring(p).iter())
+                        .map(|c| (Vec2::new(c.x, c.y) - ys[i]).norm())
+                        .fold(0.0, f64::max);
+                    if d >= rho && (d - rho).powi(2) - w_max >= rho * rho - weights[i] + eps {
+                        break;
+                    }
+                    if let Some(h) = HalfPlane::power_bisector(&ys[i], weights[i], &ys[j], weights[j]) {
+                        cell = cell.clip(&h, eps);
+                        if cell.is_empty() {
+                            break;
+                        }
+                    }
+                }
+                cell
+            })
+            .collect();
+        Partition { area: *area, regions }
+    }
+
+    /// Index of the region holding `p`: the lowest index among the regions
+    /// whose closed set contains it (a point on a shared border goes to the
+    /// lower index), so every point of `Q` has exactly one owner.
+    pub fn owner_of(&self, p: &Vec2) -> Option<usize> {
+        let eps = self.eps();
+        self.regions.iter().position(|r| r.contains(p, eps))
+    }
+
+    /// [`Partition::owner_of`] for every point.
+    pub fn owners(&self, points: &[Vec2]) -> Vec<Option<usize>> {
+        points.iter().map(|p| self.owner_of(p)).collect()
+    }
+
+    /// Number of regions whose closed set contains `p`.
+    pub fn containing_count(&self, p: &Vec2) -> usize {
+        let eps = self.eps();
+        self.regions.iter().filter(|r| r.contains(p, eps)).count()
+    }
+
+    /// Neighbour pairs `(i, j)`, `i < j`, whose boundaries touch (6.11),
+    /// in lexicographic order.
+    pub fn neighbours(&self) -> Vec<(usize, usize)> {
+        let tol = self.touch_tolerance();
+        let n = self.regions.len();
+        let mut out = Vec::new();
+        for i in 0..n {
+            for j in (i + 1)..n {
+                if self.regions[i].touches(&self.regions[j], tol) {
+                    out.push((i, j));
+                }
+            }
+        }
+        out
+    }
+
+    /// Whether regions `i` and `j` are neighbours.
+    pub fn are_neighbours(&self, i: usize, j: usize) -> bool {
+        self.regions[i].touches(&self.regions[j], self.touch_tolerance())
+    }
+
+    /// The neighbours of region `i`.
+    pub fn neighbours_of(&self, i: usize) -> Vec<usize> {
+        let tol = self.touch_tolerance();
+        (0..self.regions.len()).filter(|&j| j != i && self.regions[i].touches(&self.regions[j], tol)).collect()
+    }
+
+    /// The centroid (6.13) of region `i` from the measured target positions
+    /// `observed` (an agent's own observations): the mean of those inside
+    /// the region; a region holding none uses its area centroid
+    /// (DESIGN.md); an empty region `None`.
+    pub fn centroid(&self, i: usize, observed: &[Vec2]) -> Option<Vec2> {
+        let eps = self.eps();
+        let r = &self.regions[i];
+        let (mut sum, mut count) = (Vec2::zeros(), 0usize);
+        for p in observed {
+            if r.contains(p, eps) {
+                sum += p;
+                count += 1;
+            }
+        }
+        if count > 0 { Some(sum / count as f64) } else { r.area_centroid() }
+    }
+
+    /// The energy `H(v, C(v))` of (6.9) for the true target positions:
+    /// every target is charged to the centre of mass of the targets in its
+    /// region.
+    pub fn energy(&self, targets: &[Vec2]) -> f64 {
+        let owner = self.owners(targets);
+        let centres: Vec<Vec2> = target_centroids(&owner, targets, self.regions.len())
+            .into_iter()
+            .map(|c| c.unwrap_or_else(Vec2::zeros))
+            .collect();
+        energy(&owner, &centres, targets)
+    }
+
+    /// The update (6.14) of regions `i` and `j` with centres `c_i`, `c_j`
+    /// and power weights `w_i`, `w_j`:
+    ///
+    /// ```text
+    /// v_i' = (v_i ∪ v_j) ∩ B(c_i, c_j),   v_j' = (v_i ∪ v_j) ∩ B(c_j, c_i)
+    /// ```
+    ///
+    /// Returns whether the regions changed. It is not applied when
+    /// `c_i == c_j` (no bisector) or when it would leave one region without
+    /// area (possible only for a non-convex region whose centroid lies
+    /// outside it); either way the partition stays a partition.
+    pub fn pairwise_update(&mut self, i: usize, j: usize, ci: &Vec2, wi: f64, cj: &Vec2, wj: f64) -> bool {
+        match self.pairwise_split(i, j, ci, wi, cj, wj) {
+            Some((a, b)) => {
+                self.regions[i] = a;
+                self.regions[j] = b;
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// The two regions (6.14) would produce, without applying them.
+    pub fn pairwise_split(
+        &self,
+        i: usize,
+        j: usize,
+        ci: &Vec2,
+        wi: f64,
+        cj: &Vec2,
+        wj: f64,
+    ) -> Option<(Region, Region)> {
+        split_pair(&self.regions[i], &self.regions[j], ci, wi, cj, wj, &self.area)
+    }
+
+    /// Measures how far the regions are from a partition of `Q`.
+    pub fn check(&self) -> PartitionCheck {
+        let q = self.area.measure();
+        let total: f64 = self.regions.iter().map(|r| r.area()).sum();
+        let mut max_overlap: f64 = 0.0;
+        for i in 0..self.regions.len() {
+            for j in (i + 1)..self.regions.len() {
+                max_overlap = max_overlap.max(self.regions[i].intersection_area(&self.regions[j]));
+            }
+        }
+        PartitionCheck {
+            area_error: (total - q).abs() / q,
+            max_overlap: max_overlap / q,
+            empty_regions: self.regions.iter().filter(|r| r.area() <= 0.0).count(),
+            nonconvex_pieces: self.regions.iter().filter(|r| !r.pieces_are_convex(1e-9)).count(),
+        }
+    }
+}
+
+/// The split (6.14) of `v_i ∪ v_j` by the (power) bisector of the centres;
+/// `None` when there is no bisector or one side would be empty.
+pub fn split_pair(
+    vi: &Region,
+    vj: &Region,
+    ci: &Vec2,
+    wi: f64,
+    cj: &Vec2,
+    wj: f64,
+    area: &Area,
+) -> Option<(Region, Region)> {
+    let eps = eps_for(area);
+    let h = HalfPlane::power_bisector(ci, wi, cj, wj)?;
+    let union = vi.union_disjoint(vj);
+    let (mut a, mut b) = union.split(&h, eps);
+    let tiny = 1e-14 * area.measure();
+    if a.area() <= tiny || b.area() <= tiny {
+        return None;
+    }
+    a.merge_pieces(eps);
+    b.merge_pieces(eps);
+    Some((a, b))
+}
+
+/// Length below which two points of `area` are the same.
+pub fn eps_for(area: &Area) -> f64 {
+    let scale = area.e_min.abs().max(area.e_max.abs()).max(area.n_min.abs()).max(area.n_max.abs()).max(area.diameter());
+    1e-12 * scale
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn voronoi_of_two_points_splits_in_half() {
+        let q = Area::default();
+        let p = Partition::voronoi(&q, &[Vec2::new(25.0, 50.0), Vec2::new(75.0, 50.0)]);
+        assert!((p.regions[0].area() - 5000.0).abs() < 1e-9);
+        assert!(p.check().is_valid(1e-12));
+        assert_eq!(p.neighbours(), vec![(0, 1)]);
+        assert_eq!(p.owner_of(&Vec2::new(10.0, 10.0)), Some(0));
+        assert_eq!(p.owner_of(&Vec2::new(90.0, 10.0)), Some(1));
+        assert_eq!(p.owner_of(&Vec2::new(50.0, 10.0)), Some(0), "border goes to the lower index");
+    }
+
+    #[test]
+    fn coincident_generators_get_cells() {
+        let q = Area::default();
+        let g = [Vec2::new(50.0, 50.0), Vec2::new(50.0, 50.0), Vec2::new(10.0, 10.0)];
+        let p = Partition::voronoi(&q, &g);
+        let c = p.check();
+        assert!(c.is_valid(1e-9), "{c:?}");
+    }
+
+    #[test]
+    fn pairwise_update_keeps_partition() {
+        let q = Area::default();
+        let g: Vec<Vec2> = (0..6).map(|i| Vec2::new(10.0 + 15.0 * i as f64, 20.0 + 11.0 * (i % 3) as f64)).collect();
+        let mut p = Partition::voronoi(&q, &g);
+        let (i, j) = p.neighbours()[0];
+        assert!(p.pairwise_update(i, j, &Vec2::new(30.0, 60.0), 0.0, &Vec2::new(20.0, 10.0), 0.0));
+        assert!(p.check().is_valid(1e-12));
+    }
+}

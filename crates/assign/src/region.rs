@@ -1,0 +1,611 @@
+//! Regions of `Q` as `geo::MultiPolygon<f64>`, kept as a decomposition into
+//! convex pieces.
+//!
+//! Every region is the union of the convex polygons of its multipolygon
+//! (counter-clockwise, no holes, disjoint interiors). That is the shape the
+//! update (6.14) produces naturally: the union of two regions is the
+//! concatenation of their pieces, and the intersection with a half-plane
+//! clips each convex piece. Both halves of a split are computed from the
+//! same intersection points, so the two new regions share their border
+//! exactly and their areas add up to the area of the union to rounding.
+//!
+//! The pieces of one region may share edges, so the multipolygon is not
+//! "valid" in the OGC sense (which wants touching polygons dissolved); use
+//! [`Region::dissolved`] for an OGC-valid outline (plots, exports).
+
+use geo::{BooleanOps, Coord, LineString, MultiPolygon, Polygon};
+use swarmtrack_core::{Area, Vec2};
+
+/// `{g : normal . g <= offset}` with a unit `normal`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HalfPlane {
+    /// Unit outward normal.
+    pub normal: Vec2,
+    /// Offset along the normal (m).
+    pub offset: f64,
+}
+
+impl HalfPlane {
+    /// The half-plane through `point` with outward normal `normal` (any
+    /// length > 0). `None` for a zero or non-finite normal.
+    pub fn new(normal: Vec2, offset: f64) -> Option<Self> {
+        let n = normal.norm();
+        if !(n > 0.0 && n.is_finite() && offset.is_finite()) {
+            return None;
+        }
+        Some(Self { normal: normal / n, offset: offset / n })
+    }
+
+    /// The bisector half-space `B(y_i, y_j)` of (6.12): the points at least
+    /// as close to `y_i` as to `y_j`. `None` when `y_i == y_j`.
+    pub fn bisector(yi: &Vec2, yj: &Vec2) -> Option<Self> {
+        Self::power_bisector(yi, 0.0, yj, 0.0)
+    }
+
+    /// The power bisector: `||g - y_i||^2 - w_i <= ||g - y_j||^2 - w_j`,
+    /// i.e. `2 (y_j - y_i) . g <= ||y_j||^2 - ||y_i||^2 + w_i - w_j`. A
+    /// straight line, so (6.14) carries over unchanged (DESIGN.md).
+    pub fn power_bisector(yi: &Vec2, wi: f64, yj: &Vec2, wj: f64) -> Option<Self> {
+        let normal = (yj - yi) * 2.0;
+        let offset = yj.norm_squared() - yi.norm_squared() + wi - wj;
+        Self::new(normal, offset)
+    }
+
+    /// The closed complement `{g : normal . g >= offset}`.
+    pub fn complement(&self) -> Self {
+        Self { normal: -self.normal, offset: -self.offset }
+    }
+
+    /// Signed distance of `p` to the border (negative inside).
+    #[inline]
+    pub fn signed_distance(&self, p: &Vec2) -> f64 {
+        self.normal.dot(p) - self.offset
+    }
+}
+
+#[inline]
+fn v(c: &Coord<f64>) -> Vec2 {
+    Vec2::new(c.x, c.y)
+}
+
+#[inline]
+fn cross(o: &Coord<f64>, a: &Coord<f64>, b: &Coord<f64>) -> f64 {
+    (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
+}
+
+/// The open ring of a piece (without the closing repeat).
+#[inline]
+pub fn ring(p: &Polygon<f64>) -> &[Coord<f64>] {
+    let c = &p.exterior().0;
+    if c.len() > 1 && c.first() == c.last() { &c[..c.len() - 1] } else { c }
+}
+
+/// Signed area of an open ring (positive counter-clockwise).
+pub fn ring_signed_area(r: &[Coord<f64>]) -> f64 {
+    let n = r.len();
+    if n < 3 {
+        return 0.0;
+    }
+    let mut s = 0.0;
+    for i in 0..n {
+        let (a, b) = (r[i], r[(i + 1) % n]);
+        s += a.x * b.y - b.x * a.y;
+    }
+    0.5 * s
+}
+
+fn make_piece(mut pts: Vec<Coord<f64>>, eps: f64) -> Option<Polygon<f64>> {
+    // drop consecutive duplicates (within eps)
+    pts.dedup_by(|a, b| (a.x - b.x).abs() <= eps && (a.y - b.y).abs() <= eps);
+    while pts.len() > 1 {
+        let (f, l) = (pts[0], pts[pts.len() - 1]);
+        if (f.x - l.x).abs() <= eps && (f.y - l.y).abs() <= eps {
+            pts.pop();
+        } else {
+            break;
+        }
+    }
+    if pts.len() < 3 {
+        return None;
+    }
+    // drop slivers narrower than eps (area <= eps * perimeter / 2): they
+    // carry no area worth counting and their near-reversing turns would
+    // break convexity; points in them are within eps of the neighbours
+    let n = pts.len();
+    let perimeter: f64 = (0..n).map(|i| (pts[(i + 1) % n].x - pts[i].x).hypot(pts[(i + 1) % n].y - pts[i].y)).sum();
+    if ring_signed_area(&pts) <= 0.5 * eps * perimeter {
+        return None;
+    }
+    Some(Polygon::new(LineString(pts), vec![]))
+}
+
+/// Splits a convex ring by `h`: `(inside, outside)` with shared intersection
+/// points. Vertices within `eps` of the border count as on it (in both).
+fn split_ring(r: &[Coord<f64>], h: &HalfPlane, eps: f64) -> (Vec<Coord<f64>>, Vec<Coord<f64>>) {
+    let n = r.len();
+    let mut inside = Vec::with_capacity(n + 2);
+    let mut outside = Vec::with_capacity(n + 2);
+    let sd = |c: &Coord<f64>| {
+        let s = h.signed_distance(&v(c));
+        if s.abs() <= eps { 0.0 } else { s }
+    };
+    let mut s_prev = sd(&r[n - 1]);
+    let mut p_prev = r[n - 1];
+    for cur in r {
+        let s_cur = sd(cur);
+        if (s_prev < 0.0 && s_cur > 0.0) || (s_prev > 0.0 && s_cur < 0.0) {
+            let t = s_prev / (s_prev - s_cur);
+            let x = Coord { x: p_prev.x + t * (cur.x - p_prev.x), y: p_prev.y + t * (cur.y - p_prev.y) };
+            inside.push(x);
+            outside.push(x);
+        }
+        if s_cur <= 0.0 {
+            inside.push(*cur);
+        }
+        if s_cur >= 0.0 {
+            outside.push(*cur);
+        }
+        s_prev = s_cur;
+        p_prev = *cur;
+    }
+    (inside, outside)
+}
+
+/// Whether `p` is in the closed convex ring (within `eps`).
+fn ring_contains(r: &[Coord<f64>], p: &Coord<f64>, eps: f64) -> bool {
+    let n = r.len();
+    (0..n).all(|i| {
+        let (a, b) = (&r[i], &r[(i + 1) % n]);
+        let len = ((b.x - a.x).powi(2) + (b.y - a.y).powi(2)).sqrt();
+        cross(a, b, p) >= -eps * len
+    })
+}
+
+fn point_segment_distance(p: &Vec2, a: &Vec2, b: &Vec2) -> f64 {
+    let ab = b - a;
+    let l2 = ab.norm_squared();
+    let t = if l2 > 0.0 { ((p - a).dot(&ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    (a + ab * t - p).norm()
+}
+
+fn segments_cross(a: &Coord<f64>, b: &Coord<f64>, c: &Coord<f64>, d: &Coord<f64>) -> bool {
+    let d1 = cross(c, d, a);
+    let d2 = cross(c, d, b);
+    let d3 = cross(a, b, c);
+    let d4 = cross(a, b, d);
+    ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0)) && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+}
+
+/// Whether two convex rings are within `tol` of each other (touch or
+/// overlap).
+fn rings_touch(a: &[Coord<f64>], b: &[Coord<f64>], tol: f64) -> bool {
+    let na = a.len();
+    let nb = b.len();
+    for i in 0..na {
+        let p = v(&a[i]);
+        for j in 0..nb {
+            if point_segment_distance(&p, &v(&b[j]), &v(&b[(j + 1) % nb])) <= tol {
+                return true;
+            }
+        }
+    }
+    for j in 0..nb {
+        let p = v(&b[j]);
+        for i in 0..na {
+            if point_segment_distance(&p, &v(&a[i]), &v(&a[(i + 1) % na])) <= tol {
+                return true;
+            }
+        }
+    }
+    if ring_contains(a, &b[0], 0.0) || ring_contains(b, &a[0], 0.0) {
+        return true;
+    }
+    (0..na).any(|i| (0..nb).any(|j| segments_cross(&a[i], &a[(i + 1) % na], &b[j], &b[(j + 1) % nb])))
+}
+
+/// Whether `a -> b -> c` turns left or goes straight on (not back): the
+/// sine of the turn is at least `-tol`, and a turn with sine within `tol` of
+/// zero must keep the direction.
+fn convex_turn(a: &Coord<f64>, b: &Coord<f64>, c: &Coord<f64>, tol: f64) -> bool {
+    let (e1x, e1y) = (b.x - a.x, b.y - a.y);
+    let (e2x, e2y) = (c.x - b.x, c.y - b.y);
+    let l = (e1x.hypot(e1y) * e2x.hypot(e2y)).max(1e-300);
+    let sin = (e1x * e2y - e1y * e2x) / l;
+    let cos = (e1x * e2x + e1y * e2y) / l;
+    sin > tol || (sin >= -tol && cos > 0.0)
+}
+
+/// Merges two convex rings that share an edge (same end points within `eps`,
+/// opposite directions) when their union is convex.
+fn try_merge(a: &[Coord<f64>], b: &[Coord<f64>], eps: f64) -> Option<Vec<Coord<f64>>> {
+    let close = |p: &Coord<f64>, q: &Coord<f64>| (p.x - q.x).abs() <= eps && (p.y - q.y).abs() <= eps;
+    let (na, nb) = (a.len(), b.len());
+    for i in 0..na {
+        let (u, w) = (&a[i], &a[(i + 1) % na]);
+        for j in 0..nb {
+            if close(&b[j], w) && close(&b[(j + 1) % nb], u) {
+                // a from w round to u, then b after u round to before w
+                let mut out = Vec::with_capacity(na + nb - 2);
+                for k in 0..na {
+                    out.push(a[(i + 1 + k) % na]);
+                }
+                for k in 2..nb {
+                    out.push(b[(j + k) % nb]);
+                }
+                let n = out.len();
+                let scale = eps.max(1e-300);
+                let convex = (0..n).all(|k| convex_turn(&out[k], &out[(k + 1) % n], &out[(k + 2) % n], 1e-12));
+                if !convex {
+                    return None;
+                }
+                // drop collinear vertices
+                let mut k = 0;
+                while k < out.len() && out.len() > 3 {
+                    let n = out.len();
+                    let prev = out[(k + n - 1) % n];
+                    let next = out[(k + 1) % n];
+                    let len = ((next.x - prev.x).powi(2) + (next.y - prev.y).powi(2)).sqrt();
+                    if cross(&prev, &out[k], &next).abs() <= scale * len.max(1.0) {
+                        out.remove(k);
+                    } else {
+                        k += 1;
+                    }
+                }
+                return Some(out);
+            }
+        }
+    }
+    None
+}
+
+/// Clips convex ring `subject` by convex ring `clip` (both CCW).
+fn clip_convex(subject: &[Coord<f64>], clip: &[Coord<f64>], eps: f64) -> Vec<Coord<f64>> {
+    let mut out: Vec<Coord<f64>> = subject.to_vec();
+    let n = clip.len();
+    for i in 0..n {
+        if out.len() < 3 {
+            return Vec::new();
+        }
+        let (a, b) = (clip[i], clip[(i + 1) % n]);
+        // inside = left of a->b: normal = (dy, -dx) pointing right (outside)
+        let normal = Vec2::new(b.y - a.y, -(b.x - a.x));
+        let Some(h) = HalfPlane::new(normal, normal.dot(&v(&a))) else { continue };
+        out = split_ring(&out, &h, eps).0;
+    }
+    out
+}
+
+/// A region of `Q`: a union of convex pieces.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Region {
+    shape: MultiPolygon<f64>,
+}
+
+impl Default for Region {
+    fn default() -> Self {
+        Self::empty()
+    }
+}
+
+impl Region {
+    /// The empty region.
+    pub fn empty() -> Self {
+        Self { shape: MultiPolygon(Vec::new()) }
+    }
+
+    /// The whole rectangle `Q`.
+    pub fn rectangle(area: &Area) -> Self {
+        let pts = vec![
+            Coord { x: area.e_min, y: area.n_min },
+            Coord { x: area.e_max, y: area.n_min },
+            Coord { x: area.e_max, y: area.n_max },
+            Coord { x: area.e_min, y: area.n_max },
+        ];
+        Self { shape: MultiPolygon(vec![Polygon::new(LineString(pts), vec![])]) }
+    }
+
+    /// A region from convex pieces (counter-clockwise rings). Pieces that
+    /// are degenerate are dropped; clockwise ones are reversed.
+    pub fn from_convex_pieces(pieces: impl IntoIterator<Item = Vec<Coord<f64>>>) -> Self {
+        let shape = pieces
+            .into_iter()
+            .filter_map(|mut r| {
+                if ring_signed_area(&r) < 0.0 {
+                    r.reverse();
+                }
+                make_piece(r, 0.0)
+            })
+            .collect();
+        Self { shape: MultiPolygon(shape) }
+    }
+
+    /// The multipolygon of convex pieces.
+    pub fn shape(&self) -> &MultiPolygon<f64> {
+        &self.shape
+    }
+
+    /// The convex pieces.
+    pub fn pieces(&self) -> &[Polygon<f64>] {
+        &self.shape.0
+    }
+
+    /// Number of convex pieces.
+    pub fn piece_count(&self) -> usize {
+        self.shape.0.len()
+    }
+
+    /// Total number of vertices over the pieces.
+    pub fn vertex_count(&self) -> usize {
+        self.shape.0.iter().map(|p| ring(p).len()).sum()
+    }
+
+    /// Whether the region has no piece.
+    pub fn is_empty(&self) -> bool {
+        self.shape.0.is_empty()
+    }
+
+    /// Area (m^2).
+    pub fn area(&self) -> f64 {
+        self.shape.0.iter().map(|p| ring_signed_area(ring(p))).sum()
+    }
+
+    /// The area centroid, `None` for an empty region.
+    pub fn area_centroid(&self) -> Option<Vec2> {
+        let mut a = 0.0;
+        let mut c = Vec2::zeros();
+        for p in &self.shape.0 {
+            let r = ring(p);
+            let n = r.len();
+            for i in 0..n {
+                let (p0, p1) = (r[i], r[(i + 1) % n]);
+                let w = p0.x * p1.y - p1.x * p0.y;
+                a += w;
+                c += Vec2::new((p0.x + p1.x) * w, (p0.y + p1.y) * w);
+            }
+        }
+        (a.abs() > 0.0).then(|| c / (3.0 * a))
+    }
+
+    /// Whether `p` lies in the closed region (within `eps` of a piece).
+    pub fn contains(&self, p: &Vec2, eps: f64) -> bool {
+        let c = Coord { x: p.x, y: p.y };
+        self.shape.0.iter().any(|piece| {
+            let r = ring(piece);
+            ring_contains(r, &c, eps)
+        })
+    }
+
+    /// Axis-aligned bounding box `(min, max)`, `None` when empty.
+    pub fn bounding_box(&self) -> Option<(Vec2, Vec2)> {
+        let mut it = self.shape.0.iter().flat_map(|p| ring(p).iter());
+        let first = it.next()?;
+        let (mut lo, mut hi) = (v(first), v(first));
+        for c in it {
+            lo = lo.inf(&v(c));
+            hi = hi.sup(&v(c));
+        }
+        Some((lo, hi))
+    }
+
+    /// The union with a region whose interior is disjoint from this one:
+    /// the pieces of both.
+    pub fn union_disjoint(&self, other: &Region) -> Region {
+        let mut shape = self.shape.clone();
+        shape.0.extend(other.shape.0.iter().cloned());
+        Region { shape }
+    }
+
+    /// `(self ∩ h, self ∩ complement(h))`, sharing their border exactly.
+    /// Vertices within `eps` of the line count as on it.
+    pub fn split(&self, h: &HalfPlane, eps: f64) -> (Region, Region) {
+        let mut inside = Vec::new();
+        let mut outside = Vec::new();
+        for p in &self.shape.0 {
+            let r = ring(p);
+            let (a, b) = split_ring(r, h, eps);
+            if let Some(pa) = make_piece(a, eps) {
+                inside.push(pa);
+            }
+            if let Some(pb) = make_piece(b, eps) {
+                outside.push(pb);
+            }
+        }
+        (Region { shape: MultiPolygon(inside) }, Region { shape: MultiPolygon(outside) })
+    }
+
+    /// `self ∩ h`.
+    pub fn clip(&self, h: &HalfPlane, eps: f64) -> Region {
+        let pieces = self.shape.0.iter().filter_map(|p| make_piece(split_ring(ring(p), h, eps).0, eps)).collect();
+        Region { shape: MultiPolygon(pieces) }
+    }
+
+    /// Merges pieces so repeated updates do not fragment the region: a
+    /// region whose pieces fill their convex hull (hull area within
+    /// `eps^2`-scale rounding of the region's area) becomes that one hull;
+    /// otherwise pieces sharing a whole edge are merged when their union is
+    /// convex. The point set is unchanged up to rounding.
+    pub fn merge_pieces(&mut self, eps: f64) {
+        if self.shape.0.len() < 2 {
+            return;
+        }
+        if let Some(hull) = self.convex_hull_if_filled(eps) {
+            self.shape = MultiPolygon(vec![hull]);
+            return;
+        }
+        let mut rings: Vec<Vec<Coord<f64>>> = self.shape.0.iter().map(|p| ring(p).to_vec()).collect();
+        let mut merged_any = false;
+        loop {
+            let mut merged = false;
+            'outer: for i in 0..rings.len() {
+                for j in (i + 1)..rings.len() {
+                    if let Some(m) = try_merge(&rings[i], &rings[j], eps) {
+                        rings[i] = m;
+                        rings.swap_remove(j);
+                        merged = true;
+                        break 'outer;
+                    }
+                }
+            }
+            if !merged {
+                break;
+            }
+            merged_any = true;
+        }
+        if merged_any {
+            self.shape = MultiPolygon(rings.into_iter().filter_map(|r| make_piece(r, eps)).collect());
+        }
+    }
+
+    fn convex_hull_if_filled(&self, eps: f64) -> Option<Polygon<f64>> {
+        let mut pts: Vec<Coord<f64>> = self.shape.0.iter().flat_map(|p| ring(p).iter().copied()).collect();
+        pts.sort_unstable_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+        pts.dedup();
+        if pts.len() < 3 {
+            return None;
+        }
+        let mut hull: Vec<Coord<f64>> = Vec::with_capacity(pts.len() + 1);
+        for p in pts.iter() {
+            while hull.len() >= 2 && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], p) <= 0.0 {
+                hull.pop();
+            }
+            hull.push(*p);
+        }
+        let lower = hull.len() + 1;
+        for p in pts.iter().rev().skip(1) {
+            while hull.len() >= lower && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], p) <= 0.0 {
+                hull.pop();
+            }
+            hull.push(*p);
+        }
+        hull.pop();
+        let hull_area = ring_signed_area(&hull);
+        let (lo, hi) = self.bounding_box()?;
+        let size = (hi - lo).norm().max(eps);
+        // filled: the pieces leave no gap wider than rounding in the hull
+        if hull_area - self.area() <= 10.0 * eps * size { make_piece(hull, eps) } else { None }
+    }
+
+    /// Whether every piece is convex and counter-clockwise (turns of at least
+    /// `-tol` times the adjacent edge lengths).
+    pub fn pieces_are_convex(&self, tol: f64) -> bool {
+        self.shape.0.iter().all(|p| {
+            let r = ring(p);
+            let n = r.len();
+            (0..n).all(|k| convex_turn(&r[k], &r[(k + 1) % n], &r[(k + 2) % n], tol))
+        })
+    }
+
+    /// Whether the two regions are within `tol` of each other (their
+    /// boundaries touch, Definition 16, or they overlap).
+    pub fn touches(&self, other: &Region, tol: f64) -> bool {
+        let (Some((alo, ahi)), Some((blo, bhi))) = (self.bounding_box(), other.bounding_box()) else {
+            return false;
+        };
+        if alo.x > bhi.x + tol || blo.x > ahi.x + tol || alo.y > bhi.y + tol || blo.y > ahi.y + tol {
+            return false;
+        }
+        self.shape.0.iter().any(|p| other.shape.0.iter().any(|q| rings_touch(ring(p), ring(q), tol)))
+    }
+
+    /// Area of the intersection with another region (m^2).
+    pub fn intersection_area(&self, other: &Region) -> f64 {
+        let mut total = 0.0;
+        for p in &self.shape.0 {
+            for q in &other.shape.0 {
+                total += ring_signed_area(&clip_convex(ring(p), ring(q), 0.0)).max(0.0);
+            }
+        }
+        total
+    }
+
+    /// The region as an OGC-valid multipolygon (touching pieces dissolved),
+    /// for plots and exports. geo's overlay snaps coordinates to a grid, so
+    /// the outline matches the pieces to about 1e-9 relative: use the pieces,
+    /// not the outline, for areas and containment.
+    pub fn dissolved(&self) -> MultiPolygon<f64> {
+        let mut acc = MultiPolygon(Vec::new());
+        for p in &self.shape.0 {
+            acc = acc.union(&MultiPolygon(vec![p.clone()]));
+        }
+        acc
+    }
+
+    /// The pieces as plain coordinate rings `[[E, N], ...]` (for messages
+    /// and traces).
+    pub fn to_rings(&self) -> Vec<Vec<[f64; 2]>> {
+        self.shape.0.iter().map(|p| ring(p).iter().map(|c| [c.x, c.y]).collect()).collect()
+    }
+
+    /// A region from rings as produced by [`Region::to_rings`].
+    pub fn from_rings(rings: &[Vec<[f64; 2]>]) -> Region {
+        Region::from_convex_pieces(rings.iter().map(|r| r.iter().map(|p| Coord { x: p[0], y: p[1] }).collect()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use geo::Area as _;
+
+    #[test]
+    fn split_preserves_area_and_shares_the_border() {
+        let q = Area::default();
+        let r = Region::rectangle(&q);
+        let h = HalfPlane::bisector(&Vec2::new(20.0, 30.0), &Vec2::new(70.0, 55.0)).unwrap();
+        let (a, b) = r.split(&h, 1e-12);
+        assert!((a.area() + b.area() - 1e4).abs() < 1e-9);
+        assert!(a.intersection_area(&b) < 1e-9);
+        assert!(a.contains(&Vec2::new(20.0, 30.0), 0.0));
+        assert!(b.contains(&Vec2::new(70.0, 55.0), 0.0));
+        assert!((a.shape().unsigned_area() - a.area()).abs() < 1e-9);
+        assert!(a.touches(&b, 1e-9));
+    }
+
+    #[test]
+    fn merge_recombines_a_split() {
+        let q = Area::default();
+        let r = Region::rectangle(&q);
+        let h = HalfPlane::new(Vec2::new(1.0, 0.3), 40.0).unwrap();
+        let (a, b) = r.split(&h, 1e-12);
+        let mut u = a.union_disjoint(&b);
+        assert_eq!(u.piece_count(), 2);
+        u.merge_pieces(1e-9);
+        assert_eq!(u.piece_count(), 1);
+        assert_eq!(u.vertex_count(), 4);
+        assert!((u.area() - 1e4).abs() < 1e-9);
+    }
+
+    #[test]
+    fn non_convex_union_is_not_merged() {
+        // an L: two squares sharing half an edge would need a T-junction;
+        // two squares sharing a full edge but forming a non-convex shape are
+        // impossible, so take a square and a triangle making a non-convex
+        // pentagon
+        let sq = vec![
+            Coord { x: 0.0, y: 0.0 },
+            Coord { x: 1.0, y: 0.0 },
+            Coord { x: 1.0, y: 1.0 },
+            Coord { x: 0.0, y: 1.0 },
+        ];
+        let tri = vec![Coord { x: 1.0, y: 0.0 }, Coord { x: 1.2, y: 1.5 }, Coord { x: 1.0, y: 1.0 }];
+        // the triangle shares edge (1,0)-(1,1) reversed and bulges out past
+        // the square's top: the union has a reflex vertex at (1,1)
+        let mut r = Region::from_convex_pieces([sq, tri]);
+        r.merge_pieces(1e-12);
+        assert_eq!(r.piece_count(), 2);
+        let d = r.dissolved();
+        // geo's overlay snaps to an integer grid: the outline is exact to
+        // about 1e-9 relative, good for plots, not for the partition itself
+        let diff = (d.unsigned_area() - r.area()).abs();
+        assert!(diff < 1e-8 * r.area(), "{diff:e}");
+    }
+
+    #[test]
+    fn power_bisector_moves_towards_the_weaker_agent() {
+        let yi = Vec2::new(0.0, 0.0);
+        let yj = Vec2::new(10.0, 0.0);
+        let h = HalfPlane::power_bisector(&yi, 20.0, &yj, 0.0).unwrap();
+        // border where g^2 - 20 = (g-10)^2  ->  g = 6
+        assert!(h.signed_distance(&Vec2::new(6.0, 3.0)).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,90 @@
+//! Property tests of the assignment layer (Definition 10, Proposition 3):
+//! after every Lloyd or synchronous update the regions cover `Q` (areas sum
+//! to |Q| within 1e-9 relative) with disjoint interiors, every target lies
+//! in exactly one region, and H never increases with static targets.
+
+use proptest::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use swarmtrack_assign::{AssignContext, AssignmentKind, Partition};
+use swarmtrack_core::{Area, Vec2};
+
+fn points(n: std::ops::Range<usize>) -> impl Strategy<Value = Vec<(f64, f64)>> {
+    prop::collection::vec((0.0f64..100.0, 0.0f64..100.0), n)
+}
+
+fn to_vec2(p: &[(f64, f64)]) -> Vec<Vec2> {
+    p.iter().map(|&(x, y)| Vec2::new(x, y)).collect()
+}
+
+fn assert_partition(p: &Partition, targets: &[Vec2], what: &str) {
+    let c = p.check();
+    assert!(c.is_valid(1e-9), "{what}: {c:?}");
+    for t in targets {
+        assert_eq!(p.containing_count(t), 1, "{what}: target {t:?} in {} regions", p.containing_count(t));
+    }
+}
+
+fn run(kind: AssignmentKind, agents: &[Vec2], targets: &[Vec2], steps: usize) -> Vec<f64> {
+    let area = Area::default();
+    let mut partition = Partition::voronoi(&area, agents);
+    assert_partition(&partition, targets, "initial Voronoi");
+    // every agent observes every target (the assignment layer alone)
+    let observations = vec![targets.to_vec(); agents.len()];
+    let weights = vec![0.0; agents.len()];
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut algo = kind.create();
+    let mut energies = vec![partition.energy(targets)];
+    for k in 0..steps {
+        let mut ctx = AssignContext { observations: &observations, weights: &weights, rng: &mut rng };
+        algo.step(&mut partition, &mut ctx);
+        assert_partition(&partition, targets, &format!("{kind} step {k}"));
+        energies.push(partition.energy(targets));
+    }
+    energies
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, .. ProptestConfig::default() })]
+
+    #[test]
+    fn lloyd_keeps_partition_and_lowers_energy(agents in points(2..12), targets in points(1..120)) {
+        let (agents, targets) = (to_vec2(&agents), to_vec2(&targets));
+        let e = run(AssignmentKind::Lloyd, &agents, &targets, 8);
+        for w in e.windows(2) {
+            prop_assert!(w[1] <= w[0] * (1.0 + 1e-12) + 1e-9, "H rose: {} -> {}", w[0], w[1]);
+        }
+    }
+
+    #[test]
+    fn sync_keeps_partition_and_lowers_energy(agents in points(2..12), targets in points(1..120)) {
+        let (agents, targets) = (to_vec2(&agents), to_vec2(&targets));
+        let e = run(AssignmentKind::Sync, &agents, &targets, 8);
+        for w in e.windows(2) {
+            prop_assert!(w[1] <= w[0] * (1.0 + 1e-12) + 1e-9, "H rose: {} -> {}", w[0], w[1]);
+        }
+    }
+}
+
+#[test]
+fn long_sync_runs_do_not_fragment_regions() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    use rand::Rng;
+    let agents: Vec<Vec2> =
+        (0..10).map(|_| Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0))).collect();
+    let targets: Vec<Vec2> =
+        (0..100).map(|_| Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0))).collect();
+    let area = Area::default();
+    let mut partition = Partition::voronoi(&area, &agents);
+    let observations = vec![targets.clone(); agents.len()];
+    let weights = vec![0.0; agents.len()];
+    let mut algo = AssignmentKind::Sync.create();
+    for _ in 0..200 {
+        let mut ctx = AssignContext { observations: &observations, weights: &weights, rng: &mut rng };
+        algo.step(&mut partition, &mut ctx);
+    }
+    let pieces: usize = partition.regions.iter().map(|r| r.piece_count()).sum();
+    let vertices: usize = partition.regions.iter().map(|r| r.vertex_count()).sum();
+    assert!(partition.check().is_valid(1e-9));
+    assert!(pieces <= 40, "{pieces} pieces, {vertices} vertices after 200 steps");
+}

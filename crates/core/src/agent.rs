@@ -1,0 +1,67 @@
+//! Agent models and states, one variant per vehicle type.
+//!
+//! The model only changes an agent's own tracking problem (Section 8.3); the
+//! assignment layer sees nothing but ground positions.
+
+use crate::geometry::Vec3;
+use crate::params::QuadrotorParams;
+use crate::quadrotor::{QuadrotorModel, QuadrotorState};
+use serde::{Deserialize, Serialize};
+
+/// Which vehicle model an agent flies, with its limits.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AgentModel {
+    /// Point-mass double integrator (2.9)-(2.10).
+    Quadrotor(QuadrotorParams),
+}
+
+impl AgentModel {
+    /// snake_case name of the model.
+    pub fn name(&self) -> &'static str {
+        match self {
+            AgentModel::Quadrotor(_) => "quadrotor",
+        }
+    }
+
+    /// Dimension of one input `u_k`.
+    pub fn input_dim(&self) -> usize {
+        match self {
+            AgentModel::Quadrotor(_) => 3,
+        }
+    }
+}
+
+/// The state of one agent.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AgentState {
+    /// Position and velocity of a quadrotor.
+    Quadrotor(QuadrotorState),
+}
+
+impl AgentState {
+    /// Position `(E, N, h)`.
+    pub fn position(&self) -> Vec3 {
+        match self {
+            AgentState::Quadrotor(s) => s.position,
+        }
+    }
+
+    /// Applies one input of `model` for `dt` seconds. The input is clipped
+    /// to the model's bounds first. Returns `None` when the state and model
+    /// are of different vehicle types.
+    pub fn step(&self, model: &AgentModel, input: &[f64], dt: f64) -> Option<AgentState> {
+        match (self, model) {
+            (AgentState::Quadrotor(s), AgentModel::Quadrotor(p)) => {
+                let m = QuadrotorModel { params: *p, dt };
+                let u = m.clamp_input(&Vec3::new(
+                    input.first().copied().unwrap_or(0.0),
+                    input.get(1).copied().unwrap_or(0.0),
+                    input.get(2).copied().unwrap_or(0.0),
+                ));
+                Some(AgentState::Quadrotor(m.step(s, &u)))
+            }
+        }
+    }
+}

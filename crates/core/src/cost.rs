@@ -1,0 +1,136 @@
+//! Cost functions: the single-step criterion `J` (2.7), the horizon criterion
+//! `J-bar` (2.8), the local criterion (7.2) and the energy functional `H`
+//! (6.9).
+//!
+//! Targets are ground points `(E, N, 0)`; agent positions are `(E, N, h)`.
+
+use crate::geometry::{Vec2, Vec3};
+
+#[inline]
+fn dist2(x: &Vec3, t: &Vec2) -> f64 {
+    let de = x.x - t.x;
+    let dn = x.y - t.y;
+    de * de + dn * dn + x.z * x.z
+}
+
+/// `sum_q min_i ||x^i - t^q||^2`: every target is charged to its closest
+/// agent. With no agents the sum is `+inf` unless there are no targets.
+pub fn closest_agent_sum(agents: &[Vec3], targets: &[Vec2]) -> f64 {
+    targets.iter().map(|t| agents.iter().map(|x| dist2(x, t)).fold(f64::INFINITY, f64::min)).sum()
+}
+
+/// The single-step criterion (2.7):
+///
+/// ```text
+/// J_k = sum_q min_i ||x^i_k - t^q_k||^2 + rho sum_i ||u^i_k||^2
+/// ```
+///
+/// `input_sq_norms[i]` is `||u^i_k||^2`.
+pub fn single_step_cost(agents: &[Vec3], input_sq_norms: &[f64], targets: &[Vec2], rho: f64) -> f64 {
+    closest_agent_sum(agents, targets) + rho * input_sq_norms.iter().sum::<f64>()
+}
+
+/// One agent's planned trajectory over the horizon, as (2.8) needs it.
+#[derive(Debug, Clone, Copy)]
+pub struct PlannedPath<'a> {
+    /// Predicted positions `x_{k+1}, ..., x_{k+N}`.
+    pub positions: &'a [Vec3],
+    /// `sum_t ||u_{k+t}||^2` over the horizon.
+    pub input_sq_sum: f64,
+}
+
+/// The horizon criterion (2.8) of all agents' planned trajectories against
+/// the targets at time `k`:
+///
+/// ```text
+/// J-bar_k = sum_{t=0}^{N-1} [ sum_q min_i ||x^i_{k+t+1} - t^q_k||^2 + rho sum_i ||u^i_{k+t}||^2 ]
+///         + phi sum_q min_i ||x^i_{k+N} - t^q_k||^2
+/// ```
+///
+/// All paths must have the same length `N`; shorter paths are padded with
+/// their last position (an agent without a plan stays where it is).
+pub fn horizon_cost(paths: &[PlannedPath<'_>], targets: &[Vec2], rho: f64, phi: f64) -> f64 {
+    let horizon = paths.iter().map(|p| p.positions.len()).max().unwrap_or(0);
+    let mut total = rho * paths.iter().map(|p| p.input_sq_sum).sum::<f64>();
+    let mut at_t = Vec::with_capacity(paths.len());
+    for t in 0..horizon {
+        at_t.clear();
+        at_t.extend(paths.iter().filter_map(|p| p.positions.get(t).or(p.positions.last()).copied()));
+        let s = closest_agent_sum(&at_t, targets);
+        total += if t + 1 == horizon { (1.0 + phi) * s } else { s };
+    }
+    total
+}
+
+/// The local criterion (7.2) of one agent with its constant terms:
+///
+/// ```text
+/// J-bar = sum_{t=k}^{k+N-1} [ sum_q ||x_{t+1} - t^q_k||^2 + rho ||u_t||^2 ]
+///       + phi sum_q ||x_{k+N} - t^q_k||^2
+/// ```
+pub fn local_objective(positions: &[Vec3], input_sq_sum: f64, targets: &[Vec2], rho: f64, phi: f64) -> f64 {
+    let n = positions.len();
+    let mut total = rho * input_sq_sum;
+    for (t, x) in positions.iter().enumerate() {
+        let s: f64 = targets.iter().map(|q| dist2(x, q)).sum();
+        total += if t + 1 == n { (1.0 + phi) * s } else { s };
+    }
+    total
+}
+
+/// The energy functional (6.9) with the target density (6.8):
+///
+/// ```text
+/// H(v, y) = sum_i sum_{t^q in v^i} ||y^i - t^q||^2
+/// ```
+///
+/// `owner[q]` is the index of the region holding target `q` (or `None` for
+/// a target in no region, which is charged nothing) and `centres[i]` is
+/// `y^i`.
+pub fn energy(owner: &[Option<usize>], centres: &[Vec2], targets: &[Vec2]) -> f64 {
+    owner.iter().zip(targets).filter_map(|(o, t)| o.map(|i| (centres[i] - t).norm_squared())).sum()
+}
+
+/// The centre of mass (6.13) of the targets owned by each of `n` regions;
+/// `None` for a region that holds no target.
+pub fn target_centroids(owner: &[Option<usize>], targets: &[Vec2], n: usize) -> Vec<Option<Vec2>> {
+    let mut sum = vec![Vec2::zeros(); n];
+    let mut count = vec![0usize; n];
+    for (o, t) in owner.iter().zip(targets) {
+        if let Some(i) = *o {
+            sum[i] += t;
+            count[i] += 1;
+        }
+    }
+    sum.into_iter().zip(count).map(|(s, c)| (c > 0).then(|| s / c as f64)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn horizon_cost_reduces_to_local_objective_for_one_agent() {
+        let positions = [Vec3::new(1.0, 2.0, 10.0), Vec3::new(2.0, 2.0, 10.0), Vec3::new(3.0, 1.0, 10.0)];
+        let targets = [Vec2::new(0.0, 0.0), Vec2::new(5.0, 5.0)];
+        let a = horizon_cost(&[PlannedPath { positions: &positions, input_sq_sum: 3.0 }], &targets, 0.1, 0.5);
+        let b = local_objective(&positions, 3.0, &targets, 0.1, 0.5);
+        assert!((a - b).abs() < 1e-12);
+    }
+
+    #[test]
+    fn closest_agent_takes_the_minimum() {
+        let agents = [Vec3::new(0.0, 0.0, 1.0), Vec3::new(10.0, 0.0, 1.0)];
+        let targets = [Vec2::new(1.0, 0.0), Vec2::new(9.0, 0.0)];
+        assert!((closest_agent_sum(&agents, &targets) - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn energy_uses_owner_centres() {
+        let targets = [Vec2::new(0.0, 0.0), Vec2::new(2.0, 0.0), Vec2::new(10.0, 0.0)];
+        let owner = [Some(0), Some(0), Some(1)];
+        let c = target_centroids(&owner, &targets, 2);
+        let centres: Vec<Vec2> = c.into_iter().map(|c| c.unwrap()).collect();
+        assert!((energy(&owner, &centres, &targets) - 2.0).abs() < 1e-12);
+    }
+}

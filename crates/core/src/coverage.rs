@@ -1,0 +1,75 @@
+//! Full target coverage (2.17) and the worst-case next target positions (7.8).
+
+use crate::geometry::{Vec2, Vec3};
+
+/// The worst case (7.8) of each target's next position as seen from an agent
+/// at `agent`: every target moves away from the agent at full speed,
+///
+/// ```text
+/// t*_{k+1} = t_k + W_max dt (t_k - x_k) / ||t_k - x_k||.
+/// ```
+///
+/// Targets are ground vehicles, so "away" is taken in the ground plane
+/// (the printed 3-D formula would push `t*` below the ground). A target
+/// exactly below the agent has no direction; it is pushed along +E, an
+/// arbitrary but deterministic choice. Results are appended to `out` after
+/// clearing it.
+pub fn worst_case_targets(agent: &Vec3, targets: &[Vec2], w_max: f64, dt: f64, out: &mut Vec<Vec2>) {
+    out.clear();
+    let step = w_max * dt;
+    let g = Vec2::new(agent.x, agent.y);
+    out.extend(targets.iter().map(|t| {
+        let d = t - g;
+        let n = d.norm();
+        if step == 0.0 {
+            *t
+        } else if n > 1e-12 {
+            t + d * (step / n)
+        } else {
+            t + Vec2::new(step, 0.0)
+        }
+    }));
+}
+
+/// Whether target `t` is within range `range` of an agent at `agent`
+/// (one term of (2.17)).
+#[inline]
+pub fn in_range(agent: &Vec3, range: f64, t: &Vec2) -> bool {
+    let de = agent.x - t.x;
+    let dn = agent.y - t.y;
+    de * de + dn * dn + agent.z * agent.z <= range * range
+}
+
+/// For each target, whether some agent has it within its range (2.17).
+/// `agents` pairs each agent's position with its range `R^i`.
+pub fn covered_mask(agents: &[(Vec3, f64)], targets: &[Vec2]) -> Vec<bool> {
+    targets.iter().map(|t| agents.iter().any(|(x, r)| in_range(x, *r, t))).collect()
+}
+
+/// Number of targets outside the range of every agent: the violations of
+/// (2.17).
+pub fn coverage_violations(agents: &[(Vec3, f64)], targets: &[Vec2]) -> usize {
+    covered_mask(agents, targets).iter().filter(|c| !**c).count()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn worst_case_moves_away_at_full_speed() {
+        let agent = Vec3::new(0.0, 0.0, 10.0);
+        let mut out = Vec::new();
+        worst_case_targets(&agent, &[Vec2::new(3.0, 4.0), Vec2::new(0.0, 0.0)], 2.0, 0.5, &mut out);
+        assert!((out[0] - Vec2::new(3.6, 4.8)).norm() < 1e-12);
+        assert!((out[1] - Vec2::new(1.0, 0.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn coverage_counts_uncovered_targets() {
+        let agents = [(Vec3::new(0.0, 0.0, 3.0), 5.0), (Vec3::new(10.0, 0.0, 0.0), 1.0)];
+        let targets = [Vec2::new(4.0, 0.0), Vec2::new(4.5, 0.0), Vec2::new(10.5, 0.0)];
+        assert_eq!(covered_mask(&agents, &targets), vec![true, false, true]);
+        assert_eq!(coverage_violations(&agents, &targets), 1);
+    }
+}

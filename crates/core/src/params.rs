@@ -1,0 +1,207 @@
+//! Parameters as serde structs. Every default is Table 9.1 of the thesis
+//! (N = 3, rho = phi = 0.01, h_min = 10, v_max = 2, f_max = 2, R = 40,
+//! dt = 1, W_max = 1 for the "slow" targets).
+//!
+//! Each struct has `serde(default)`, so a scenario names only what it changes,
+//! and a `validate()` that names the bad field.
+
+use crate::error::{ConfigError, finite, non_negative, positive};
+use serde::{Deserialize, Serialize};
+
+/// Receding-horizon settings shared by every tracking problem (2.8).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackingParams {
+    /// Prediction horizon `N` (at least 2: the coverage constraint acts on
+    /// `x_{k+2}`).
+    pub horizon: usize,
+    /// Time step `dt` (s).
+    pub dt: f64,
+    /// Input weight `rho` of (2.8).
+    pub rho: f64,
+    /// Terminal weight `phi` of (2.8).
+    pub phi: f64,
+}
+
+impl Default for TrackingParams {
+    fn default() -> Self {
+        Self { horizon: 3, dt: 1.0, rho: 0.01, phi: 0.01 }
+    }
+}
+
+impl TrackingParams {
+    /// Largest horizon accepted; longer horizons are a typo, not a study.
+    pub const MAX_HORIZON: usize = 200;
+
+    /// # Errors
+    /// A [`ConfigError`] naming the bad field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.horizon < 2 {
+            return Err(ConfigError::new(
+                "horizon",
+                format!("must be at least 2 (the coverage constraint acts on x_(k+2)), got {}", self.horizon),
+            ));
+        }
+        if self.horizon > Self::MAX_HORIZON {
+            return Err(ConfigError::new(
+                "horizon",
+                format!("must be at most {}, got {}", Self::MAX_HORIZON, self.horizon),
+            ));
+        }
+        positive("dt", self.dt)?;
+        non_negative("rho", self.rho)?;
+        non_negative("phi", self.phi)?;
+        Ok(())
+    }
+}
+
+/// Quadrotor limits (2.10).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct QuadrotorParams {
+    /// Minimum flying altitude `h_min` (m).
+    pub h_min: f64,
+    /// Bound on each velocity component `v_max` (m/s).
+    pub v_max: f64,
+    /// Bound on each force (acceleration) component `f_max` (m/s^2).
+    pub f_max: f64,
+}
+
+impl Default for QuadrotorParams {
+    fn default() -> Self {
+        Self { h_min: 10.0, v_max: 2.0, f_max: 2.0 }
+    }
+}
+
+impl QuadrotorParams {
+    /// # Errors
+    /// A [`ConfigError`] naming the bad field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        non_negative("h_min", self.h_min)?;
+        positive("v_max", self.v_max)?;
+        positive("f_max", self.f_max)?;
+        Ok(())
+    }
+}
+
+/// How targets move.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetMotion {
+    /// Static targets (2.13).
+    Static,
+    /// Bounded random walk (2.14), reflected at the borders of `Q`.
+    #[default]
+    RandomWalk,
+}
+
+/// Target motion parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TargetParams {
+    /// Static or random walk.
+    pub motion: TargetMotion,
+    /// Maximum target speed `W_max` (m/s); also what the agents assume in
+    /// the worst case (7.8). Static targets use 0 in (7.8).
+    pub w_max: f64,
+    /// Per-axis standard deviation of the random-walk velocity before
+    /// clipping to `W_max` (m/s). `None` means `W_max / 2` (DESIGN.md).
+    pub velocity_std: Option<f64>,
+}
+
+impl Default for TargetParams {
+    fn default() -> Self {
+        Self { motion: TargetMotion::RandomWalk, w_max: 1.0, velocity_std: None }
+    }
+}
+
+impl TargetParams {
+    /// The speed bound the agents plan against in (7.8).
+    pub fn worst_case_speed(&self) -> f64 {
+        match self.motion {
+            TargetMotion::Static => 0.0,
+            TargetMotion::RandomWalk => self.w_max,
+        }
+    }
+
+    /// The per-axis standard deviation actually used.
+    pub fn std(&self) -> f64 {
+        self.velocity_std.unwrap_or(0.5 * self.w_max)
+    }
+
+    /// # Errors
+    /// A [`ConfigError`] naming the bad field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        non_negative("w_max", self.w_max)?;
+        if let Some(s) = self.velocity_std {
+            non_negative("velocity_std", s)?;
+        }
+        Ok(())
+    }
+}
+
+/// Sensing model (2.15).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensingParams {
+    /// Sensing range `R` (m), the 3-D distance within which a target is seen.
+    pub range: f64,
+    /// Noise level `xi`: standard deviation of each component of `zeta` in
+    /// (2.15). 0 means perfect measurements.
+    pub noise: f64,
+    /// `zeta` is a *bounded* Gaussian: each component is clipped to
+    /// `noise_bound * xi` (default 3 standard deviations).
+    pub noise_bound: f64,
+}
+
+impl Default for SensingParams {
+    fn default() -> Self {
+        Self { range: 40.0, noise: 0.0, noise_bound: 3.0 }
+    }
+}
+
+impl SensingParams {
+    /// # Errors
+    /// A [`ConfigError`] naming the bad field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        positive("range", self.range)?;
+        non_negative("noise", self.noise)?;
+        positive("noise_bound", self.noise_bound)?;
+        Ok(())
+    }
+}
+
+/// Validates an optional finite value.
+///
+/// # Errors
+/// A [`ConfigError`] naming `field` when the value is present and not finite.
+pub fn finite_opt(field: &str, v: Option<f64>) -> Result<(), ConfigError> {
+    if let Some(v) = v {
+        finite(field, v)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_table_9_1() {
+        let t = TrackingParams::default();
+        assert_eq!((t.horizon, t.dt, t.rho, t.phi), (3, 1.0, 0.01, 0.01));
+        let q = QuadrotorParams::default();
+        assert_eq!((q.h_min, q.v_max, q.f_max), (10.0, 2.0, 2.0));
+        assert_eq!(SensingParams::default().range, 40.0);
+        t.validate().unwrap();
+        q.validate().unwrap();
+    }
+
+    #[test]
+    fn short_horizon_is_refused() {
+        let t = TrackingParams { horizon: 1, ..Default::default() };
+        assert_eq!(t.validate().unwrap_err().field, "horizon");
+        let s = SensingParams { range: 0.0, ..Default::default() };
+        assert_eq!(s.validate().unwrap_err().field, "range");
+    }
+}

@@ -1,0 +1,97 @@
+//! The sensing model (2.15).
+//!
+//! Agent `i` at `x` observes target `q` at `t` (on the ground, `h = 0`) when
+//! `||x - t|| <= R^i` (3-D distance) and measures
+//! `z = t + zeta ||x - t||`, where both ground components of `zeta` are
+//! zero-mean Gaussians of standard deviation `xi`, clipped to
+//! `noise_bound * xi` (a *bounded* Gaussian, as the thesis states).
+
+use crate::geometry::{Vec2, Vec3};
+use crate::params::SensingParams;
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// One measurement of one target by one agent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    /// Index of the target (the identity; association by identity).
+    pub target: usize,
+    /// Measured ground position `z`.
+    pub position: Vec2,
+}
+
+/// 3-D distance between an agent at `x` and a ground point `t`.
+#[inline]
+pub fn distance_to_ground_point(x: &Vec3, t: &Vec2) -> f64 {
+    let de = x.x - t.x;
+    let dn = x.y - t.y;
+    (de * de + dn * dn + x.z * x.z).sqrt()
+}
+
+/// The observations of an agent at `agent` with range `params.range`,
+/// appended to `out` (which is cleared first). Noise is drawn from `rng`
+/// only when `params.noise > 0`, one pair per observed target, in target
+/// order.
+pub fn sense<R: Rng + ?Sized>(
+    agent: &Vec3,
+    targets: &[Vec2],
+    params: &SensingParams,
+    rng: &mut R,
+    out: &mut Vec<Observation>,
+) {
+    out.clear();
+    let r2 = params.range * params.range;
+    let bound = params.noise_bound * params.noise;
+    for (q, t) in targets.iter().enumerate() {
+        let de = agent.x - t.x;
+        let dn = agent.y - t.y;
+        let d2 = de * de + dn * dn + agent.z * agent.z;
+        if d2 > r2 {
+            continue;
+        }
+        let position = if params.noise > 0.0 {
+            let d = d2.sqrt();
+            let ze: f64 = StandardNormal.sample(rng);
+            let zn: f64 = StandardNormal.sample(rng);
+            let ze = (ze * params.noise).clamp(-bound, bound);
+            let zn = (zn * params.noise).clamp(-bound, bound);
+            t + Vec2::new(ze, zn) * d
+        } else {
+            *t
+        };
+        out.push(Observation { target: q, position });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{RngStream, stream_rng};
+
+    #[test]
+    fn range_is_three_dimensional() {
+        let params = SensingParams { range: 5.0, ..Default::default() };
+        let agent = Vec3::new(0.0, 0.0, 3.0);
+        let targets = [Vec2::new(4.0, 0.0), Vec2::new(4.1, 0.0)];
+        let mut out = Vec::new();
+        sense(&agent, &targets, &params, &mut stream_rng(1, RngStream::Sensing), &mut out);
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].target, 0);
+        assert_eq!(out[0].position, targets[0]);
+    }
+
+    #[test]
+    fn noise_is_bounded_and_scaled_by_distance() {
+        let params = SensingParams { range: 100.0, noise: 0.5, noise_bound: 2.0 };
+        let agent = Vec3::new(0.0, 0.0, 10.0);
+        let targets: Vec<Vec2> = (0..500).map(|i| Vec2::new(i as f64 * 0.1, 0.0)).collect();
+        let mut out = Vec::new();
+        sense(&agent, &targets, &params, &mut stream_rng(1, RngStream::Sensing), &mut out);
+        for o in &out {
+            let d = distance_to_ground_point(&agent, &targets[o.target]);
+            let err = o.position - targets[o.target];
+            assert!(err.x.abs() <= 1.0 * d + 1e-9 && err.y.abs() <= 1.0 * d + 1e-9);
+        }
+        assert!(out.iter().any(|o| o.position != targets[o.target]));
+    }
+}

@@ -1,0 +1,241 @@
+//! The back-end trait, statuses, settings and errors.
+
+use crate::problem::{Cone, ConicProblem};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// How a solve ended. Infeasibility and limits are statuses, not errors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum SolveStatus {
+    /// Solved to the requested accuracy.
+    Solved,
+    /// Solved to a reduced accuracy.
+    AlmostSolved,
+    /// The constraints admit no point.
+    PrimalInfeasible,
+    /// The objective is unbounded below.
+    DualInfeasible,
+    /// Infeasible, to a reduced accuracy.
+    AlmostPrimalInfeasible,
+    /// Unbounded, to a reduced accuracy.
+    AlmostDualInfeasible,
+    /// Iteration limit reached.
+    MaxIterations,
+    /// Time limit reached.
+    MaxTime,
+    /// The back-end hit a numerical failure (also the status of a solution
+    /// that was never computed).
+    #[default]
+    NumericalError,
+    /// The back-end stopped making progress.
+    InsufficientProgress,
+}
+
+impl SolveStatus {
+    /// Whether the primal solution can be used.
+    pub fn is_solved(&self) -> bool {
+        matches!(self, SolveStatus::Solved | SolveStatus::AlmostSolved)
+    }
+
+    /// Whether the back-end reports (primal) infeasibility.
+    pub fn is_infeasible(&self) -> bool {
+        matches!(self, SolveStatus::PrimalInfeasible | SolveStatus::AlmostPrimalInfeasible)
+    }
+
+    /// Whether the back-end reports an unbounded objective.
+    pub fn is_unbounded(&self) -> bool {
+        matches!(self, SolveStatus::DualInfeasible | SolveStatus::AlmostDualInfeasible)
+    }
+
+    /// snake_case name, as serialised.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            SolveStatus::Solved => "solved",
+            SolveStatus::AlmostSolved => "almost_solved",
+            SolveStatus::PrimalInfeasible => "primal_infeasible",
+            SolveStatus::DualInfeasible => "dual_infeasible",
+            SolveStatus::AlmostPrimalInfeasible => "almost_primal_infeasible",
+            SolveStatus::AlmostDualInfeasible => "almost_dual_infeasible",
+            SolveStatus::MaxIterations => "max_iterations",
+            SolveStatus::MaxTime => "max_time",
+            SolveStatus::NumericalError => "numerical_error",
+            SolveStatus::InsufficientProgress => "insufficient_progress",
+        }
+    }
+}
+
+impl fmt::Display for SolveStatus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// What a back-end returns from a solve that ran.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Solution {
+    /// How the solve ended.
+    pub status: SolveStatus,
+    /// Primal solution `x` (`n`).
+    pub x: Vec<f64>,
+    /// Slack `s = b - A x` (`m`).
+    pub s: Vec<f64>,
+    /// Dual variables `z` (`m`), in the dual cone, with the sign convention
+    /// `P x + q + A' z = 0` at an optimum.
+    pub z: Vec<f64>,
+    /// Primal objective `1/2 x'Px + q'x`.
+    pub objective: f64,
+    /// Interior-point (or ADMM) iterations.
+    pub iterations: u32,
+    /// Wall time of the solve (s), as the back-end measured it.
+    pub solve_time_s: f64,
+}
+
+/// Malformed input or a problem the back-end cannot take. Detected before any
+/// solve.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolverError {
+    /// Dimensions or structure do not fit.
+    #[error("invalid problem: {0}")]
+    InvalidProblem(String),
+    /// A NaN or infinite number in the data.
+    #[error("non-finite value in {0}")]
+    NonFinite(String),
+    /// A cone the back-end does not handle.
+    #[error("the {backend} back-end cannot take {cone} cones (it takes: {supported})")]
+    UnsupportedCone {
+        /// Back-end name.
+        backend: &'static str,
+        /// Cone kind.
+        cone: &'static str,
+        /// What it does take.
+        supported: &'static str,
+    },
+    /// A data update that does not match the stored structure.
+    #[error("data update refused: {0}")]
+    UpdateRefused(String),
+    /// The back-end refused the problem at setup.
+    #[error("{backend} setup failed: {message}")]
+    Setup {
+        /// Back-end name.
+        backend: &'static str,
+        /// Its message.
+        message: String,
+    },
+}
+
+/// Settings every back-end understands; each maps them onto its own.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverSettings {
+    /// Iteration limit.
+    pub max_iter: u32,
+    /// Time limit per solve (s); infinite for none.
+    pub time_limit_s: f64,
+    /// Absolute duality-gap / optimality tolerance.
+    pub tol_gap_abs: f64,
+    /// Relative duality-gap / optimality tolerance.
+    pub tol_gap_rel: f64,
+    /// Feasibility tolerance.
+    pub tol_feas: f64,
+    /// Print the back-end's log.
+    pub verbose: bool,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        Self {
+            max_iter: 200,
+            time_limit_s: f64::INFINITY,
+            tol_gap_abs: 1e-8,
+            tol_gap_rel: 1e-9,
+            tol_feas: 1e-9,
+            verbose: false,
+        }
+    }
+}
+
+/// A conic solver. Implementations translate a [`ConicProblem`] into their
+/// native form; they may keep state (factorisations, buffers) between
+/// solves, which is why `solve` takes `&mut self`.
+pub trait ConicBackend: Send {
+    /// Short name (`"clarabel"`, ...).
+    fn name(&self) -> &'static str;
+
+    /// Whether the back-end takes this cone.
+    fn supports(&self, cone: &Cone) -> bool;
+
+    /// The cone kinds it takes, for messages.
+    fn supported_cones(&self) -> &'static str;
+
+    /// Solves `problem`.
+    ///
+    /// # Errors
+    /// [`SolverError`] for malformed input or an unsupported cone, detected
+    /// before the solve. How the solve itself ended is the solution's status.
+    fn solve(&mut self, problem: &ConicProblem) -> Result<Solution, SolverError>;
+
+    /// Checks that every cone is supported.
+    ///
+    /// # Errors
+    /// [`SolverError::UnsupportedCone`] for the first cone it cannot take.
+    fn check_cones(&self, problem: &ConicProblem) -> Result<(), SolverError> {
+        match problem.cones.iter().find(|c| !self.supports(c)) {
+            Some(c) => Err(SolverError::UnsupportedCone {
+                backend: self.name(),
+                cone: c.kind(),
+                supported: self.supported_cones(),
+            }),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Back-ends that re-solve a problem whose sparsity pattern and cones are
+/// unchanged by overwriting values, keeping the factorisation structure.
+///
+/// [`ConicBackend::solve`] of such a back-end already reuses the structure
+/// when it sees the same pattern; this trait states the capability as a bound
+/// (`B: ConicBackend + UpdateData`) and counts how often it happened.
+pub trait UpdateData: ConicBackend {
+    /// Number of solves that reused the stored structure.
+    fn structure_reuses(&self) -> u64;
+
+    /// Forgets the stored structure (the next solve sets up from scratch).
+    fn reset_structure(&mut self);
+}
+
+/// The back-ends compiled into this build, as a scenario or request names
+/// them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum BackendKind {
+    /// Clarabel interior-point solver.
+    #[default]
+    Clarabel,
+}
+
+impl BackendKind {
+    /// Every back-end compiled in.
+    pub const ALL: &'static [BackendKind] = &[BackendKind::Clarabel];
+
+    /// snake_case name.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            BackendKind::Clarabel => "clarabel",
+        }
+    }
+
+    /// A fresh back-end with `settings`.
+    pub fn create(&self, settings: SolverSettings) -> Box<dyn ConicBackend> {
+        match self {
+            BackendKind::Clarabel => Box::new(crate::ClarabelBackend::new(settings)),
+        }
+    }
+}
+
+impl fmt::Display for BackendKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}

@@ -1,0 +1,201 @@
+//! One conformance suite, run for every enabled back-end: statuses map
+//! correctly, infeasible and unbounded problems are reported as such, bad
+//! input is an error before any solve, and repeated solves of one structure
+//! give the same answers as fresh ones.
+
+use swarmtrack_solvers::{
+    BackendKind, Cone, ConicBackend, ConicProblem, CscMatrix, SolveStatus, SolverError, SolverSettings, TripletMatrix,
+};
+
+fn csc(nrows: usize, ncols: usize, entries: &[(usize, usize, f64)]) -> CscMatrix {
+    let mut t = TripletMatrix::new(nrows, ncols);
+    for &(r, c, v) in entries {
+        t.push(r, c, v);
+    }
+    t.to_csc()
+}
+
+/// min 1/2 (x^2 + y^2) - 3x - y  s.t.  x + y <= 1,  x >= 0.
+/// Optimum: (1.5, -0.5), objective -2.75 (the unconstrained (3, 1) is cut
+/// off; the first constraint is active with multiplier 1.5, the second is
+/// inactive).
+fn small_qp() -> ConicProblem {
+    ConicProblem {
+        p: csc(2, 2, &[(0, 0, 1.0), (1, 1, 1.0)]),
+        q: vec![-3.0, -1.0],
+        a: csc(2, 2, &[(0, 0, 1.0), (0, 1, 1.0), (1, 0, -1.0)]),
+        b: vec![1.0, 0.0],
+        cones: vec![Cone::Nonneg(2)],
+    }
+}
+
+fn check_small_qp(backend: &mut dyn ConicBackend) {
+    let sol = backend.solve(&small_qp()).expect("well-formed");
+    assert_eq!(sol.status, SolveStatus::Solved, "{}", backend.name());
+    assert!((sol.x[0] - 1.5).abs() < 1e-6 && (sol.x[1] + 0.5).abs() < 1e-6, "{:?}", sol.x);
+    assert!((sol.objective + 2.75).abs() < 1e-6);
+    assert!((sol.z[0] - 1.5).abs() < 1e-6 && sol.z[1].abs() < 1e-6, "duals {:?}", sol.z);
+}
+
+fn check_lp_with_equality(backend: &mut dyn ConicBackend) {
+    // min x + 2y  s.t.  x + y = 3, x <= 2, y >= 0  ->  x = 2, y = 1, obj 4
+    let problem = ConicProblem {
+        p: CscMatrix::zeros(2, 2),
+        q: vec![1.0, 2.0],
+        a: csc(3, 2, &[(0, 0, 1.0), (0, 1, 1.0), (1, 0, 1.0), (2, 1, -1.0)]),
+        b: vec![3.0, 2.0, 0.0],
+        cones: vec![Cone::Zero(1), Cone::Nonneg(2)],
+    };
+    let sol = backend.solve(&problem).expect("well-formed");
+    assert_eq!(sol.status, SolveStatus::Solved);
+    assert!((sol.x[0] - 2.0).abs() < 1e-6 && (sol.x[1] - 1.0).abs() < 1e-6, "{:?}", sol.x);
+    assert!((sol.objective - 4.0).abs() < 1e-6);
+    // duals: P x + q + A' z = 0
+    let mut r = problem.q.clone();
+    problem.a.mul_transpose_add(&sol.z, 1.0, &mut r);
+    assert!(r.iter().all(|v| v.abs() < 1e-6), "dual residual {r:?}");
+}
+
+fn check_soc(backend: &mut dyn ConicBackend) {
+    // min t  s.t. ||(3 - x, 4 - y)|| <= t, x = 0, y = 0  ->  t = 5
+    let problem = ConicProblem {
+        p: CscMatrix::zeros(3, 3),
+        q: vec![0.0, 0.0, 1.0],
+        a: csc(5, 3, &[(0, 0, 1.0), (1, 1, 1.0), (2, 2, -1.0), (3, 0, 1.0), (4, 1, 1.0)]),
+        b: vec![0.0, 0.0, 0.0, 3.0, 4.0],
+        cones: vec![Cone::Zero(2), Cone::Soc(3)],
+    };
+    let sol = backend.solve(&problem).expect("well-formed");
+    assert_eq!(sol.status, SolveStatus::Solved);
+    assert!((sol.objective - 5.0).abs() < 1e-6, "{}", sol.objective);
+}
+
+fn check_infeasible(backend: &mut dyn ConicBackend) {
+    // x >= 1 and x <= 0
+    let problem = ConicProblem {
+        p: CscMatrix::zeros(1, 1),
+        q: vec![1.0],
+        a: csc(2, 1, &[(0, 0, -1.0), (1, 0, 1.0)]),
+        b: vec![-1.0, 0.0],
+        cones: vec![Cone::Nonneg(2)],
+    };
+    let sol = backend.solve(&problem).expect("well-formed");
+    assert!(sol.status.is_infeasible(), "got {}", sol.status);
+    assert!(!sol.status.is_solved());
+}
+
+fn check_unbounded(backend: &mut dyn ConicBackend) {
+    // min -x s.t. x >= 0
+    let problem = ConicProblem {
+        p: CscMatrix::zeros(1, 1),
+        q: vec![-1.0],
+        a: csc(1, 1, &[(0, 0, -1.0)]),
+        b: vec![0.0],
+        cones: vec![Cone::Nonneg(1)],
+    };
+    let sol = backend.solve(&problem).expect("well-formed");
+    assert!(sol.status.is_unbounded(), "got {}", sol.status);
+}
+
+fn check_bad_input(backend: &mut dyn ConicBackend) {
+    let mut p = small_qp();
+    p.b.push(1.0);
+    assert!(matches!(backend.solve(&p), Err(SolverError::InvalidProblem(_))));
+    let mut p = small_qp();
+    p.cones = vec![Cone::Nonneg(3)];
+    assert!(matches!(backend.solve(&p), Err(SolverError::InvalidProblem(_))));
+    let mut p = small_qp();
+    p.q[1] = f64::NAN;
+    assert!(matches!(backend.solve(&p), Err(SolverError::NonFinite(_))));
+    let mut p = small_qp();
+    p.a.nzval[0] = f64::INFINITY;
+    assert!(matches!(backend.solve(&p), Err(SolverError::NonFinite(_))));
+    let mut p = small_qp();
+    p.p = csc(2, 2, &[(0, 0, 1.0), (1, 0, 0.5), (1, 1, 1.0)]);
+    assert!(matches!(backend.solve(&p), Err(SolverError::InvalidProblem(_))), "lower triangle refused");
+    let mut p = small_qp();
+    p.cones = vec![Cone::Soc(1), Cone::Nonneg(1)];
+    assert!(matches!(backend.solve(&p), Err(SolverError::InvalidProblem(_))), "SOC of dim 1 refused");
+    // and a good solve afterwards still works
+    check_small_qp(backend);
+}
+
+fn check_unsupported_cones(backend: &mut dyn ConicBackend) {
+    for cone in [Cone::Zero(1), Cone::Nonneg(1), Cone::Soc(2), Cone::PsdTriangle(2)] {
+        let problem = ConicProblem {
+            p: CscMatrix::zeros(cone.dim(), cone.dim()),
+            q: vec![0.0; cone.dim()],
+            a: {
+                let entries: Vec<(usize, usize, f64)> = (0..cone.dim()).map(|i| (i, i, -1.0)).collect();
+                csc(cone.dim(), cone.dim(), &entries)
+            },
+            b: vec![0.0; cone.dim()],
+            cones: vec![cone],
+        };
+        let r = backend.solve(&problem);
+        if backend.supports(&cone) {
+            assert!(r.is_ok(), "{} refused a {} cone: {r:?}", backend.name(), cone.kind());
+        } else {
+            match r {
+                Err(SolverError::UnsupportedCone { cone: c, .. }) => assert_eq!(c, cone.kind()),
+                other => panic!("{} should refuse {} cones, got {other:?}", backend.name(), cone.kind()),
+            }
+        }
+    }
+}
+
+fn check_repeated_solves(backend: &mut dyn ConicBackend) {
+    // same pattern, new values: answers must match a fresh back-end's
+    for k in 0..5 {
+        let mut p = small_qp();
+        p.q = vec![-3.0 - k as f64, -1.0 + 0.3 * k as f64];
+        p.b[0] = 1.0 + 0.5 * k as f64;
+        let reused = backend.solve(&p).expect("well-formed");
+        let fresh = BackendKind::ALL
+            .iter()
+            .find(|b| b.as_str() == backend.name())
+            .map(|b| b.create(SolverSettings::default()))
+            .expect("kind of this backend")
+            .solve(&p)
+            .expect("well-formed");
+        assert_eq!(reused.status, fresh.status);
+        for (a, b) in reused.x.iter().zip(&fresh.x) {
+            assert!((a - b).abs() < 1e-7, "reuse changed the answer: {:?} vs {:?}", reused.x, fresh.x);
+        }
+    }
+}
+
+fn run_suite(kind: BackendKind) {
+    let mut b = kind.create(SolverSettings::default());
+    check_small_qp(b.as_mut());
+    check_lp_with_equality(b.as_mut());
+    check_soc(b.as_mut());
+    check_infeasible(b.as_mut());
+    check_unbounded(b.as_mut());
+    check_bad_input(b.as_mut());
+    check_unsupported_cones(b.as_mut());
+    check_repeated_solves(b.as_mut());
+}
+
+#[test]
+fn every_backend_conforms() {
+    assert!(!BackendKind::ALL.is_empty());
+    for kind in BackendKind::ALL {
+        run_suite(*kind);
+    }
+}
+
+#[cfg(feature = "clarabel")]
+#[test]
+fn clarabel_reuses_structure() {
+    use swarmtrack_solvers::{ClarabelBackend, UpdateData};
+    let mut b = ClarabelBackend::new(SolverSettings::default());
+    b.solve(&small_qp()).unwrap();
+    let mut p = small_qp();
+    p.q[0] = -0.5;
+    b.solve(&p).unwrap();
+    assert_eq!(b.structure_reuses(), 1);
+    b.reset_structure();
+    b.solve(&p).unwrap();
+    assert_eq!(b.structure_reuses(), 1);
+}

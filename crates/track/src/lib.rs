@@ -1,0 +1,42 @@
+//! # swarmtrack-track
+//!
+//! The local tracking problem (TP) of each agent, Chapter 7 of the thesis:
+//! given the agent's state and the targets it observes in its region, plan
+//! the inputs over a horizon of `N` steps minimising the local criterion (7.2)
+//!
+//! ```text
+//! J-bar = sum_{t=k}^{k+N-1} [ sum_q ||x_{t+1} - t^q_k||^2 + rho ||u_t||^2 ]
+//!       + phi sum_q ||x_{k+N} - t^q_k||^2
+//! ```
+//!
+//! subject to the vehicle dynamics and limits and the worst-case full
+//! coverage constraint `||x_{k+2} - t*_{k+1}|| <= R` for every worst-case
+//! target (7.8).
+//!
+//! A formulation ([`FormulationKind`]) turns the TP into a solver-neutral
+//! [`swarmtrack_solvers::ConicProblem`]; a back-end solves it. Every
+//! formulation reports the same objective: its plan's inputs are rolled out
+//! through the exact dynamics and (7.2) is evaluated with its constant terms.
+//!
+//! When the problem is infeasible (or the back-end fails), it is solved again
+//! with slacked state and coverage constraints and a large exact penalty; the
+//! plan is then marked [`PlanStatus::Softened`]. If even that fails, the plan
+//! brakes the agent and is marked [`PlanStatus::Failed`]. Never a panic.
+//!
+//! Exact pruning ([`pruning`]): only worst-case targets on the convex hull of
+//! the worst-case points can bind, and a point whose farthest distance from
+//! every reachable `x_{k+2}` is within `R` cannot bind either. Both
+//! reductions leave the feasible set unchanged.
+#![deny(missing_docs)]
+
+mod formulation;
+mod plan;
+mod problem;
+pub mod pruning;
+mod quadrotor_socp;
+pub mod request;
+
+pub use formulation::{FormulationKind, TrackerSettings, TrackingSolver, make_tracker};
+pub use plan::{Plan, PlanStatus};
+pub use problem::{LocalProblem, TrackError};
+pub use quadrotor_socp::QuadrotorSocp;

@@ -1,0 +1,81 @@
+//! The input of one local tracking problem.
+
+use swarmtrack_core::error::{ConfigError, finite, non_negative, positive};
+use swarmtrack_core::{AgentModel, AgentState, TrackingParams, Vec2};
+
+/// One agent's tracking problem at time `k`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LocalProblem {
+    /// Horizon, time step and weights.
+    pub params: TrackingParams,
+    /// Vehicle model and limits.
+    pub model: AgentModel,
+    /// Current state `x_k` (known exactly, Assumption 1).
+    pub state: AgentState,
+    /// Measured positions of the targets the agent tracks (those it observes
+    /// inside its region).
+    pub targets: Vec<Vec2>,
+    /// Target speed bound `W_max` the worst case (7.8) assumes.
+    pub w_max: f64,
+    /// Sensing range `R` of this agent.
+    pub range: f64,
+    /// Where to go when there is no target to track (the simulator passes the
+    /// centroid of the agent's region). It steers the plan as one virtual
+    /// target but is not counted in the reported objective. `None`: hold
+    /// still at minimum effort.
+    pub home: Option<Vec2>,
+}
+
+/// Errors of the tracking layer: only input that cannot describe a problem.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TrackError {
+    /// A field of the problem is invalid.
+    #[error("{0}")]
+    Invalid(#[from] ConfigError),
+    /// The formulation does not handle this vehicle model.
+    #[error("formulation `{formulation}` does not handle the {model} model (use one of: {supported})")]
+    UnsupportedModel {
+        /// Formulation name.
+        formulation: &'static str,
+        /// Model name.
+        model: &'static str,
+        /// Formulations that do.
+        supported: &'static str,
+    },
+    /// The formulation and back-end do not fit together.
+    #[error("{0}")]
+    Backend(#[from] swarmtrack_solvers::SolverError),
+}
+
+impl LocalProblem {
+    /// Checks every field: finite numbers, horizon >= 2, positive range,
+    /// model parameters.
+    ///
+    /// # Errors
+    /// A [`ConfigError`] naming the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.params.validate()?;
+        match (&self.model, &self.state) {
+            (AgentModel::Quadrotor(q), AgentState::Quadrotor(s)) => {
+                q.validate().map_err(|e| e.within("quadrotor"))?;
+                for (i, v) in s.position.iter().enumerate() {
+                    finite(&format!("state.position[{i}]"), *v)?;
+                }
+                for (i, v) in s.velocity.iter().enumerate() {
+                    finite(&format!("state.velocity[{i}]"), *v)?;
+                }
+            }
+        }
+        for (q, t) in self.targets.iter().enumerate() {
+            finite(&format!("targets[{q}][0]"), t.x)?;
+            finite(&format!("targets[{q}][1]"), t.y)?;
+        }
+        non_negative("w_max", self.w_max)?;
+        positive("range", self.range)?;
+        if let Some(h) = self.home {
+            finite("home[0]", h.x)?;
+            finite("home[1]", h.y)?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,241 @@
+//! The `swarmtrack solve` request and response (one local tracking problem
+//! as JSON).
+//!
+//! Request (every field but `state` and `targets` optional, defaults of
+//! Table 9.1; unknown fields are refused):
+//!
+//! ```json
+//! {"model": "quadrotor", "horizon": 3, "dt": 1.0, "rho": 0.01, "phi": 0.01,
+//!  "quadrotor": {"h_min": 10.0, "v_max": 2.0, "f_max": 2.0},
+//!  "w_max": 3.0, "range": 50.0,
+//!  "state": {"position": [50.0, 50.0, 15.0], "velocity": [0.5, -0.3, 0.0]},
+//!  "targets": [[40.1, 52.3], [61.0, 47.5]],
+//!  "formulation": "socp", "backend": "clarabel", "prune": true}
+//! ```
+//!
+//! Response: `{"status", "objective", "inputs", "positions", "coverage_ok",
+//! "solve_time_s", "iterations"}` where `objective` is (7.2) with its
+//! constant terms.
+
+use crate::formulation::{FormulationKind, TrackerSettings, make_tracker};
+use crate::plan::Plan;
+use crate::problem::{LocalProblem, TrackError};
+use serde::{Deserialize, Serialize};
+use swarmtrack_core::error::ConfigError;
+use swarmtrack_core::{AgentModel, AgentState, QuadrotorParams, QuadrotorState, TrackingParams, Vec2, Vec3};
+use swarmtrack_solvers::{BackendKind, SolverSettings};
+
+/// Vehicle model named in a request.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelName {
+    /// Quadrotor (2.9)-(2.10).
+    #[default]
+    Quadrotor,
+}
+
+/// The agent's state in a request.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StateSpec {
+    /// `[E, N, h]` (m).
+    pub position: [f64; 3],
+    /// `[v_E, v_N, v_h]` (m/s); zero when absent.
+    #[serde(default)]
+    pub velocity: [f64; 3],
+}
+
+/// A `swarmtrack solve` request.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolveRequest {
+    /// Vehicle model.
+    #[serde(default)]
+    pub model: ModelName,
+    /// Horizon `N` (>= 2).
+    #[serde(default = "default_horizon")]
+    pub horizon: usize,
+    /// Time step (s).
+    #[serde(default = "default_dt")]
+    pub dt: f64,
+    /// Input weight.
+    #[serde(default = "default_weight")]
+    pub rho: f64,
+    /// Terminal weight.
+    #[serde(default = "default_weight")]
+    pub phi: f64,
+    /// Quadrotor limits.
+    #[serde(default)]
+    pub quadrotor: QuadrotorParams,
+    /// Target speed bound of the worst case (7.8).
+    #[serde(default = "default_w_max")]
+    pub w_max: f64,
+    /// Sensing range `R`.
+    #[serde(default = "default_range")]
+    pub range: f64,
+    /// Current state.
+    pub state: StateSpec,
+    /// Target positions `[E, N]`.
+    pub targets: Vec<[f64; 2]>,
+    /// Formulation.
+    #[serde(default)]
+    pub formulation: FormulationKind,
+    /// Back-end.
+    #[serde(default)]
+    pub backend: BackendKind,
+    /// Exact pruning of coverage constraints.
+    #[serde(default = "default_true")]
+    pub prune: bool,
+}
+
+fn default_horizon() -> usize {
+    TrackingParams::default().horizon
+}
+fn default_dt() -> f64 {
+    TrackingParams::default().dt
+}
+fn default_weight() -> f64 {
+    0.01
+}
+fn default_w_max() -> f64 {
+    1.0
+}
+fn default_range() -> f64 {
+    40.0
+}
+fn default_true() -> bool {
+    true
+}
+
+/// The `swarmtrack solve` response.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SolveResponse {
+    /// `solved`, `softened` or `failed`.
+    pub status: String,
+    /// (7.2) with its constant terms, of the plan rolled out.
+    pub objective: f64,
+    /// Planned inputs, one array per horizon step.
+    pub inputs: Vec<Vec<f64>>,
+    /// Planned positions `x_{k+1}..x_{k+N}`.
+    pub positions: Vec<[f64; 3]>,
+    /// Whether `x_{k+2}` covers every worst-case target.
+    pub coverage_ok: bool,
+    /// Wall time of the problem (s).
+    pub solve_time_s: f64,
+    /// Back-end iterations.
+    pub iterations: u32,
+}
+
+/// Parses a request, naming the offending field on error.
+///
+/// # Errors
+/// A [`ConfigError`] whose field is the JSON path of the problem (unknown
+/// field, wrong length, wrong type) or of the invalid value.
+pub fn parse_request(json: &str) -> Result<SolveRequest, ConfigError> {
+    let de = &mut serde_json::Deserializer::from_str(json);
+    let req: SolveRequest = serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let path = if path == "." { String::new() } else { path };
+        ConfigError::new(if path.is_empty() { "request".to_string() } else { path }, e.into_inner().to_string())
+    })?;
+    req.problem()?;
+    req.settings().validate()?;
+    Ok(req)
+}
+
+impl SolveRequest {
+    /// The tracking problem it describes.
+    ///
+    /// # Errors
+    /// A [`ConfigError`] naming the invalid field.
+    pub fn problem(&self) -> Result<LocalProblem, ConfigError> {
+        let problem = LocalProblem {
+            params: TrackingParams { horizon: self.horizon, dt: self.dt, rho: self.rho, phi: self.phi },
+            model: match self.model {
+                ModelName::Quadrotor => AgentModel::Quadrotor(self.quadrotor),
+            },
+            state: AgentState::Quadrotor(QuadrotorState {
+                position: Vec3::from(self.state.position),
+                velocity: Vec3::from(self.state.velocity),
+            }),
+            targets: self.targets.iter().map(|t| Vec2::new(t[0], t[1])).collect(),
+            w_max: self.w_max,
+            range: self.range,
+            home: None,
+        };
+        problem.validate()?;
+        Ok(problem)
+    }
+
+    /// The tracker settings it names.
+    pub fn settings(&self) -> TrackerSettings {
+        TrackerSettings {
+            formulation: self.formulation,
+            backend: self.backend,
+            prune: self.prune,
+            solver: SolverSettings::default(),
+            ..TrackerSettings::default()
+        }
+    }
+
+    /// Solves it.
+    ///
+    /// # Errors
+    /// [`TrackError`] for an invalid request.
+    pub fn solve(&self) -> Result<(Plan, SolveResponse), TrackError> {
+        let problem = self.problem()?;
+        let mut tracker = make_tracker(&self.settings())?;
+        let plan = tracker.solve(&problem)?;
+        let response = SolveResponse {
+            status: plan.status.as_str().to_string(),
+            objective: plan.objective,
+            inputs: (0..self.horizon).map(|t| plan.input(t).to_vec()).collect(),
+            positions: plan.positions.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            coverage_ok: plan.coverage_ok,
+            solve_time_s: plan.solve_time_s,
+            iterations: plan.iterations,
+        };
+        Ok((plan, response))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const EXAMPLE: &str = r#"{"model": "quadrotor", "horizon": 3, "dt": 1.0, "rho": 0.01, "phi": 0.01,
+ "quadrotor": {"h_min": 10.0, "v_max": 2.0, "f_max": 2.0},
+ "w_max": 3.0, "range": 50.0,
+ "state": {"position": [50.0, 50.0, 15.0], "velocity": [0.5, -0.3, 0.0]},
+ "targets": [[40.1, 52.3], [61.0, 47.5]],
+ "formulation": "socp", "backend": "clarabel"}"#;
+
+    #[test]
+    fn example_request_solves() {
+        let req = parse_request(EXAMPLE).unwrap();
+        let (plan, resp) = req.solve().unwrap();
+        assert_eq!(resp.status, "solved");
+        assert_eq!(resp.inputs.len(), 3);
+        assert!(resp.coverage_ok);
+        assert!(plan.objective.is_finite());
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        let cases = [
+            (EXAMPLE.replace("\"w_max\"", "\"w_maxx\""), "w_maxx"),
+            (EXAMPLE.replace("[50.0, 50.0, 15.0]", "[50.0, 50.0]"), "state.position"),
+            (EXAMPLE.replace("\"horizon\": 3", "\"horizon\": 1"), "horizon"),
+            (EXAMPLE.replace("\"range\": 50.0", "\"range\": -5"), "range"),
+            (EXAMPLE.replace("\"h_min\": 10.0", "\"h_min\": 10.0, \"hmin\": 1"), "quadrotor.hmin"),
+            (EXAMPLE.replace("\"socp\"", "\"lp\""), "formulation"),
+            (EXAMPLE.replace("[61.0, 47.5]", "[61.0, 47.5, 1.0]"), "targets[1]"),
+        ];
+        for (json, field) in cases {
+            let err = parse_request(&json).unwrap_err();
+            assert_eq!(err.field, field, "{err}");
+        }
+        let err = parse_request(&EXAMPLE.replace("\"w_max\"", "\"w_maxx\"")).unwrap_err();
+        assert!(err.message.contains("w_maxx"), "{err}");
+    }
+}

@@ -1,0 +1,1 @@
+pub use swarmtrack_core as core;
