@@ -1,1 +1,160 @@
-fn main() {}
+//! The `swarmtrack` command line.
+
+use clap::{Parser, Subcommand};
+use std::io::Read;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use swarmtrack::sim::{Scenario, run_to_dir};
+use swarmtrack::track::request::parse_request;
+
+/// swarmtrack: collaborative multi-UAV multi-target tracking with the
+/// two-layer method (Voronoi/Lloyd assignment + receding-horizon convex
+/// tracking).
+///
+/// Start with `swarmtrack run`: it simulates Table 9.1 of the thesis (10
+/// quadrotors, 100 slow targets, 60 steps) and writes its results to
+/// out/<scenario>/. Exit codes: 0 success, 2 bad input (the message names
+/// the field), 1 any other failure.
+#[derive(Parser)]
+#[command(name = "swarmtrack", version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run one scenario in closed loop and write summary.json, trace.jsonl,
+    /// cost.svg and paths.svg.
+    ///
+    /// SCENARIO is a TOML file (see scenarios/ and the README for the
+    /// format; every field is optional). Without one, the built-in
+    /// scenarios/table-9-1-slow-quadrotor-sync.toml is run.
+    Run {
+        /// Scenario file (TOML).
+        scenario: Option<PathBuf>,
+        /// Output directory [default: out/<scenario name>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Override the scenario's number of steps.
+        #[arg(long)]
+        steps: Option<usize>,
+    },
+    /// Solve one local tracking problem given as JSON (a file, or - for
+    /// standard input) and print the solution as JSON.
+    ///
+    /// Input: {"model", "horizon", "dt", "rho", "phi", "quadrotor": {"h_min",
+    /// "v_max", "f_max"}, "w_max", "range", "state": {"position": [E,N,h],
+    /// "velocity": [vE,vN,vh]}, "targets": [[E,N], ...], "formulation",
+    /// "backend"}; only "state" and "targets" are required.
+    /// Output: {"status", "objective", "inputs", "positions", "coverage_ok",
+    /// "solve_time_s", "iterations"}.
+    Solve {
+        /// Problem file (JSON), or - for standard input.
+        problem: PathBuf,
+    },
+}
+
+/// Prints a line on standard output; a closed pipe (`| head`) is not an
+/// error worth a panic.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+fn bad_input(msg: impl std::fmt::Display) -> ExitCode {
+    eprintln!("error: {msg}");
+    ExitCode::from(2)
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run { scenario, out, seed, steps } => {
+            let mut s = match &scenario {
+                Some(path) => match Scenario::from_file(path) {
+                    Ok(s) => s,
+                    Err(e) => return bad_input(e),
+                },
+                None => match Scenario::from_toml(swarmtrack::DEFAULT_SCENARIO) {
+                    Ok(s) => s,
+                    Err(e) => return bad_input(e),
+                },
+            };
+            if let Some(seed) = seed {
+                s.seed = seed;
+            }
+            if let Some(k) = steps {
+                s.steps = k;
+            }
+            if let Err(e) = s.validate() {
+                return bad_input(e);
+            }
+            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&s.name));
+            match run_to_dir(&s, &dir) {
+                Ok((summary, files)) => {
+                    say!(
+                        "{}: {} steps, mean cost {:.4e}, final energy {:.4e} (from {:.4e}), {} coverage violations, {} softened",
+                        summary.scenario,
+                        summary.steps,
+                        summary.mean_cost,
+                        summary.final_energy,
+                        summary.initial_energy,
+                        summary.coverage_violations_total,
+                        summary.softened_total
+                    );
+                    say!(
+                        "median TP solve {:.1} us, median step {:.2} ms",
+                        summary.tp_solve_time_median_s * 1e6,
+                        summary.step_time_median_s * 1e3
+                    );
+                    for f in [&files.summary, &files.trace, &files.cost_plot, &files.paths_plot] {
+                        say!("wrote {}", f.display());
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(swarmtrack::sim::RunError::Config(e)) => bad_input(e),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                }
+            }
+        }
+        Command::Solve { problem } => {
+            let text = if problem.as_os_str() == "-" {
+                let mut s = String::new();
+                if let Err(e) = std::io::stdin().read_to_string(&mut s) {
+                    return bad_input(format!("problem: cannot read standard input: {e}"));
+                }
+                s
+            } else {
+                match std::fs::read_to_string(&problem) {
+                    Ok(s) => s,
+                    Err(e) => return bad_input(format!("problem: cannot read {}: {e}", problem.display())),
+                }
+            };
+            let req = match parse_request(&text) {
+                Ok(r) => r,
+                Err(e) => return bad_input(e),
+            };
+            match req.solve() {
+                Ok((_, response)) => match serde_json::to_string(&response) {
+                    Ok(s) => {
+                        say!("{s}");
+                        ExitCode::SUCCESS
+                    }
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        ExitCode::from(1)
+                    }
+                },
+                Err(e) => bad_input(e),
+            }
+        }
+    }
+}

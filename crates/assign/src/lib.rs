@@ -21,6 +21,7 @@
 
 mod lloyd;
 pub mod partition;
+mod recompose;
 pub mod region;
 mod sync;
 

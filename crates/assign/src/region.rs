@@ -181,21 +181,15 @@ fn segments_cross(a: &Coord<f64>, b: &Coord<f64>, c: &Coord<f64>, d: &Coord<f64>
 fn rings_touch(a: &[Coord<f64>], b: &[Coord<f64>], tol: f64) -> bool {
     let na = a.len();
     let nb = b.len();
-    for i in 0..na {
-        let p = v(&a[i]);
-        for j in 0..nb {
-            if point_segment_distance(&p, &v(&b[j]), &v(&b[(j + 1) % nb])) <= tol {
-                return true;
-            }
-        }
-    }
-    for j in 0..nb {
-        let p = v(&b[j]);
-        for i in 0..na {
-            if point_segment_distance(&p, &v(&a[i]), &v(&a[(i + 1) % na])) <= tol {
-                return true;
-            }
-        }
+    let vertex_near_edge = |p: &[Coord<f64>], q: &[Coord<f64>]| {
+        let nq = q.len();
+        p.iter().any(|c| {
+            let x = v(c);
+            (0..nq).any(|j| point_segment_distance(&x, &v(&q[j]), &v(&q[(j + 1) % nq])) <= tol)
+        })
+    };
+    if vertex_near_edge(a, b) || vertex_near_edge(b, a) {
+        return true;
     }
     if ring_contains(a, &b[0], 0.0) || ring_contains(b, &a[0], 0.0) {
         return true;
@@ -215,47 +209,132 @@ fn convex_turn(a: &Coord<f64>, b: &Coord<f64>, c: &Coord<f64>, tol: f64) -> bool
     sin > tol || (sin >= -tol && cos > 0.0)
 }
 
-/// Merges two convex rings that share an edge (same end points within `eps`,
-/// opposite directions) when their union is convex.
-fn try_merge(a: &[Coord<f64>], b: &[Coord<f64>], eps: f64) -> Option<Vec<Coord<f64>>> {
+/// Whether an open ring is a convex counter-clockwise polygon: every turn
+/// is left or straight on ([`convex_turn`]) and the turns add up to one
+/// full revolution (a ring that doubles back on itself, like a zero-width
+/// spike, turns more).
+pub(crate) fn ring_is_convex(r: &[Coord<f64>], tol: f64) -> bool {
+    let n = r.len();
+    if n < 3 {
+        return false;
+    }
+    let mut total = 0.0;
+    for k in 0..n {
+        let (a, b, c) = (&r[k], &r[(k + 1) % n], &r[(k + 2) % n]);
+        if !convex_turn(a, b, c, tol) {
+            return false;
+        }
+        let (e1x, e1y) = (b.x - a.x, b.y - a.y);
+        let (e2x, e2y) = (c.x - b.x, c.y - b.y);
+        total += (e1x * e2y - e1y * e2x).atan2(e1x * e2x + e1y * e2y);
+    }
+    (total - std::f64::consts::TAU).abs() <= 1e-6
+}
+
+/// Merges two convex rings that share a chain of edges (same end points
+/// within `eps`, opposite directions) when their union is convex. The whole
+/// shared chain is removed, so pieces whose common border was split into
+/// several collinear edges merge without leaving a spike.
+pub(crate) fn try_merge(a: &[Coord<f64>], b: &[Coord<f64>], eps: f64) -> Option<Vec<Coord<f64>>> {
     let close = |p: &Coord<f64>, q: &Coord<f64>| (p.x - q.x).abs() <= eps && (p.y - q.y).abs() <= eps;
     let (na, nb) = (a.len(), b.len());
     for i in 0..na {
-        let (u, w) = (&a[i], &a[(i + 1) % na]);
         for j in 0..nb {
-            if close(&b[j], w) && close(&b[(j + 1) % nb], u) {
-                // a from w round to u, then b after u round to before w
-                let mut out = Vec::with_capacity(na + nb - 2);
-                for k in 0..na {
-                    out.push(a[(i + 1 + k) % na]);
-                }
-                for k in 2..nb {
-                    out.push(b[(j + k) % nb]);
-                }
-                let n = out.len();
-                let scale = eps.max(1e-300);
-                let convex = (0..n).all(|k| convex_turn(&out[k], &out[(k + 1) % n], &out[(k + 2) % n], 1e-12));
-                if !convex {
-                    return None;
-                }
-                // drop collinear vertices
-                let mut k = 0;
-                while k < out.len() && out.len() > 3 {
-                    let n = out.len();
-                    let prev = out[(k + n - 1) % n];
-                    let next = out[(k + 1) % n];
-                    let len = ((next.x - prev.x).powi(2) + (next.y - prev.y).powi(2)).sqrt();
-                    if cross(&prev, &out[k], &next).abs() <= scale * len.max(1.0) {
-                        out.remove(k);
-                    } else {
-                        k += 1;
-                    }
-                }
-                return Some(out);
+            // edge a[i] -> a[i+1] is edge b[j+1] -> b[j] reversed
+            if !(close(&b[j], &a[(i + 1) % na]) && close(&b[(j + 1) % nb], &a[i])) {
+                continue;
             }
+            // grow the shared chain: forward along a (backward along b) ...
+            let mut fwd = 1;
+            while fwd < na.min(nb) - 1 && close(&a[(i + 1 + fwd) % na], &b[(j + nb * 2 - fwd) % nb]) {
+                fwd += 1;
+            }
+            // ... and backward along a (forward along b)
+            let mut back = 0;
+            while fwd + back < na.min(nb) - 1 && close(&a[(i + na * 2 - 1 - back) % na], &b[(j + 2 + back) % nb]) {
+                back += 1;
+            }
+            let first = (i + na - back) % na; // chain start on a
+            let len = fwd + back; // edges in the chain
+            let last = (first + len) % na; // chain end on a
+            // a from the chain end round to the chain start ...
+            let mut out = Vec::with_capacity(na + nb);
+            for k in 0..=(na - len) {
+                out.push(a[(last + k) % na]);
+            }
+            // ... then b between the chain's ends: b after a[first] up to
+            // before a[last]
+            let b_after_start = (j + 2 + back) % nb;
+            for k in 0..(nb - len - 1) {
+                out.push(b[(b_after_start + k) % nb]);
+            }
+            if !ring_is_convex(&out, 1e-12) {
+                return None;
+            }
+            return Some(out);
         }
     }
     None
+}
+
+/// Splits every edge of every ring at the vertices of the other rings that
+/// lie on it (within `eps`), inserting their projections, so that pieces
+/// meeting along part of an edge (a T-junction) share whole edges and can be
+/// merged. The shapes are unchanged up to `eps`.
+fn insert_t_junctions(rings: &mut [Vec<Coord<f64>>], eps: f64) {
+    if rings.len() < 2 {
+        return;
+    }
+    let all: Vec<Coord<f64>> = rings.iter().flatten().copied().collect();
+    let mut on: Vec<(f64, Coord<f64>)> = Vec::new();
+    for r in rings.iter_mut() {
+        let n = r.len();
+        let mut out = Vec::with_capacity(n + 4);
+        for i in 0..n {
+            let (a, b) = (r[i], r[(i + 1) % n]);
+            out.push(a);
+            let (dx, dy) = (b.x - a.x, b.y - a.y);
+            let l2 = dx * dx + dy * dy;
+            if l2 <= 4.0 * eps * eps {
+                continue;
+            }
+            let len = l2.sqrt();
+            on.clear();
+            for p in &all {
+                let t = ((p.x - a.x) * dx + (p.y - a.y) * dy) / l2;
+                if t * len <= eps || (1.0 - t) * len <= eps {
+                    continue;
+                }
+                let q = Coord { x: a.x + t * dx, y: a.y + t * dy };
+                if (q.x - p.x).hypot(q.y - p.y) <= eps {
+                    on.push((t, q));
+                }
+            }
+            on.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+            on.dedup_by(|x, y| (x.0 - y.0) * len <= eps);
+            out.extend(on.iter().map(|(_, q)| *q));
+        }
+        *r = out;
+    }
+}
+
+/// Removes vertices where the ring goes straight on (within `eps`).
+fn drop_collinear(mut r: Vec<Coord<f64>>, eps: f64) -> Vec<Coord<f64>> {
+    let mut k = 0;
+    while k < r.len() && r.len() > 3 {
+        let n = r.len();
+        let prev = r[(k + n - 1) % n];
+        let next = r[(k + 1) % n];
+        let len = (next.x - prev.x).hypot(next.y - prev.y);
+        let straight = cross(&prev, &r[k], &next).abs() <= eps * len.max(eps)
+            && ((r[k].x - prev.x) * (next.x - r[k].x) + (r[k].y - prev.y) * (next.y - r[k].y)) >= 0.0;
+        if straight {
+            r.remove(k);
+        } else {
+            k += 1;
+        }
+    }
+    r
 }
 
 /// Clips convex ring `subject` by convex ring `clip` (both CCW).
@@ -274,6 +353,10 @@ fn clip_convex(subject: &[Coord<f64>], clip: &[Coord<f64>], eps: f64) -> Vec<Coo
     }
     out
 }
+
+/// A region with more pieces than this after pairwise merging is rebuilt
+/// from its outline ([`crate::recompose`]).
+const RECOMPOSE_ABOVE: usize = 3;
 
 /// A region of `Q`: a union of convex pieces.
 #[derive(Debug, Clone, PartialEq)]
@@ -433,6 +516,7 @@ impl Region {
             return;
         }
         let mut rings: Vec<Vec<Coord<f64>>> = self.shape.0.iter().map(|p| ring(p).to_vec()).collect();
+        insert_t_junctions(&mut rings, eps);
         let mut merged_any = false;
         loop {
             let mut merged = false;
@@ -451,8 +535,16 @@ impl Region {
             }
             merged_any = true;
         }
+        if rings.len() > RECOMPOSE_ABOVE
+            && let Some(fewer) = crate::recompose::recompose(&rings, eps)
+            && fewer.len() < rings.len()
+        {
+            rings = fewer;
+            merged_any = true;
+        }
         if merged_any {
-            self.shape = MultiPolygon(rings.into_iter().filter_map(|r| make_piece(r, eps)).collect());
+            self.shape =
+                MultiPolygon(rings.into_iter().filter_map(|r| make_piece(drop_collinear(r, eps), eps)).collect());
         }
     }
 
@@ -488,11 +580,7 @@ impl Region {
     /// Whether every piece is convex and counter-clockwise (turns of at least
     /// `-tol` times the adjacent edge lengths).
     pub fn pieces_are_convex(&self, tol: f64) -> bool {
-        self.shape.0.iter().all(|p| {
-            let r = ring(p);
-            let n = r.len();
-            (0..n).all(|k| convex_turn(&r[k], &r[(k + 1) % n], &r[(k + 2) % n], tol))
-        })
+        self.shape.0.iter().all(|p| ring_is_convex(ring(p), tol))
     }
 
     /// Whether the two regions are within `tol` of each other (their
@@ -598,6 +686,52 @@ mod tests {
         // about 1e-9 relative, good for plots, not for the partition itself
         let diff = (d.unsigned_area() - r.area()).abs();
         assert!(diff < 1e-8 * r.area(), "{diff:e}");
+    }
+
+    #[test]
+    fn merge_removes_the_whole_shared_chain() {
+        // two halves of the unit square whose common border (x = 0.5) is
+        // split at y = 0.3 in one piece and at y = 0.6 in the other: after
+        // T-junction insertion the border is a chain of three edges
+        let left = vec![
+            Coord { x: 0.0, y: 0.0 },
+            Coord { x: 0.5, y: 0.0 },
+            Coord { x: 0.5, y: 0.3 },
+            Coord { x: 0.5, y: 1.0 },
+            Coord { x: 0.0, y: 1.0 },
+        ];
+        let right = vec![
+            Coord { x: 0.5, y: 0.0 },
+            Coord { x: 1.0, y: 0.0 },
+            Coord { x: 1.0, y: 1.0 },
+            Coord { x: 0.5, y: 1.0 },
+            Coord { x: 0.5, y: 0.6 },
+        ];
+        let mut r = Region::from_convex_pieces([left, right]);
+        assert!(r.pieces_are_convex(1e-12));
+        r.merge_pieces(1e-12);
+        assert_eq!(r.piece_count(), 1, "{:?}", r.to_rings());
+        assert_eq!(r.vertex_count(), 4);
+        assert!(r.pieces_are_convex(1e-12));
+        assert!((r.area() - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_doubled_back_ring_is_not_convex() {
+        // a pentagram: every turn is to the left, yet it winds twice
+        let star: Vec<Coord<f64>> = [0usize, 2, 4, 1, 3]
+            .iter()
+            .map(|&k| {
+                let a = std::f64::consts::TAU * k as f64 / 5.0;
+                Coord { x: a.cos(), y: a.sin() }
+            })
+            .collect();
+        let n = star.len();
+        assert!((0..n).all(|k| convex_turn(&star[k], &star[(k + 1) % n], &star[(k + 2) % n], 1e-12)));
+        assert!(!ring_is_convex(&star, 1e-12));
+        let square =
+            [Coord { x: 0.0, y: 0.0 }, Coord { x: 1.0, y: 0.0 }, Coord { x: 1.0, y: 1.0 }, Coord { x: 0.0, y: 1.0 }];
+        assert!(ring_is_convex(&square, 1e-12));
     }
 
     #[test]

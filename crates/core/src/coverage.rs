@@ -16,6 +16,11 @@ use crate::geometry::{Vec2, Vec3};
 /// clearing it.
 pub fn worst_case_targets(agent: &Vec3, targets: &[Vec2], w_max: f64, dt: f64, out: &mut Vec<Vec2>) {
     out.clear();
+    extend_worst_case_targets(agent, targets, w_max, dt, out);
+}
+
+/// [`worst_case_targets`] appending to `out` instead of replacing it.
+pub fn extend_worst_case_targets(agent: &Vec3, targets: &[Vec2], w_max: f64, dt: f64, out: &mut Vec<Vec2>) {
     let step = w_max * dt;
     let g = Vec2::new(agent.x, agent.y);
     out.extend(targets.iter().map(|t| {

@@ -190,7 +190,7 @@ impl TripletMatrix {
 
     /// Compresses into `out` (overwritten, allocation reused).
     pub fn compress_into(&mut self, out: &mut CscMatrix) {
-        self.entries.sort_unstable_by(|a, b| (a.1, a.0).cmp(&(b.1, b.0)));
+        self.entries.sort_unstable_by_key(|e| (e.1, e.0));
         out.nrows = self.nrows;
         out.ncols = self.ncols;
         out.colptr.clear();

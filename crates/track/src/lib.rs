@@ -29,6 +29,7 @@
 //! reductions leave the feasible set unchanged.
 #![deny(missing_docs)]
 
+pub mod fixtures;
 mod formulation;
 mod plan;
 mod problem;

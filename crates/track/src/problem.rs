@@ -15,6 +15,11 @@ pub struct LocalProblem {
     /// Measured positions of the targets the agent tracks (those it observes
     /// inside its region).
     pub targets: Vec<Vec2>,
+    /// Targets the agent keeps within range without tracking them: targets
+    /// it observes that now lie in a neighbour's region but outside that
+    /// neighbour's range (the hand-over escort of the simulator). They enter
+    /// the coverage constraint, not the cost.
+    pub escort: Vec<Vec2>,
     /// Target speed bound `W_max` the worst case (7.8) assumes.
     pub w_max: f64,
     /// Sensing range `R` of this agent.
@@ -69,6 +74,10 @@ impl LocalProblem {
         for (q, t) in self.targets.iter().enumerate() {
             finite(&format!("targets[{q}][0]"), t.x)?;
             finite(&format!("targets[{q}][1]"), t.y)?;
+        }
+        for (q, t) in self.escort.iter().enumerate() {
+            finite(&format!("escort[{q}][0]"), t.x)?;
+            finite(&format!("escort[{q}][1]"), t.y)?;
         }
         non_negative("w_max", self.w_max)?;
         positive("range", self.range)?;

@@ -52,6 +52,7 @@ use crate::problem::{LocalProblem, TrackError};
 use crate::pruning::{convex_hull_indices, never_binds};
 use std::time::Instant;
 use swarmtrack_core::cost::local_objective;
+use swarmtrack_core::coverage::extend_worst_case_targets;
 use swarmtrack_core::{AgentModel, AgentState, QuadrotorModel, Vec2, Vec3, worst_case_targets};
 use swarmtrack_solvers::{Cone, ConicBackend, ConicProblem, SolveStatus};
 
@@ -322,6 +323,7 @@ impl TrackingSolver for QuadrotorSocp {
         }
 
         worst_case_targets(&state.position, &problem.targets, problem.w_max, tp.dt, &mut self.worst);
+        extend_worst_case_targets(&state.position, &problem.escort, problem.w_max, tp.dt, &mut self.worst);
         self.select_constraints(&d);
 
         let mut iterations = 0;

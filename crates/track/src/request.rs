@@ -135,7 +135,7 @@ pub fn parse_request(json: &str) -> Result<SolveRequest, ConfigError> {
     let de = &mut serde_json::Deserializer::from_str(json);
     let req: SolveRequest = serde_path_to_error::deserialize(de).map_err(|e| {
         let path = e.path().to_string();
-        let path = if path == "." { String::new() } else { path };
+        let path = if path == "." || path == "?" { String::new() } else { path };
         ConfigError::new(if path.is_empty() { "request".to_string() } else { path }, e.into_inner().to_string())
     })?;
     req.problem()?;
@@ -159,6 +159,7 @@ impl SolveRequest {
                 velocity: Vec3::from(self.state.velocity),
             }),
             targets: self.targets.iter().map(|t| Vec2::new(t[0], t[1])).collect(),
+            escort: Vec::new(),
             w_max: self.w_max,
             range: self.range,
             home: None,

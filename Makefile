@@ -1,0 +1,56 @@
+# swarmtrack: the two commands are `make run` and `make test`.
+#
+# Every target first makes sure the system prerequisites are there (a C
+# compiler; CMake, OpenBLAS/LAPACK and gfortran's runtime for the solver
+# back-ends): missing Debian packages are installed with apt-get when this
+# user may, otherwise the exact command to run is printed.
+
+CARGO ?= cargo
+# Debian packages the build links against or invokes.
+APT_PACKAGES := gcc g++ make
+# Commands/libraries that prove each package is present.
+PREREQ_CHECK := command -v cc >/dev/null && command -v c++ >/dev/null
+
+.PHONY: all prereq build run test bench lint doc clean
+
+all: build
+
+prereq:
+	@if ! ( $(PREREQ_CHECK) ); then \
+	  echo "swarmtrack: installing missing system packages: $(APT_PACKAGES)"; \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends $(APT_PACKAGES) || \
+	      { apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends $(APT_PACKAGES); }; \
+	  elif command -v sudo >/dev/null && command -v apt-get >/dev/null; then \
+	    sudo DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends $(APT_PACKAGES); \
+	  else \
+	    echo "swarmtrack: cannot install packages here; run: sudo apt-get install -y $(APT_PACKAGES)"; exit 1; \
+	  fi; \
+	  ( $(PREREQ_CHECK) ) || { echo "swarmtrack: prerequisites still missing; run: sudo apt-get install -y $(APT_PACKAGES)"; exit 1; }; \
+	fi
+	@command -v $(CARGO) >/dev/null || { echo "swarmtrack: cargo not found; install Rust with rustup (https://rustup.rs)"; exit 1; }
+
+build: prereq
+	$(CARGO) build --release
+
+# The default scenario (Table 9.1, slow targets, quadrotors, synchronous):
+# writes out/table-9-1-slow-quadrotor-sync/{summary.json,trace.jsonl,cost.svg,paths.svg}
+run: prereq
+	$(CARGO) run --release --quiet -- run
+
+test: prereq
+	$(CARGO) fmt --all -- --check
+	$(CARGO) test --workspace
+
+bench: prereq
+	$(CARGO) bench --workspace
+
+lint: prereq
+	$(CARGO) clippy --workspace --all-targets -- -D warnings
+
+doc: prereq
+	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps
+
+clean:
+	$(CARGO) clean
+	rm -rf out

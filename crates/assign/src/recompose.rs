@@ -1,0 +1,300 @@
+//! Re-decomposition of a fragmented region into few convex pieces.
+//!
+//! Repeated splits by nearly parallel bisectors leave thin convex strips that
+//! cannot be merged pairwise into convex unions. This rebuilds the region
+//! from its outline: the pieces' vertices are identified within `eps`, edges
+//! are split at T-junctions, shared edges cancel, what remains is the
+//! outline (outer loops counter-clockwise, holes clockwise); each outline
+//! polygon is triangulated on its own vertices (geo's earcut) and the
+//! triangles are merged back greedily while their unions stay convex
+//! (Hertel-Mehlhorn). Only existing vertices are used, so the border with
+//! every neighbour is unchanged; the result is accepted only if its area
+//! matches the old one to rounding.
+
+use crate::region::{ring_is_convex, ring_signed_area, try_merge};
+use geo::{Coord, LineString, Polygon, TriangulateEarcut};
+use std::collections::HashMap;
+
+/// The convex pieces of the region whose pieces are `rings`, or `None` when
+/// the outline cannot be rebuilt reliably (then keep the old pieces).
+pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<Coord<f64>>>> {
+    // 1. identify vertices within eps
+    let mut pts: Vec<Coord<f64>> = Vec::new();
+    let mut order: Vec<usize> = Vec::new();
+    for r in rings {
+        pts.extend_from_slice(r);
+    }
+    order.extend(0..pts.len());
+    order.sort_unstable_by(|&a, &b| pts[a].x.total_cmp(&pts[b].x));
+    let mut canon: Vec<usize> = (0..pts.len()).collect();
+    for (k, &a) in order.iter().enumerate() {
+        if canon[a] != a {
+            continue;
+        }
+        for &b in order[k + 1..].iter() {
+            if pts[b].x - pts[a].x > eps {
+                break;
+            }
+            if canon[b] == b && (pts[b].y - pts[a].y).abs() <= eps {
+                canon[b] = a;
+            }
+        }
+    }
+    let mut idx_rings: Vec<Vec<usize>> = Vec::with_capacity(rings.len());
+    let mut offset = 0;
+    for r in rings {
+        let mut ir: Vec<usize> = (offset..offset + r.len()).map(|i| canon[i]).collect();
+        ir.dedup();
+        while ir.len() > 1 && ir.first() == ir.last() {
+            ir.pop();
+        }
+        offset += r.len();
+        if ir.len() >= 3 {
+            idx_rings.push(ir);
+        }
+    }
+    let vertices: Vec<usize> = {
+        let mut v: Vec<usize> = idx_rings.iter().flatten().copied().collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    };
+
+    // 2. split edges at T-junctions, 3. cancel shared edges
+    let mut count: HashMap<(usize, usize), i32> = HashMap::new();
+    let mut on: Vec<(f64, usize)> = Vec::new();
+    for ir in &idx_rings {
+        let n = ir.len();
+        for i in 0..n {
+            let (a, b) = (ir[i], ir[(i + 1) % n]);
+            let (pa, pb) = (pts[a], pts[b]);
+            let (dx, dy) = (pb.x - pa.x, pb.y - pa.y);
+            let l2 = dx * dx + dy * dy;
+            let len = l2.sqrt();
+            on.clear();
+            if len > 2.0 * eps {
+                for &c in &vertices {
+                    if c == a || c == b {
+                        continue;
+                    }
+                    let p = pts[c];
+                    let t = ((p.x - pa.x) * dx + (p.y - pa.y) * dy) / l2;
+                    if t * len <= eps || (1.0 - t) * len <= eps {
+                        continue;
+                    }
+                    let dist = ((p.x - pa.x) * dy - (p.y - pa.y) * dx).abs() / len;
+                    if dist <= eps {
+                        on.push((t, c));
+                    }
+                }
+                on.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+            }
+            let mut prev = a;
+            for &(_, c) in on.iter().chain(std::iter::once(&(1.0, b))) {
+                if c != prev {
+                    // an edge and its reverse cancel
+                    let rev = (c, prev);
+                    match count.get_mut(&rev) {
+                        Some(k) if *k > 0 => *k -= 1,
+                        _ => *count.entry((prev, c)).or_insert(0) += 1,
+                    }
+                }
+                prev = c;
+            }
+        }
+    }
+    let mut out_edges: HashMap<usize, Vec<usize>> = HashMap::new();
+    let mut n_edges = 0;
+    for (&(u, w), &k) in &count {
+        for _ in 0..k {
+            out_edges.entry(u).or_default().push(w);
+            n_edges += 1;
+        }
+    }
+    if n_edges < 3 {
+        return None;
+    }
+
+    // 4. chain the boundary into loops, leaving each vertex by the most
+    // clockwise turn so pinched lobes close separately
+    let mut loops: Vec<Vec<usize>> = Vec::new();
+    let mut used = 0;
+    let starts: Vec<usize> = {
+        let mut s: Vec<usize> = out_edges.keys().copied().collect();
+        s.sort_unstable();
+        s
+    };
+    for &s in &starts {
+        while out_edges.get(&s).is_some_and(|v| !v.is_empty()) {
+            let mut lp = vec![s];
+            let mut prev = s;
+            let mut cur = out_edges.get_mut(&s)?.pop()?;
+            used += 1;
+            let mut guard = 0;
+            while cur != s {
+                lp.push(cur);
+                guard += 1;
+                if guard > n_edges {
+                    return None;
+                }
+                let outs = out_edges.get_mut(&cur)?;
+                if outs.is_empty() {
+                    return None;
+                }
+                let (ip, ic) = (pts[prev], pts[cur]);
+                let (inx, iny) = (ic.x - ip.x, ic.y - ip.y);
+                // turn angle in (-pi, pi]: most negative = most clockwise
+                let pick = (0..outs.len())
+                    .min_by(|&x, &y| {
+                        let ang = |w: usize| {
+                            let pw = pts[w];
+                            let (ox, oy) = (pw.x - ic.x, pw.y - ic.y);
+                            (inx * oy - iny * ox).atan2(inx * ox + iny * oy)
+                        };
+                        ang(outs[x]).total_cmp(&ang(outs[y]))
+                    })
+                    .expect("non-empty");
+                let next = outs.swap_remove(pick);
+                used += 1;
+                prev = cur;
+                cur = next;
+            }
+            loops.push(lp);
+        }
+    }
+    if used != n_edges {
+        return None;
+    }
+
+    // 5. outer loops and holes
+    let coords = |lp: &[usize]| -> Vec<Coord<f64>> { lp.iter().map(|&i| pts[i]).collect() };
+    let mut outers: Vec<(Vec<Coord<f64>>, Vec<LineString<f64>>)> = Vec::new();
+    let mut holes: Vec<Vec<Coord<f64>>> = Vec::new();
+    for lp in &loops {
+        let c = coords(lp);
+        let a = ring_signed_area(&c);
+        if a > 0.0 {
+            outers.push((c, Vec::new()));
+        } else if a < 0.0 {
+            holes.push(c);
+        }
+    }
+    for h in holes {
+        let p = h[0];
+        let owner = outers.iter_mut().find(|(o, _)| winding_contains(o, &p))?;
+        owner.1.push(LineString(h));
+    }
+
+    // 6. triangulate and merge
+    let mut pieces: Vec<Vec<Coord<f64>>> = Vec::new();
+    for (outer, interiors) in outers {
+        let poly = Polygon::new(LineString(outer), interiors);
+        for t in poly.earcut_triangles_iter() {
+            let mut tri = vec![t.v1(), t.v2(), t.v3()];
+            let a = ring_signed_area(&tri);
+            if a < 0.0 {
+                tri.reverse();
+            }
+            if a.abs() > 0.0 {
+                pieces.push(tri);
+            }
+        }
+    }
+    let before: f64 = rings.iter().map(|r| ring_signed_area(r)).sum();
+    let after: f64 = pieces.iter().map(|r| ring_signed_area(r)).sum();
+    if (before - after).abs() > 1e-9 * before.abs().max(eps) {
+        return None;
+    }
+    loop {
+        let mut merged = false;
+        'scan: for i in 0..pieces.len() {
+            for j in (i + 1)..pieces.len() {
+                if let Some(m) = try_merge(&pieces[i], &pieces[j], eps) {
+                    pieces[i] = m;
+                    pieces.swap_remove(j);
+                    merged = true;
+                    break 'scan;
+                }
+            }
+        }
+        if !merged {
+            break;
+        }
+    }
+    pieces.iter().all(|p| ring_is_convex(p, 1e-9)).then_some(pieces)
+}
+
+/// Winding-number point-in-polygon for a closed ring (no repeat).
+fn winding_contains(r: &[Coord<f64>], p: &Coord<f64>) -> bool {
+    let n = r.len();
+    let mut w = 0i32;
+    for i in 0..n {
+        let (a, b) = (r[i], r[(i + 1) % n]);
+        let c = (b.x - a.x) * (p.y - a.y) - (p.x - a.x) * (b.y - a.y);
+        if a.y <= p.y {
+            if b.y > p.y && c > 0.0 {
+                w += 1;
+            }
+        } else if b.y <= p.y && c < 0.0 {
+            w -= 1;
+        }
+    }
+    w != 0
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::region::{HalfPlane, Region};
+    use geo::Coord;
+    use swarmtrack_core::Vec2;
+
+    fn c(x: f64, y: f64) -> Coord<f64> {
+        Coord { x, y }
+    }
+
+    #[test]
+    fn a_sliced_l_shape_recomposes_into_two_pieces() {
+        let mut r = Region::from_convex_pieces([
+            vec![c(0.0, 0.0), c(2.0, 0.0), c(2.0, 1.0), c(0.0, 1.0)],
+            vec![c(0.0, 1.0), c(1.0, 1.0), c(1.0, 2.0), c(0.0, 2.0)],
+        ]);
+        // slice into thin strips by slanted lines, as repeated bisector cuts do
+        for k in 1..20 {
+            let h = HalfPlane::new(Vec2::new(1.0, 0.01 * k as f64), 0.1 * k as f64).unwrap();
+            let (a, b) = r.split(&h, 1e-12);
+            r = a.union_disjoint(&b);
+        }
+        assert!(r.piece_count() > 30, "{}", r.piece_count());
+        let area = r.area();
+        r.merge_pieces(1e-12);
+        assert!(r.piece_count() <= 3, "{} pieces left", r.piece_count());
+        assert!((r.area() - area).abs() < 1e-12);
+        assert!(r.pieces_are_convex(1e-9));
+        for p in [Vec2::new(0.5, 1.5), Vec2::new(1.5, 0.5), Vec2::new(0.2, 0.2)] {
+            assert!(r.contains(&p, 0.0));
+        }
+        assert!(!r.contains(&Vec2::new(1.5, 1.5), 1e-12));
+    }
+
+    #[test]
+    fn a_region_with_a_hole_keeps_it() {
+        // a square ring: outer 0..3, hole 1..2, as four convex pieces
+        let mut r = Region::from_convex_pieces([
+            vec![c(0.0, 0.0), c(3.0, 0.0), c(2.0, 1.0), c(1.0, 1.0)],
+            vec![c(3.0, 0.0), c(3.0, 3.0), c(2.0, 2.0), c(2.0, 1.0)],
+            vec![c(3.0, 3.0), c(0.0, 3.0), c(1.0, 2.0), c(2.0, 2.0)],
+            vec![c(0.0, 3.0), c(0.0, 0.0), c(1.0, 1.0), c(1.0, 2.0)],
+        ]);
+        for k in 1..8 {
+            let h = HalfPlane::new(Vec2::new(0.3, 1.0), 0.37 * k as f64).unwrap();
+            let (a, b) = r.split(&h, 1e-12);
+            r = a.union_disjoint(&b);
+        }
+        let area = r.area();
+        r.merge_pieces(1e-12);
+        assert!((r.area() - area).abs() < 1e-12 && (area - 8.0).abs() < 1e-12);
+        assert!(r.pieces_are_convex(1e-9));
+        assert!(!r.contains(&Vec2::new(1.5, 1.5), 1e-12), "the hole stays empty");
+        assert!(r.contains(&Vec2::new(0.5, 1.5), 0.0));
+    }
+}

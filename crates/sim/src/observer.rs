@@ -1,0 +1,190 @@
+//! Observers of a run: the simulator owns the loop and hands every step
+//! record to its observers. Every method does nothing by default.
+
+use crate::record::{StepRecord, Summary, mean, median};
+use crate::simulation::Simulation;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::fs::File;
+use std::io::{BufWriter, IsTerminal, Write};
+use std::path::Path;
+
+/// Sees a run step by step.
+pub trait Observer {
+    /// Before the first step.
+    fn on_start(&mut self, _sim: &Simulation) {}
+    /// After each step.
+    fn on_step(&mut self, _sim: &Simulation, _record: &StepRecord) {}
+    /// After the last step.
+    fn on_finish(&mut self, _summary: &Summary) {}
+}
+
+/// Runs `sim` to its last step, feeding `observers`, and returns the
+/// summary.
+pub fn run(sim: &mut Simulation, observers: &mut [&mut dyn Observer]) -> Summary {
+    let start = std::time::Instant::now();
+    let mut acc = SummaryAccumulator::default();
+    for o in observers.iter_mut() {
+        o.on_start(sim);
+    }
+    while !sim.finished() {
+        let record = sim.step();
+        acc.add(&record);
+        for o in observers.iter_mut() {
+            o.on_step(sim, &record);
+        }
+    }
+    let mut summary = acc.finish();
+    summary.scenario = sim.scenario.name.clone();
+    summary.seed = sim.scenario.seed;
+    summary.agents = sim.agents.len();
+    summary.targets = sim.targets.len();
+    summary.algorithm = sim.scenario.algorithm.to_string();
+    summary.formulation = sim.scenario.solver.formulation.to_string();
+    summary.backend = sim.scenario.solver.backend.to_string();
+    summary.wall_time_s = start.elapsed().as_secs_f64();
+    for o in observers.iter_mut() {
+        o.on_finish(&summary);
+    }
+    summary
+}
+
+/// Folds step records into a [`Summary`] without keeping them.
+#[derive(Debug, Default, Clone)]
+pub struct SummaryAccumulator {
+    costs: Vec<f64>,
+    tp_times: Vec<f64>,
+    step_times: Vec<f64>,
+    first_energy: Option<f64>,
+    last_energy: f64,
+    summary: Summary,
+}
+
+impl SummaryAccumulator {
+    /// Adds one step.
+    pub fn add(&mut self, r: &StepRecord) {
+        self.costs.push(r.cost);
+        self.tp_times.push(r.tp_solve_time_s);
+        self.step_times.push(r.step_time_s);
+        self.first_energy.get_or_insert(r.energy);
+        self.last_energy = r.energy;
+        let s = &mut self.summary;
+        s.coverage_violations_total += r.coverage_violations;
+        s.softened_total += r.softened;
+        s.failed_total += r.failed;
+        s.messages_total += r.messages;
+        s.bytes_total += r.bytes;
+        s.exchanges_total += r.exchanges;
+    }
+
+    /// The summary of the steps added so far (names and wall time unset).
+    pub fn finish(&self) -> Summary {
+        Summary {
+            steps: self.costs.len(),
+            mean_cost: mean(&self.costs),
+            stationary_cost: mean(&self.costs[self.costs.len() / 2..]),
+            final_cost: self.costs.last().copied().unwrap_or(f64::NAN),
+            initial_energy: self.first_energy.unwrap_or(f64::NAN),
+            final_energy: self.last_energy,
+            tp_solve_time_median_s: median(&self.tp_times),
+            step_time_median_s: median(&self.step_times),
+            ..self.summary.clone()
+        }
+    }
+}
+
+impl Summary {
+    /// Folds a run's step records.
+    pub fn from_records(records: &[StepRecord]) -> Summary {
+        let mut acc = SummaryAccumulator::default();
+        records.iter().for_each(|r| acc.add(r));
+        acc.finish()
+    }
+}
+
+/// Writes one JSON object per step to `trace.jsonl`.
+pub struct TraceWriter {
+    out: BufWriter<File>,
+    error: Option<std::io::Error>,
+}
+
+impl TraceWriter {
+    /// Creates (truncates) the file.
+    ///
+    /// # Errors
+    /// The I/O error of creating it.
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        Ok(Self { out: BufWriter::new(File::create(path)?), error: None })
+    }
+
+    /// Flushes and reports the first write error, if any.
+    ///
+    /// # Errors
+    /// The first I/O error met while writing.
+    pub fn close(mut self) -> std::io::Result<()> {
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        self.out.flush()
+    }
+}
+
+impl Observer for TraceWriter {
+    fn on_step(&mut self, _sim: &Simulation, record: &StepRecord) {
+        if self.error.is_some() {
+            return;
+        }
+        let r = serde_json::to_writer(&mut self.out, record)
+            .map_err(std::io::Error::other)
+            .and_then(|_| self.out.write_all(b"\n"));
+        if let Err(e) = r {
+            self.error = Some(e);
+        }
+    }
+}
+
+/// Keeps every record in memory (for plots and tests).
+#[derive(Debug, Default, Clone)]
+pub struct RecordCollector {
+    /// The records so far.
+    pub records: Vec<StepRecord>,
+}
+
+impl Observer for RecordCollector {
+    fn on_step(&mut self, _sim: &Simulation, record: &StepRecord) {
+        self.records.push(record.clone());
+    }
+}
+
+/// A progress bar on standard error, drawn only on a terminal.
+pub struct Progress {
+    bar: ProgressBar,
+}
+
+impl Progress {
+    /// A bar for `steps` steps labelled `label`; hidden when standard error
+    /// is not a terminal.
+    pub fn new(label: &str, steps: u64) -> Self {
+        let bar = if std::io::stderr().is_terminal() { ProgressBar::new(steps) } else { ProgressBar::hidden() };
+        if let Ok(style) = ProgressStyle::with_template("{prefix:>28} [{bar:30}] {pos}/{len} {elapsed} {msg}") {
+            bar.set_style(style.progress_chars("=> "));
+        }
+        bar.set_prefix(label.to_string());
+        Self { bar }
+    }
+
+    /// The underlying bar.
+    pub fn bar(&self) -> &ProgressBar {
+        &self.bar
+    }
+}
+
+impl Observer for Progress {
+    fn on_step(&mut self, _sim: &Simulation, record: &StepRecord) {
+        self.bar.inc(1);
+        self.bar.set_message(format!("cost {:.4e}", record.cost));
+    }
+
+    fn on_finish(&mut self, _summary: &Summary) {
+        self.bar.finish_and_clear();
+    }
+}

@@ -1,0 +1,127 @@
+//! `swarmtrack run`: one scenario to a directory of results.
+
+use crate::observer::{Observer, Progress, TraceWriter, run};
+use crate::plot::{PartitionFigure, Series, line_chart, partition_figure};
+use crate::record::{StepRecord, Summary};
+use crate::scenario::Scenario;
+use crate::simulation::Simulation;
+use std::path::{Path, PathBuf};
+use swarmtrack_core::error::ConfigError;
+
+/// Why a run could not finish.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The scenario is invalid.
+    #[error("{0}")]
+    Config(#[from] ConfigError),
+    /// Writing results failed.
+    #[error("{path}: {message}")]
+    Io {
+        /// File or directory.
+        path: String,
+        /// The I/O error.
+        message: String,
+    },
+    /// Drawing a figure failed.
+    #[error("{0}")]
+    Plot(#[from] crate::plot::PlotError),
+}
+
+fn io(path: &Path, e: impl std::fmt::Display) -> RunError {
+    RunError::Io { path: path.display().to_string(), message: e.to_string() }
+}
+
+/// Files a run writes.
+#[derive(Debug, Clone)]
+pub struct RunFiles {
+    /// `summary.json`.
+    pub summary: PathBuf,
+    /// `trace.jsonl`.
+    pub trace: PathBuf,
+    /// `cost.svg`: cost against k.
+    pub cost_plot: PathBuf,
+    /// `paths.svg`: agent paths over the final partition.
+    pub paths_plot: PathBuf,
+}
+
+impl RunFiles {
+    /// The files under `dir`.
+    pub fn in_dir(dir: &Path) -> Self {
+        Self {
+            summary: dir.join("summary.json"),
+            trace: dir.join("trace.jsonl"),
+            cost_plot: dir.join("cost.svg"),
+            paths_plot: dir.join("paths.svg"),
+        }
+    }
+}
+
+/// Keeps what the two figures need.
+#[derive(Default)]
+struct FigureData {
+    cost: Vec<(f64, f64)>,
+    paths: Vec<Vec<[f64; 3]>>,
+    last: Option<StepRecord>,
+}
+
+impl Observer for FigureData {
+    fn on_step(&mut self, _sim: &Simulation, r: &StepRecord) {
+        self.cost.push((r.k as f64, r.cost));
+        if self.paths.len() < r.agents.len() {
+            self.paths.resize(r.agents.len(), Vec::new());
+        }
+        for (p, a) in self.paths.iter_mut().zip(&r.agents) {
+            p.push(*a);
+        }
+        self.last = Some(StepRecord { agents: Vec::new(), ..r.clone() });
+    }
+}
+
+/// Runs `scenario` and writes `summary.json`, `trace.jsonl`, `cost.svg` and
+/// `paths.svg` into `dir` (created if needed). A progress bar is drawn on
+/// standard error when it is a terminal.
+///
+/// # Errors
+/// [`RunError`] for an invalid scenario or a file that cannot be written.
+pub fn run_to_dir(scenario: &Scenario, dir: &Path) -> Result<(Summary, RunFiles), RunError> {
+    let mut sim = Simulation::new(scenario)?;
+    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+    let files = RunFiles::in_dir(dir);
+    let mut trace = TraceWriter::create(&files.trace).map_err(|e| io(&files.trace, e))?;
+    let mut progress = Progress::new(&scenario.name, scenario.steps as u64);
+    let mut figures = FigureData::default();
+    let summary = run(&mut sim, &mut [&mut trace, &mut progress, &mut figures]);
+    trace.close().map_err(|e| io(&files.trace, e))?;
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| io(&files.summary, e))?;
+    std::fs::write(&files.summary, json + "\n").map_err(|e| io(&files.summary, e))?;
+
+    line_chart(
+        &files.cost_plot,
+        &format!("{}: cost J-bar (2.8) against k", scenario.name),
+        "time step k",
+        "cost J-bar (m^2)",
+        &[Series { label: scenario.algorithm.as_str(), points: &figures.cost }],
+        false,
+    )?;
+    // the partition after the last step's assignment, and every path up to
+    // the final state (the last record holds the state before the last
+    // inputs; add where the agents ended)
+    let mut paths = figures.paths;
+    for (p, a) in paths.iter_mut().zip(&sim.agents) {
+        let x = a.state.position();
+        p.push([x.x, x.y, x.z]);
+    }
+    let last = figures.last.unwrap_or_default();
+    partition_figure(
+        &files.paths_plot,
+        &PartitionFigure {
+            title: &format!("{}: agent paths over the final partition (k = {})", scenario.name, last.k),
+            area: scenario.area,
+            regions: &last.regions,
+            paths: &paths,
+            targets: &last.targets,
+            assignment: Some(&last.assignment),
+        },
+    )?;
+    Ok((summary, files))
+}

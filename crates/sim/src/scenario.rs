@@ -1,0 +1,377 @@
+//! Scenarios: a TOML file describing one closed-loop run. Every field is
+//! optional over the defaults (Table 9.1, slow targets, quadrotors,
+//! synchronous assignment); unknown fields are refused.
+//!
+//! ```toml
+//! name = "table-9-1-slow-quadrotor-sync"
+//! seed = 1
+//! steps = 60
+//! algorithm = "sync"            # lloyd | sync
+//!
+//! [area]                        # Q, metres
+//! e_min = 0.0
+//! e_max = 100.0
+//! n_min = 0.0
+//! n_max = 100.0
+//!
+//! [tracking]                    # horizon N, dt, rho, phi
+//! horizon = 3
+//! dt = 1.0
+//! rho = 0.01
+//! phi = 0.01
+//!
+//! [quadrotor]                   # (2.10)
+//! h_min = 10.0
+//! v_max = 2.0
+//! f_max = 2.0
+//!
+//! [sensing]                     # (2.15)
+//! range = 40.0
+//! noise = 0.0
+//!
+//! [agents]
+//! count = 10
+//! # positions = [[10.0, 20.0, 15.0], ...]   # explicit start, else random
+//! # altitude = [10.0, 30.0]                 # random start altitudes
+//!
+//! [targets]
+//! count = 100
+//! motion = "random_walk"        # static | random_walk
+//! w_max = 1.0
+//! # positions = [[50.0, 50.0], ...]
+//!
+//! [solver]
+//! formulation = "socp"
+//! backend = "clarabel"
+//! prune = true
+//! ```
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use swarmtrack_assign::AssignmentKind;
+use swarmtrack_core::error::{ConfigError, finite, positive};
+use swarmtrack_core::{Area, QuadrotorParams, SensingParams, TargetMotion, TargetParams, TrackingParams};
+use swarmtrack_track::TrackerSettings;
+
+/// Which agent must cover each target at the start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum StartCoverage {
+    /// The agent whose initial region holds the target (its closest agent on
+    /// the ground): the one whose tracking problem will constrain it.
+    #[default]
+    Owner,
+    /// Any agent (the thesis's footnote in 2.1.4, literally).
+    Any,
+}
+
+/// The agents of a scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AgentsSpec {
+    /// Number of agents `n` (taken from `positions` when absent there).
+    pub count: Option<usize>,
+    /// Explicit start positions `[E, N, h]`; otherwise random in `Q`.
+    pub positions: Option<Vec<[f64; 3]>>,
+    /// Range `[lo, hi]` of random start altitudes; default
+    /// `[h_min, 3 h_min]`.
+    pub altitude: Option<[f64; 2]>,
+    /// Draws of the random start before giving up on covering every target.
+    pub placement_attempts: usize,
+    /// A random start is redrawn until every target is within
+    /// `R - W_max dt` of this agent: the start velocity is zero, so
+    /// `x_1 = x_0` is fixed and a target at the edge of the range could
+    /// leave it before any plan can act; the margin keeps it covered at
+    /// `k = 0` and `k = 1`.
+    pub start_coverage: StartCoverage,
+}
+
+impl Default for AgentsSpec {
+    fn default() -> Self {
+        Self {
+            count: None,
+            positions: None,
+            altitude: None,
+            placement_attempts: 100_000,
+            start_coverage: StartCoverage::Owner,
+        }
+    }
+}
+
+impl AgentsSpec {
+    /// Number of agents.
+    pub fn count(&self) -> usize {
+        self.count.or_else(|| self.positions.as_ref().map(Vec::len)).unwrap_or(10)
+    }
+}
+
+/// The targets of a scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TargetsSpec {
+    /// Number of targets `m` (taken from `positions` when absent there).
+    pub count: Option<usize>,
+    /// Explicit start positions `[E, N]`; otherwise uniform in `Q`.
+    pub positions: Option<Vec<[f64; 2]>>,
+    /// Static or random walk.
+    pub motion: TargetMotion,
+    /// Speed bound `W_max` (m/s).
+    pub w_max: f64,
+    /// Per-axis standard deviation of the random-walk velocity (default
+    /// `W_max / 2`).
+    pub velocity_std: Option<f64>,
+}
+
+impl Default for TargetsSpec {
+    fn default() -> Self {
+        let p = TargetParams::default();
+        Self { count: None, positions: None, motion: p.motion, w_max: p.w_max, velocity_std: p.velocity_std }
+    }
+}
+
+impl TargetsSpec {
+    /// The motion parameters.
+    pub fn params(&self) -> TargetParams {
+        TargetParams { motion: self.motion, w_max: self.w_max, velocity_std: self.velocity_std }
+    }
+
+    /// Number of targets.
+    pub fn count(&self) -> usize {
+        self.count.or_else(|| self.positions.as_ref().map(Vec::len)).unwrap_or(100)
+    }
+}
+
+/// A closed-loop run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// Name used in reports.
+    pub name: String,
+    /// Free text.
+    pub description: String,
+    /// The one seed every random draw comes from.
+    pub seed: u64,
+    /// Number of closed-loop steps.
+    pub steps: usize,
+    /// Assignment algorithm.
+    pub algorithm: AssignmentKind,
+    /// The ground rectangle `Q`.
+    pub area: Area,
+    /// Horizon and weights.
+    pub tracking: TrackingParams,
+    /// Quadrotor limits.
+    pub quadrotor: QuadrotorParams,
+    /// Sensing range and noise.
+    pub sensing: SensingParams,
+    /// Agents.
+    pub agents: AgentsSpec,
+    /// Targets.
+    pub targets: TargetsSpec,
+    /// How each agent solves its tracking problem.
+    pub solver: TrackerSettings,
+    /// Hand-over escort: an agent keeps a target it covered at the last step
+    /// in its coverage constraint (not its cost) while the target lies in a
+    /// neighbour's region beyond that neighbour's reach
+    /// (`R_j - (W_max + v_max) dt`). The thesis has no such rule (its regions
+    /// only move targets between agents that see them); without it a target
+    /// handed to an agent that cannot see it yet is covered by nobody.
+    pub escort: bool,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Self {
+            name: "default".into(),
+            description: String::new(),
+            seed: 1,
+            steps: 60,
+            algorithm: AssignmentKind::Sync,
+            area: Area::default(),
+            tracking: TrackingParams::default(),
+            quadrotor: QuadrotorParams::default(),
+            sensing: SensingParams::default(),
+            agents: AgentsSpec::default(),
+            targets: TargetsSpec::default(),
+            solver: TrackerSettings::default(),
+            escort: true,
+        }
+    }
+}
+
+/// Largest fleet and target set accepted (a typo guard, not a limit of the
+/// method).
+pub const MAX_AGENTS: usize = 100_000;
+/// See [`MAX_AGENTS`].
+pub const MAX_TARGETS: usize = 10_000_000;
+/// See [`MAX_AGENTS`].
+pub const MAX_STEPS: usize = 10_000_000;
+
+impl Scenario {
+    /// Parses TOML text.
+    ///
+    /// # Errors
+    /// A [`ConfigError`] naming the offending field (unknown field, wrong
+    /// type, invalid value).
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        let de = toml::Deserializer::parse(text).map_err(|e| ConfigError::new("scenario", one_line(&e.to_string())))?;
+        let scenario: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            let field = if path.is_empty() || path == "." || path == "?" { "scenario".to_string() } else { path };
+            ConfigError::new(field, one_line(&e.into_inner().to_string()))
+        })?;
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
+    /// Reads and parses a TOML file; the name defaults to the file stem.
+    ///
+    /// # Errors
+    /// A [`ConfigError`] for an unreadable file or an invalid scenario.
+    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::new("scenario", format!("cannot read {}: {e}", path.display())))?;
+        let mut s = Self::from_toml(&text)?;
+        if (s.name == "default" || s.name.is_empty())
+            && let Some(stem) = path.file_stem()
+        {
+            s.name = stem.to_string_lossy().into_owned();
+        }
+        Ok(s)
+    }
+
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// A [`ConfigError`] naming the offending field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.steps == 0 || self.steps > MAX_STEPS {
+            return Err(ConfigError::new("steps", format!("must be in 1..={MAX_STEPS}, got {}", self.steps)));
+        }
+        self.area.validate().map_err(|e| e.within("area"))?;
+        self.tracking.validate().map_err(|e| e.within("tracking"))?;
+        self.quadrotor.validate().map_err(|e| e.within("quadrotor"))?;
+        self.sensing.validate().map_err(|e| e.within("sensing"))?;
+        self.solver.validate().map_err(|e| e.within("solver"))?;
+        self.targets.params().validate().map_err(|e| e.within("targets"))?;
+
+        let n = self.agents.count();
+        if n == 0 || n > MAX_AGENTS {
+            return Err(ConfigError::new("agents.count", format!("must be in 1..={MAX_AGENTS}, got {n}")));
+        }
+        if let Some(pos) = &self.agents.positions {
+            if pos.len() != n {
+                return Err(ConfigError::new(
+                    "agents.positions",
+                    format!("has {} positions but agents.count is {n}", pos.len()),
+                ));
+            }
+            for (i, p) in pos.iter().enumerate() {
+                for (a, v) in p.iter().enumerate() {
+                    finite(&format!("agents.positions[{i}][{a}]"), *v)?;
+                }
+                if !self.area.contains(&swarmtrack_core::Vec2::new(p[0], p[1])) {
+                    return Err(ConfigError::new(format!("agents.positions[{i}]"), "lies outside the area Q"));
+                }
+                if p[2] < self.quadrotor.h_min {
+                    return Err(ConfigError::new(
+                        format!("agents.positions[{i}][2]"),
+                        format!("altitude {} is below quadrotor.h_min = {}", p[2], self.quadrotor.h_min),
+                    ));
+                }
+            }
+        }
+        if let Some([lo, hi]) = self.agents.altitude {
+            finite("agents.altitude[0]", lo)?;
+            finite("agents.altitude[1]", hi)?;
+            if lo < self.quadrotor.h_min || hi < lo {
+                return Err(ConfigError::new(
+                    "agents.altitude",
+                    format!("must satisfy h_min = {} <= lo <= hi, got [{lo}, {hi}]", self.quadrotor.h_min),
+                ));
+            }
+        }
+        if self.agents.placement_attempts == 0 {
+            return Err(ConfigError::new("agents.placement_attempts", "must be at least 1"));
+        }
+
+        let m = self.targets.count();
+        if m > MAX_TARGETS {
+            return Err(ConfigError::new("targets.count", format!("must be at most {MAX_TARGETS}, got {m}")));
+        }
+        if let Some(pos) = &self.targets.positions {
+            if pos.len() != m {
+                return Err(ConfigError::new(
+                    "targets.positions",
+                    format!("has {} positions but targets.count is {m}", pos.len()),
+                ));
+            }
+            for (q, p) in pos.iter().enumerate() {
+                finite(&format!("targets.positions[{q}][0]"), p[0])?;
+                finite(&format!("targets.positions[{q}][1]"), p[1])?;
+                if !self.area.contains(&swarmtrack_core::Vec2::new(p[0], p[1])) {
+                    return Err(ConfigError::new(
+                        format!("targets.positions[{q}]"),
+                        format!("[{}, {}] lies outside the area Q", p[0], p[1]),
+                    ));
+                }
+            }
+        }
+        positive("sensing.range", self.sensing.range)?;
+        Ok(())
+    }
+
+    /// The altitude band of random starts.
+    pub fn start_altitudes(&self) -> [f64; 2] {
+        self.agents.altitude.unwrap_or([self.quadrotor.h_min, 3.0 * self.quadrotor.h_min.max(1.0 / 3.0)])
+    }
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_scenario_is_table_9_1() {
+        let s = Scenario::from_toml("").unwrap();
+        assert_eq!(s.agents.count(), 10);
+        assert_eq!(s.targets.count(), 100);
+        assert_eq!(s.sensing.range, 40.0);
+        assert_eq!(s.steps, 60);
+    }
+
+    #[test]
+    fn bad_scenarios_name_the_field() {
+        let cases = [
+            ("bogus = 1", "bogus"),
+            ("[agents]\ncount = 0", "agents.count"),
+            ("[sensing]\nrange = 0.0", "sensing.range"),
+            ("[sensing]\nrange = -3.0", "sensing.range"),
+            ("[tracking]\nhorizon = 1", "tracking.horizon"),
+            ("[targets]\npositions = [[10.0, 10.0], [150.0, 3.0]]", "targets.positions[1]"),
+            ("[quadrotor]\nv_max = nan", "quadrotor.v_max"),
+            ("[quadrotor]\nh_min = inf", "quadrotor.h_min"),
+            ("[targets]\nw_max = -1.0", "targets.w_max"),
+            ("algorithm = \"magic\"", "algorithm"),
+            ("[agents]\npositions = [[1.0, 2.0]]", "agents.positions[0]"),
+            ("[solver]\nbackend = \"cplex\"", "solver.backend"),
+            ("[area]\ne_max = -5.0", "area.e_max"),
+            ("steps = 0", "steps"),
+            ("[agents]\nvelocity = 3", "agents.velocity"),
+        ];
+        for (text, field) in cases {
+            let err = Scenario::from_toml(text).unwrap_err();
+            assert_eq!(err.field, field, "{text:?}: {err}");
+        }
+    }
+
+    #[test]
+    fn unreadable_file_is_an_error() {
+        let err = Scenario::from_file(Path::new("/nonexistent/x.toml")).unwrap_err();
+        assert_eq!(err.field, "scenario");
+        assert!(err.message.contains("cannot read"));
+    }
+}

@@ -1,0 +1,344 @@
+//! The closed loop of Algorithms 4 and 5 (DESIGN.md, "Data flow").
+//!
+//! One step `k`:
+//! 1. sensing (2.15): each agent observes the targets within its range;
+//! 2. assignment: the regions are updated from the agents' centroids (6.13)
+//!    by the scenario's algorithm;
+//! 3. tracking: each agent solves its own problem for the targets it
+//!    observes inside its region (the region's centroid steers an agent with
+//!    none);
+//! 4. metrics and the trace record of step `k`;
+//! 5. each agent applies the first input of its plan; targets move.
+
+use crate::record::StepRecord;
+use crate::scenario::{Scenario, StartCoverage};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use std::time::Instant;
+use swarmtrack_assign::{AssignContext, AssignmentAlgorithm, ExchangeStats, Partition};
+use swarmtrack_core::cost::{PlannedPath, horizon_cost, single_step_cost};
+use swarmtrack_core::coverage::covered_mask;
+use swarmtrack_core::error::ConfigError;
+use swarmtrack_core::{
+    AgentModel, AgentState, Observation, QuadrotorState, RngStream, TargetSet, Vec2, Vec3, sense, stream_rng,
+};
+use swarmtrack_track::{LocalProblem, Plan, PlanStatus, TrackingSolver, make_tracker};
+
+/// One agent in the simulator: its state, its tracking workspace and what
+/// it saw and planned this step.
+pub struct AgentRuntime {
+    /// Current state.
+    pub state: AgentState,
+    /// Vehicle model.
+    pub model: AgentModel,
+    /// Sensing range `R^i`.
+    pub range: f64,
+    /// Power weight of its region (0: Voronoi).
+    pub weight: f64,
+    /// The last plan.
+    pub plan: Plan,
+    tracker: Box<dyn TrackingSolver>,
+    problem: LocalProblem,
+    observations: Vec<Observation>,
+    /// Identities of the targets this agent constrained last step (tracked
+    /// or escorted), sorted.
+    covered_ids: Vec<usize>,
+}
+
+/// A closed-loop simulation of one scenario.
+pub struct Simulation {
+    /// The scenario being run.
+    pub scenario: Scenario,
+    /// Index of the next step.
+    pub k: usize,
+    /// The agents.
+    pub agents: Vec<AgentRuntime>,
+    /// The true targets.
+    pub targets: TargetSet,
+    /// The current partition of `Q`.
+    pub partition: Partition,
+    assignment: Box<dyn AssignmentAlgorithm>,
+    rng_motion: ChaCha8Rng,
+    rng_sensing: ChaCha8Rng,
+    rng_assign: ChaCha8Rng,
+    observed: Vec<Vec<Vec2>>,
+    weights: Vec<f64>,
+}
+
+impl Simulation {
+    /// Sets up the world of `scenario`: targets, agents (explicit, or drawn
+    /// at random in `Q` at altitudes in the start band, redrawn from the
+    /// same stream until every target is within range of some agent), the
+    /// initial Voronoi partition of the agents' ground positions (Remark 6)
+    /// and one tracker per agent.
+    ///
+    /// # Errors
+    /// A [`ConfigError`] for an invalid scenario or when no random start
+    /// covers every target.
+    pub fn new(scenario: &Scenario) -> Result<Self, ConfigError> {
+        scenario.validate()?;
+        let s = scenario;
+        let area = s.area;
+        let tparams = s.targets.params();
+        let targets = match &s.targets.positions {
+            Some(p) => TargetSet::new(p.iter().map(|t| Vec2::new(t[0], t[1])).collect(), tparams),
+            None => {
+                let mut rng = stream_rng(s.seed, RngStream::Targets);
+                TargetSet::uniform(s.targets.count(), &area, tparams, &mut rng)
+            }
+        };
+        let n = s.agents.count();
+        let range = s.sensing.range;
+        let margin = tparams.worst_case_speed() * s.tracking.dt;
+        let positions: Vec<Vec3> = match &s.agents.positions {
+            Some(p) => p.iter().map(|x| Vec3::new(x[0], x[1], x[2])).collect(),
+            None => {
+                let mut rng = stream_rng(s.seed, RngStream::Placement);
+                let [lo, hi] = s.start_altitudes();
+                let mut found = None;
+                for _ in 0..s.agents.placement_attempts {
+                    let draw: Vec<Vec3> = (0..n)
+                        .map(|_| {
+                            Vec3::new(
+                                rng.random_range(area.e_min..=area.e_max),
+                                rng.random_range(area.n_min..=area.n_max),
+                                if hi > lo { rng.random_range(lo..=hi) } else { lo },
+                            )
+                        })
+                        .collect();
+                    if start_covers(&draw, &targets.positions, range - margin, s.agents.start_coverage) {
+                        found = Some(draw);
+                        break;
+                    }
+                }
+                found.ok_or_else(|| {
+                    ConfigError::new(
+                        "agents",
+                        format!(
+                            "no random start of {n} agents covers all {} targets within range {range} \
+                             (less the margin W_max dt = {margin}) after {} draws; give agents.positions, \
+                             more agents or a larger sensing.range",
+                            targets.len(),
+                            s.agents.placement_attempts
+                        ),
+                    )
+                })?
+            }
+        };
+        let model = AgentModel::Quadrotor(s.quadrotor);
+        let ground: Vec<Vec2> = positions.iter().map(|p| Vec2::new(p.x, p.y)).collect();
+        let partition = Partition::voronoi(&area, &ground);
+        let agents = positions
+            .iter()
+            .map(|p| {
+                let state = AgentState::Quadrotor(QuadrotorState { position: *p, velocity: Vec3::zeros() });
+                let tracker = make_tracker(&s.solver).map_err(|e| ConfigError::new("solver", e.to_string()))?;
+                Ok(AgentRuntime {
+                    state,
+                    model,
+                    range,
+                    weight: 0.0,
+                    plan: Plan::default(),
+                    tracker,
+                    problem: LocalProblem {
+                        params: s.tracking,
+                        model,
+                        state,
+                        targets: Vec::new(),
+                        escort: Vec::new(),
+                        w_max: tparams.worst_case_speed(),
+                        range,
+                        home: None,
+                    },
+                    observations: Vec::new(),
+                    covered_ids: Vec::new(),
+                })
+            })
+            .collect::<Result<Vec<_>, ConfigError>>()?;
+        Ok(Simulation {
+            scenario: s.clone(),
+            k: 0,
+            weights: vec![0.0; agents.len()],
+            observed: vec![Vec::new(); agents.len()],
+            agents,
+            targets,
+            partition,
+            assignment: s.algorithm.create(),
+            rng_motion: stream_rng(s.seed, RngStream::TargetMotion),
+            rng_sensing: stream_rng(s.seed, RngStream::Sensing),
+            rng_assign: stream_rng(s.seed, RngStream::Assignment),
+        })
+    }
+
+    /// Whether the scenario's steps have all run.
+    pub fn finished(&self) -> bool {
+        self.k >= self.scenario.steps
+    }
+
+    /// Runs step `k` and returns its record.
+    pub fn step(&mut self) -> StepRecord {
+        let start = Instant::now();
+        let s = &self.scenario;
+        let dt = s.tracking.dt;
+
+        // 1. sensing (2.15)
+        for (a, obs) in self.agents.iter_mut().zip(self.observed.iter_mut()) {
+            let sensing = swarmtrack_core::SensingParams { range: a.range, ..s.sensing };
+            sense(&a.state.position(), &self.targets.positions, &sensing, &mut self.rng_sensing, &mut a.observations);
+            obs.clear();
+            obs.extend(a.observations.iter().map(|o| o.position));
+        }
+
+        // 2. assignment
+        let (stats, centroids) = {
+            let mut ctx =
+                AssignContext { observations: &self.observed, weights: &self.weights, rng: &mut self.rng_assign };
+            let stats: ExchangeStats = self.assignment.step(&mut self.partition, &mut ctx);
+            (stats, ctx.centroids(&self.partition))
+        };
+
+        // 3. tracking: targets observed inside the own region
+        let eps = self.partition.eps();
+        let mut softened = 0;
+        let mut failed = 0;
+        let mut tp_max: f64 = 0.0;
+        let mut tp_total = 0.0;
+        let positions: Vec<Vec3> = self.agents.iter().map(|a| a.state.position()).collect();
+        let reach: Vec<f64> =
+            self.agents.iter().map(|a| a.range - (a.problem.w_max + max_speed(&a.model)) * dt).collect();
+        let escort = s.escort;
+        for (i, a) in self.agents.iter_mut().enumerate() {
+            let region = &self.partition.regions[i];
+            a.problem.state = a.state;
+            a.problem.targets.clear();
+            a.problem.escort.clear();
+            let mut covered = Vec::with_capacity(a.covered_ids.len());
+            for o in &a.observations {
+                if region.contains(&o.position, eps) {
+                    a.problem.targets.push(o.position);
+                    covered.push(o.target);
+                } else if escort && a.covered_ids.binary_search(&o.target).is_ok() {
+                    // handed over: keep covering it until its new owner can
+                    let owner = self.partition.owner_of(&o.position);
+                    let owner_sees = owner.is_some_and(|j| {
+                        let x = positions[j];
+                        let d = ((x.x - o.position.x).powi(2) + (x.y - o.position.y).powi(2) + x.z * x.z).sqrt();
+                        j == i || d <= reach[j]
+                    });
+                    if !owner_sees {
+                        a.problem.escort.push(o.position);
+                        covered.push(o.target);
+                    }
+                }
+            }
+            covered.sort_unstable();
+            a.covered_ids = covered;
+            a.problem.home = Some(centroids[i]);
+            a.plan = match a.tracker.solve(&a.problem) {
+                Ok(plan) => plan,
+                Err(_) => braking_plan(&a.state, &a.model, &s.tracking),
+            };
+            match a.plan.status {
+                PlanStatus::Solved => {}
+                PlanStatus::Softened => softened += 1,
+                PlanStatus::Failed => failed += 1,
+            }
+            tp_max = tp_max.max(a.plan.solve_time_s);
+            tp_total += a.plan.solve_time_s;
+        }
+
+        // 4. metrics against the true targets at k
+        let paths: Vec<PlannedPath<'_>> = self
+            .agents
+            .iter()
+            .map(|a| PlannedPath { positions: &a.plan.positions, input_sq_sum: a.plan.input_sq_sum() })
+            .collect();
+        let cost = horizon_cost(&paths, &self.targets.positions, s.tracking.rho, s.tracking.phi);
+        let first_sq: Vec<f64> = self.agents.iter().map(|a| a.plan.first_input().iter().map(|u| u * u).sum()).collect();
+        let cost_single_step = single_step_cost(&positions, &first_sq, &self.targets.positions, s.tracking.rho);
+        let with_range: Vec<(Vec3, f64)> = self.agents.iter().map(|a| (a.state.position(), a.range)).collect();
+        let covered = covered_mask(&with_range, &self.targets.positions);
+        let violations = covered.iter().filter(|c| !**c).count();
+        let m = self.targets.len();
+        let record = StepRecord {
+            k: self.k,
+            cost,
+            cost_single_step,
+            energy: self.partition.energy(&self.targets.positions),
+            covered_fraction: if m == 0 { 1.0 } else { (m - violations) as f64 / m as f64 },
+            coverage_violations: violations,
+            softened,
+            failed,
+            messages: stats.messages,
+            bytes: stats.bytes,
+            exchanges: stats.exchanges,
+            tp_solve_time_s: tp_max,
+            tp_solve_time_total_s: tp_total,
+            step_time_s: 0.0,
+            agents: positions.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            targets: self.targets.positions.iter().map(|t| [t.x, t.y]).collect(),
+            centroids: centroids.iter().map(|c| [c.x, c.y]).collect(),
+            assignment: self.partition.owners(&self.targets.positions),
+            regions: self.partition.regions.iter().map(|r| r.to_rings()).collect(),
+        };
+
+        // 5. apply the first inputs; targets move
+        for a in self.agents.iter_mut() {
+            if let Some(next) = a.state.step(&a.model, a.plan.first_input(), dt) {
+                a.state = next;
+            }
+        }
+        self.targets.step(&s.area, dt, &mut self.rng_motion);
+        self.k += 1;
+        StepRecord { step_time_s: start.elapsed().as_secs_f64(), ..record }
+    }
+}
+
+/// Largest ground speed of a vehicle model.
+fn max_speed(model: &AgentModel) -> f64 {
+    match model {
+        AgentModel::Quadrotor(p) => p.v_max * std::f64::consts::SQRT_2,
+    }
+}
+
+/// Whether every target is within `reach` of an agent: its owner (closest
+/// on the ground) or any agent.
+fn start_covers(agents: &[Vec3], targets: &[Vec2], reach: f64, rule: StartCoverage) -> bool {
+    let r2 = reach * reach;
+    let d2 = |x: &Vec3, t: &Vec2| (x.x - t.x).powi(2) + (x.y - t.y).powi(2) + x.z * x.z;
+    targets.iter().all(|t| match rule {
+        StartCoverage::Any => agents.iter().any(|x| d2(x, t) <= r2),
+        StartCoverage::Owner => agents
+            .iter()
+            .min_by(|a, b| {
+                let ga = (a.x - t.x).powi(2) + (a.y - t.y).powi(2);
+                let gb = (b.x - t.x).powi(2) + (b.y - t.y).powi(2);
+                ga.total_cmp(&gb)
+            })
+            .is_some_and(|x| d2(x, t) <= r2),
+    })
+}
+
+/// A plan that brakes the agent, for a tracker that could not even start.
+fn braking_plan(state: &AgentState, model: &AgentModel, params: &swarmtrack_core::TrackingParams) -> Plan {
+    match (state, model) {
+        (AgentState::Quadrotor(s), AgentModel::Quadrotor(p)) => {
+            let m = swarmtrack_core::QuadrotorModel { params: *p, dt: params.dt };
+            let mut st = *s;
+            let us: Vec<Vec3> = (0..params.horizon)
+                .map(|_| {
+                    let u = m.braking_input(&st);
+                    st = m.step(&st, &u);
+                    u
+                })
+                .collect();
+            Plan {
+                status: PlanStatus::Failed,
+                positions: m.rollout(s, &us),
+                inputs: us.iter().flat_map(|u| [u.x, u.y, u.z]).collect(),
+                input_dim: 3,
+                ..Plan::default()
+            }
+        }
+    }
+}

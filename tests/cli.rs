@@ -1,0 +1,144 @@
+//! The command line: bad input exits with code 2 and a message naming the
+//! problem; `run` writes its files; `solve` prints the solution.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_swarmtrack"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("swarmtrack-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run_scenario(text: &str, name: &str) -> std::process::Output {
+    let dir = tmp(name);
+    let file = dir.join("scenario.toml");
+    std::fs::write(&file, text).unwrap();
+    bin().arg("run").arg(&file).arg("--out").arg(dir.join("out")).output().unwrap()
+}
+
+#[test]
+fn bad_scenarios_exit_2_naming_the_problem() {
+    let cases = [
+        ("unknown", "steps = 5\nbogus_field = 3\n", "bogus_field"),
+        ("zero-agents", "[agents]\ncount = 0\n", "agents.count"),
+        ("zero-range", "[sensing]\nrange = 0.0\n", "sensing.range"),
+        ("negative-range", "[sensing]\nrange = -1.0\n", "sensing.range"),
+        ("short-horizon", "[tracking]\nhorizon = 1\n", "tracking.horizon"),
+        ("outside", "[targets]\npositions = [[50.0, 50.0], [120.0, 5.0]]\n", "targets.positions[1]"),
+        ("nan", "[quadrotor]\nf_max = nan\n", "quadrotor.f_max"),
+        ("syntax", "steps = = 3\n", "scenario"),
+    ];
+    for (name, text, field) in cases {
+        let out = run_scenario(text, name);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains(field), "{name}: message should name `{field}`: {err}");
+        assert_eq!(err.lines().count(), 1, "{name}: one line: {err}");
+    }
+    let out = bin().args(["run", "/nonexistent/scenario.toml"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read"));
+}
+
+#[test]
+fn run_writes_summary_trace_and_plots() {
+    let out = run_scenario("name = \"tiny\"\nsteps = 6\n[agents]\ncount = 4\n[targets]\ncount = 20\n", "tiny");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let dir = tmp("tiny").join("out");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "scenario",
+        "seed",
+        "steps",
+        "agents",
+        "targets",
+        "mean_cost",
+        "final_cost",
+        "initial_energy",
+        "final_energy",
+        "coverage_violations_total",
+        "softened_total",
+        "messages_total",
+        "tp_solve_time_median_s",
+        "step_time_median_s",
+    ] {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}");
+    }
+    assert_eq!(summary["steps"], 6);
+    let trace = std::fs::read_to_string(dir.join("trace.jsonl")).unwrap();
+    let lines: Vec<serde_json::Value> = trace.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 6);
+    for key in [
+        "k",
+        "cost",
+        "cost_single_step",
+        "energy",
+        "covered_fraction",
+        "coverage_violations",
+        "softened",
+        "messages",
+        "tp_solve_time_s",
+        "step_time_s",
+        "agents",
+        "targets",
+        "centroids",
+        "assignment",
+    ] {
+        assert!(lines[0].get(key).is_some(), "trace lacks {key}");
+    }
+    assert_eq!(lines[0]["agents"].as_array().unwrap().len(), 4);
+    assert_eq!(lines[0]["assignment"].as_array().unwrap().len(), 20);
+    for svg in ["cost.svg", "paths.svg"] {
+        let text = std::fs::read_to_string(dir.join(svg)).unwrap();
+        assert!(text.starts_with("<svg") && text.contains("</svg>"), "{svg} is an SVG");
+        assert!(text.contains("tiny"), "{svg} names the scenario");
+    }
+}
+
+#[test]
+fn solve_prints_json_and_refuses_bad_requests() {
+    let dir = tmp("solve");
+    let good = dir.join("good.json");
+    std::fs::write(
+        &good,
+        r#"{"model": "quadrotor", "horizon": 3, "dt": 1.0, "rho": 0.01, "phi": 0.01,
+ "quadrotor": {"h_min": 10.0, "v_max": 2.0, "f_max": 2.0},
+ "w_max": 3.0, "range": 50.0,
+ "state": {"position": [50.0, 50.0, 15.0], "velocity": [0.5, -0.3, 0.0]},
+ "targets": [[40.1, 52.3], [61.0, 47.5]],
+ "formulation": "socp", "backend": "clarabel"}"#,
+    )
+    .unwrap();
+    let out = bin().arg("solve").arg(&good).output().unwrap();
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["status"], "solved");
+    assert_eq!(v["inputs"].as_array().unwrap().len(), 3);
+    assert_eq!(v["positions"].as_array().unwrap().len(), 3);
+    assert_eq!(v["coverage_ok"], true);
+    assert!(v["objective"].as_f64().unwrap() > 0.0);
+    assert!(v["iterations"].as_u64().unwrap() > 0);
+
+    let text = std::fs::read_to_string(&good).unwrap();
+    let cases = [
+        (text.replace("\"range\": 50.0", "\"range\": 50.0, \"colour\": 1"), "colour"),
+        (text.replace("[50.0, 50.0, 15.0]", "[50.0, 50.0]"), "state.position"),
+        (text.replace("\"horizon\": 3", "\"horizon\": 1"), "horizon"),
+        (text.replace("\"range\": 50.0", "\"range\": -2.0"), "range"),
+        ("{not json".to_string(), "request"),
+    ];
+    for (i, (body, field)) in cases.iter().enumerate() {
+        let f = dir.join(format!("bad{i}.json"));
+        std::fs::write(&f, body).unwrap();
+        let out = bin().arg("solve").arg(&f).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{field}: {err}");
+        assert!(err.contains(field), "message should name `{field}`: {err}");
+    }
+}

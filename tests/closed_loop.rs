@@ -1,0 +1,94 @@
+//! The Table 9.1 closed loops: with nearly static and slow targets there is
+//! no coverage violation at any step, and the energy H at the last step is
+//! below H at step 0; the run is reproducible bit for bit from its seed.
+
+use std::path::Path;
+use swarmtrack::sim::{RecordCollector, Scenario, Simulation, run};
+
+fn run_file(name: &str) -> (Scenario, Vec<swarmtrack::sim::StepRecord>) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(name);
+    let scenario = Scenario::from_file(&path).expect("scenario loads");
+    let mut sim = Simulation::new(&scenario).expect("world sets up");
+    let mut records = RecordCollector::default();
+    run(&mut sim, &mut [&mut records]);
+    (scenario, records.records)
+}
+
+fn check_table_9_1(name: &str) {
+    let (scenario, records) = run_file(name);
+    assert_eq!(records.len(), scenario.steps);
+    for r in &records {
+        assert_eq!(r.coverage_violations, 0, "{name}: violation at k = {}", r.k);
+        assert_eq!(r.covered_fraction, 1.0);
+        assert_eq!(r.failed, 0, "{name}: no plan at k = {}", r.k);
+        assert!(r.assignment.iter().all(|a| a.is_some()), "{name}: a target without region at k = {}", r.k);
+        assert!(r.cost.is_finite() && r.cost > 0.0);
+    }
+    let (h0, h_last) = (records[0].energy, records.last().unwrap().energy);
+    assert!(h_last < h0, "{name}: H went from {h0} to {h_last}");
+    // the cost settles: the second half is cheaper than the first step
+    let late: f64 = records[records.len() / 2..].iter().map(|r| r.cost).sum::<f64>() / (records.len() / 2) as f64;
+    assert!(late < records[0].cost, "{name}: cost did not come down");
+}
+
+#[test]
+fn static_sync_keeps_coverage_and_lowers_energy() {
+    check_table_9_1("table-9-1-static-quadrotor-sync.toml");
+}
+
+#[test]
+fn slow_sync_keeps_coverage_and_lowers_energy() {
+    check_table_9_1("table-9-1-slow-quadrotor-sync.toml");
+}
+
+#[test]
+fn static_lloyd_keeps_coverage_and_lowers_energy() {
+    check_table_9_1("table-9-1-static-quadrotor-lloyd.toml");
+}
+
+#[test]
+fn slow_lloyd_keeps_coverage_and_lowers_energy() {
+    check_table_9_1("table-9-1-slow-quadrotor-lloyd.toml");
+}
+
+#[test]
+fn same_seed_same_trace() {
+    let scenario = Scenario::from_toml("steps = 8\n[targets]\nw_max = 3.0\n[sensing]\nnoise = 0.2").unwrap();
+    let trace = |s: &Scenario| {
+        let mut sim = Simulation::new(s).unwrap();
+        let mut c = RecordCollector::default();
+        run(&mut sim, &mut [&mut c]);
+        c.records
+            .into_iter()
+            .map(|r| swarmtrack::sim::StepRecord {
+                step_time_s: 0.0,
+                tp_solve_time_s: 0.0,
+                tp_solve_time_total_s: 0.0,
+                ..r
+            })
+            .map(|r| serde_json::to_string(&r).unwrap())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(trace(&scenario), trace(&scenario));
+    let other = Scenario { seed: 2, ..scenario.clone() };
+    assert_ne!(trace(&scenario), trace(&other));
+}
+
+#[test]
+fn long_runs_keep_a_compact_valid_partition() {
+    // moving targets cut the regions a little differently every step; the
+    // regions must neither fragment nor drift from a partition
+    let mut scenario = Scenario::from_toml(swarmtrack::DEFAULT_SCENARIO).unwrap();
+    scenario.steps = 400;
+    scenario.targets.w_max = 3.0;
+    let mut sim = Simulation::new(&scenario).unwrap();
+    let mut worst = 0;
+    while !sim.finished() {
+        let r = sim.step();
+        let check = sim.partition.check();
+        assert!(check.is_valid(1e-9), "k = {}: {check:?}", r.k);
+        assert!(r.assignment.iter().all(|a| a.is_some()));
+        worst = worst.max(sim.partition.regions.iter().map(|r| r.piece_count()).sum::<usize>());
+    }
+    assert!(worst <= 80, "up to {worst} convex pieces for 10 regions");
+}
