@@ -168,7 +168,9 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
 
     // 5. outer loops and holes
     let coords = |lp: &[usize]| -> Vec<Coord<f64>> { lp.iter().map(|&i| pts[i]).collect() };
-    let mut outers: Vec<(Vec<Coord<f64>>, Vec<LineString<f64>>)> = Vec::new();
+    // (outer loop, its holes)
+    type Outline = (Vec<Coord<f64>>, Vec<LineString<f64>>);
+    let mut outers: Vec<Outline> = Vec::new();
     let mut holes: Vec<Vec<Coord<f64>>> = Vec::new();
     for lp in &loops {
         let c = coords(lp);
