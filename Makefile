@@ -6,10 +6,14 @@
 # user may, otherwise the exact command to run is printed.
 
 CARGO ?= cargo
-# Debian packages the build links against or invokes.
-APT_PACKAGES := gcc g++ make
-# Commands/libraries that prove each package is present.
-PREREQ_CHECK := command -v cc >/dev/null && command -v c++ >/dev/null
+# Debian packages the build links against or invokes: a C/C++ compiler;
+# CMake for OSQP's C sources (osqp-sys); OpenBLAS/LAPACK for Clarabel's PSD
+# cones (feature `sdp`), which links gfortran's runtime.
+APT_PACKAGES := gcc g++ make cmake pkg-config libopenblas-dev gfortran
+# Proof that each is present (dpkg on Debian; the tools themselves elsewhere).
+PREREQ_CHECK := command -v cc >/dev/null && command -v c++ >/dev/null && command -v cmake >/dev/null && \
+  command -v gfortran >/dev/null && command -v pkg-config >/dev/null && \
+  { ! command -v dpkg-query >/dev/null || dpkg-query -W -f='$${Status}' libopenblas-dev 2>/dev/null | grep -q 'install ok installed'; }
 
 .PHONY: all prereq build run test bench lint doc clean
 

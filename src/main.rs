@@ -43,6 +43,22 @@ enum Command {
         #[arg(long)]
         steps: Option<usize>,
     },
+    /// Reproduce a thesis table or figure (writes a markdown table and SVGs).
+    ///
+    /// Studies: solver-comparison.
+    Experiment {
+        /// The study.
+        name: String,
+        /// Output directory [default: out/<study>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Closed-loop steps, for studies that run a closed loop.
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Number of seeds, for studies that repeat over seeds.
+        #[arg(long)]
+        seeds: Option<usize>,
+    },
     /// Solve one local tracking problem given as JSON (a file, or - for
     /// standard input) and print the solution as JSON.
     ///
@@ -115,6 +131,30 @@ fn main() -> ExitCode {
                     );
                     for f in [&files.summary, &files.trace, &files.cost_plot, &files.paths_plot] {
                         say!("wrote {}", f.display());
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(swarmtrack::sim::RunError::Config(e)) => bad_input(e),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                }
+            }
+        }
+        Command::Experiment { name, out, steps, seeds } => {
+            let Some(kind) = swarmtrack::sim::ExperimentKind::from_name(&name) else {
+                return bad_input(format!(
+                    "experiment: unknown study `{name}` (studies: {})",
+                    swarmtrack::sim::ExperimentKind::names()
+                ));
+            };
+            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(kind.as_str()));
+            let options = swarmtrack::sim::ExperimentOptions { steps, seeds };
+            match kind.run(&dir, &options) {
+                Ok(report) => {
+                    say!("{}: {}", report.name, report.summary);
+                    for a in &report.artifacts {
+                        say!("wrote {}", a.path.display());
                     }
                     ExitCode::SUCCESS
                 }

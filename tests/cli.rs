@@ -102,6 +102,27 @@ fn run_writes_summary_trace_and_plots() {
 }
 
 #[test]
+fn every_formulation_and_backend_pair_solves_from_the_cli() {
+    let dir = tmp("pairs");
+    for (f, b) in [("socp", "clarabel"), ("sdp", "clarabel"), ("qp", "clarabel"), ("qp", "osqp")] {
+        let file = dir.join(format!("{f}-{b}.json"));
+        std::fs::write(
+            &file,
+            format!(
+                r#"{{"state": {{"position": [50.0, 50.0, 15.0]}}, "targets": [[40.1, 52.3], [61.0, 47.5]],
+                    "formulation": "{f}", "backend": "{b}"}}"#
+            ),
+        )
+        .unwrap();
+        let out = bin().arg("solve").arg(&file).output().unwrap();
+        assert!(out.status.success(), "{f}+{b}: {}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["status"], "solved", "{f}+{b}");
+        assert_eq!(v["coverage_ok"], true, "{f}+{b}");
+    }
+}
+
+#[test]
 fn solve_prints_json_and_refuses_bad_requests() {
     let dir = tmp("solve");
     let good = dir.join("good.json");
@@ -132,6 +153,11 @@ fn solve_prints_json_and_refuses_bad_requests() {
         (text.replace("\"horizon\": 3", "\"horizon\": 1"), "horizon"),
         (text.replace("\"range\": 50.0", "\"range\": -2.0"), "range"),
         ("{not json".to_string(), "request"),
+        (text.replace("\"backend\": \"clarabel\"", "\"backend\": \"osqp\""), "qp+osqp"),
+        (
+            text.replace("\"socp\"", "\"sdp\"").replace("\"backend\": \"clarabel\"", "\"backend\": \"osqp\""),
+            "sdp+clarabel",
+        ),
     ];
     for (i, (body, field)) in cases.iter().enumerate() {
         let f = dir.join(format!("bad{i}.json"));

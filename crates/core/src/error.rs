@@ -49,6 +49,16 @@ pub fn finite(field: &str, value: f64) -> Result<f64, ConfigError> {
     }
 }
 
+/// [`finite`] with a field name built only when the check fails (for
+/// checks in loops over many values).
+///
+/// # Errors
+/// A [`ConfigError`] naming `field()` when `value` is NaN or infinite.
+#[inline]
+pub fn finite_lazy(field: impl FnOnce() -> String, value: f64) -> Result<f64, ConfigError> {
+    if value.is_finite() { Ok(value) } else { finite(&field(), value) }
+}
+
 /// Checks that `value` is finite and strictly positive.
 ///
 /// # Errors

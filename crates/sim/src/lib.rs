@@ -12,6 +12,7 @@
 //! `tp_solve_time_s` (max over agents) and `step_time_s`.
 #![deny(missing_docs)]
 
+pub mod experiments;
 pub mod observer;
 pub mod plot;
 pub mod record;
@@ -19,6 +20,7 @@ pub mod runner;
 pub mod scenario;
 pub mod simulation;
 
+pub use experiments::{ExperimentKind, ExperimentOptions, ExperimentReport};
 pub use observer::{Observer, Progress, RecordCollector, SummaryAccumulator, TraceWriter, run};
 pub use record::{StepRecord, Summary};
 pub use runner::{RunError, RunFiles, run_to_dir};

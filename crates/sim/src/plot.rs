@@ -60,7 +60,19 @@ pub struct Series<'a> {
     pub points: &'a [(f64, f64)],
 }
 
-/// A line chart: one line per series, legend, axis labels, title.
+/// How a chart's axes are scaled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scale {
+    /// Both linear.
+    Linear,
+    /// Logarithmic y.
+    LogY,
+    /// Both logarithmic.
+    LogLog,
+}
+
+/// A line chart: one line per series (with point markers), legend, axis
+/// labels, title. Points that a logarithmic axis cannot show are left out.
 ///
 /// # Errors
 /// [`PlotError`] if the file cannot be written.
@@ -70,35 +82,40 @@ pub fn line_chart(
     x_label: &str,
     y_label: &str,
     series: &[Series<'_>],
-    log_y: bool,
+    scale: Scale,
 ) -> Result<(), PlotError> {
     ensure_font();
-    let pts = series.iter().flat_map(|s| s.points.iter()).filter(|p| p.0.is_finite() && p.1.is_finite());
+    let (log_x, log_y) = match scale {
+        Scale::Linear => (false, false),
+        Scale::LogY => (false, true),
+        Scale::LogLog => (true, true),
+    };
+    let shown = |p: &(f64, f64)| p.0.is_finite() && p.1.is_finite() && (!log_x || p.0 > 0.0) && (!log_y || p.1 > 0.0);
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for p in pts {
+    for p in series.iter().flat_map(|s| s.points.iter()).filter(|p| shown(p)) {
         x0 = x0.min(p.0);
         x1 = x1.max(p.0);
-        if !log_y || p.1 > 0.0 {
-            y0 = y0.min(p.1);
-            y1 = y1.max(p.1);
-        }
+        y0 = y0.min(p.1);
+        y1 = y1.max(p.1);
     }
     if !x0.is_finite() {
-        (x0, x1, y0, y1) = (0.0, 1.0, 1.0, 2.0);
+        (x0, x1, y0, y1) = (1.0, 2.0, 1.0, 2.0);
     }
     if x1 <= x0 {
-        x1 = x0 + 1.0;
+        x1 = if log_x { x0 * 10.0 } else { x0 + 1.0 };
     }
     if y1 <= y0 {
-        y1 = y0.abs().max(1.0) * 1.1 + y0;
+        y1 = if log_y { y0 * 10.0 } else { y0 + y0.abs().max(1.0) };
     }
+    let (ylo, yhi) = if log_y { (y0 / 1.3, y1 * 1.3) } else { (y0 - 0.05 * (y1 - y0), y1 + 0.05 * (y1 - y0)) };
+    let (xlo, xhi) = if log_x { (x0 / 1.15, x1 * 1.15) } else { (x0, x1) };
     let root = SVGBackend::new(path, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
     let mut builder = ChartBuilder::on(&root);
     builder.caption(title, ("sans-serif", 22)).margin(12).x_label_area_size(48).y_label_area_size(80);
     macro_rules! draw {
         ($chart:expr) => {{
-            let mut chart = $chart;
+            let mut chart = $chart.map_err(|e| err(path, e))?;
             chart
                 .configure_mesh()
                 .x_desc(x_label)
@@ -108,13 +125,15 @@ pub fn line_chart(
                 .map_err(|e| err(path, e))?;
             for (i, s) in series.iter().enumerate() {
                 let c = colour(i);
-                let line: Vec<(f64, f64)> =
-                    s.points.iter().copied().filter(|p| p.1.is_finite() && (!log_y || p.1 > 0.0)).collect();
+                let line: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| shown(p)).collect();
                 chart
-                    .draw_series(LineSeries::new(line, c.stroke_width(2)))
+                    .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))
                     .map_err(|e| err(path, e))?
                     .label(s.label)
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+                if line.len() <= 40 {
+                    chart.draw_series(line.iter().map(|p| Circle::new(*p, 3, c.filled()))).map_err(|e| err(path, e))?;
+                }
             }
             chart
                 .configure_series_labels()
@@ -125,12 +144,11 @@ pub fn line_chart(
                 .map_err(|e| err(path, e))?;
         }};
     }
-    if log_y {
-        let lo = (y0 * 0.9).max(f64::MIN_POSITIVE);
-        draw!(builder.build_cartesian_2d(x0..x1, (lo..y1 * 1.1).log_scale()).map_err(|e| err(path, e))?);
-    } else {
-        let pad = 0.05 * (y1 - y0);
-        draw!(builder.build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad)).map_err(|e| err(path, e))?);
+    match (log_x, log_y) {
+        (false, false) => draw!(builder.build_cartesian_2d(xlo..xhi, ylo..yhi)),
+        (false, true) => draw!(builder.build_cartesian_2d(xlo..xhi, (ylo..yhi).log_scale())),
+        (true, false) => draw!(builder.build_cartesian_2d((xlo..xhi).log_scale(), ylo..yhi)),
+        (true, true) => draw!(builder.build_cartesian_2d((xlo..xhi).log_scale(), (ylo..yhi).log_scale())),
     }
     root.present().map_err(|e| err(path, e))?;
     Ok(())

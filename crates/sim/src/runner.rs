@@ -1,7 +1,7 @@
 //! `swarmtrack run`: one scenario to a directory of results.
 
 use crate::observer::{Observer, Progress, TraceWriter, run};
-use crate::plot::{PartitionFigure, Series, line_chart, partition_figure};
+use crate::plot::{PartitionFigure, Scale, Series, line_chart, partition_figure};
 use crate::record::{StepRecord, Summary};
 use crate::scenario::Scenario;
 use crate::simulation::Simulation;
@@ -101,7 +101,7 @@ pub fn run_to_dir(scenario: &Scenario, dir: &Path) -> Result<(Summary, RunFiles)
         "time step k",
         "cost J-bar (m^2)",
         &[Series { label: scenario.algorithm.as_str(), points: &figures.cost }],
-        false,
+        Scale::Linear,
     )?;
     // the partition after the last step's assignment, and every path up to
     // the final state (the last record holds the state before the last

@@ -49,7 +49,7 @@
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use swarmtrack_assign::AssignmentKind;
-use swarmtrack_core::error::{ConfigError, finite, positive};
+use swarmtrack_core::error::{ConfigError, finite, finite_lazy, positive};
 use swarmtrack_core::{Area, QuadrotorParams, SensingParams, TargetMotion, TargetParams, TrackingParams};
 use swarmtrack_track::TrackerSettings;
 
@@ -267,7 +267,7 @@ impl Scenario {
             }
             for (i, p) in pos.iter().enumerate() {
                 for (a, v) in p.iter().enumerate() {
-                    finite(&format!("agents.positions[{i}][{a}]"), *v)?;
+                    finite_lazy(|| format!("agents.positions[{i}][{a}]"), *v)?;
                 }
                 if !self.area.contains(&swarmtrack_core::Vec2::new(p[0], p[1])) {
                     return Err(ConfigError::new(format!("agents.positions[{i}]"), "lies outside the area Q"));
@@ -306,8 +306,8 @@ impl Scenario {
                 ));
             }
             for (q, p) in pos.iter().enumerate() {
-                finite(&format!("targets.positions[{q}][0]"), p[0])?;
-                finite(&format!("targets.positions[{q}][1]"), p[1])?;
+                finite_lazy(|| format!("targets.positions[{q}][0]"), p[0])?;
+                finite_lazy(|| format!("targets.positions[{q}][1]"), p[1])?;
                 if !self.area.contains(&swarmtrack_core::Vec2::new(p[0], p[1])) {
                     return Err(ConfigError::new(
                         format!("targets.positions[{q}]"),

@@ -211,25 +211,53 @@ pub trait UpdateData: ConicBackend {
 #[serde(rename_all = "snake_case")]
 pub enum BackendKind {
     /// Clarabel interior-point solver.
+    #[cfg(feature = "clarabel")]
     #[default]
     Clarabel,
+    /// OSQP operator-splitting QP solver.
+    #[cfg(feature = "osqp")]
+    Osqp,
 }
 
 impl BackendKind {
     /// Every back-end compiled in.
-    pub const ALL: &'static [BackendKind] = &[BackendKind::Clarabel];
+    pub const ALL: &'static [BackendKind] = &[
+        #[cfg(feature = "clarabel")]
+        BackendKind::Clarabel,
+        #[cfg(feature = "osqp")]
+        BackendKind::Osqp,
+    ];
 
     /// snake_case name.
     pub fn as_str(&self) -> &'static str {
         match self {
+            #[cfg(feature = "clarabel")]
             BackendKind::Clarabel => "clarabel",
+            #[cfg(feature = "osqp")]
+            BackendKind::Osqp => "osqp",
+        }
+    }
+
+    /// Whether this back-end takes cones of the kind of `cone`.
+    pub fn supports(&self, cone: &Cone) -> bool {
+        match self {
+            #[cfg(feature = "clarabel")]
+            BackendKind::Clarabel => match cone {
+                Cone::Zero(_) | Cone::Nonneg(_) | Cone::Soc(_) => true,
+                Cone::PsdTriangle(_) => cfg!(feature = "sdp"),
+            },
+            #[cfg(feature = "osqp")]
+            BackendKind::Osqp => matches!(cone, Cone::Zero(_) | Cone::Nonneg(_)),
         }
     }
 
     /// A fresh back-end with `settings`.
     pub fn create(&self, settings: SolverSettings) -> Box<dyn ConicBackend> {
         match self {
+            #[cfg(feature = "clarabel")]
             BackendKind::Clarabel => Box::new(crate::ClarabelBackend::new(settings)),
+            #[cfg(feature = "osqp")]
+            BackendKind::Osqp => Box::new(crate::OsqpBackend::new(settings)),
         }
     }
 }

@@ -6,6 +6,11 @@
 //! `P` and `A` and the same cones as the previous one, the stored solver is
 //! updated in place (`update_P/q/A/b`), which keeps the KKT structure and its
 //! symbolic factorisation; otherwise it is set up again.
+//!
+//! Iterative refinement of the KKT solves is off (measured: a third of the
+//! time of the quadrotor tracking problem, same solution to 1e-13); a solve
+//! that ends neither solved nor with an infeasibility certificate is
+//! repeated with it on.
 
 use crate::backend::{ConicBackend, Solution, SolveStatus, SolverError, SolverSettings, UpdateData};
 use crate::csc::CscMatrix;
@@ -80,7 +85,7 @@ impl ClarabelBackend {
         self
     }
 
-    fn clarabel_settings(&self) -> DefaultSettings<f64> {
+    fn clarabel_settings(&self, refine: bool) -> DefaultSettings<f64> {
         if let Some(native) = &self.native {
             return native.clone();
         }
@@ -98,6 +103,7 @@ impl ClarabelBackend {
             .tol_feas(s.tol_feas)
             .presolve_enable(false)
             .input_sparse_dropzeros(false)
+            .iterative_refinement_enable(refine)
             .direct_solve_method(method.to_string());
         #[cfg(feature = "sdp")]
         b.chordal_decomposition_enable(false);
@@ -181,26 +187,50 @@ impl ConicBackend for ClarabelBackend {
             }
         }
         if self.stored.is_none() || !reuse {
-            let settings = self.clarabel_settings();
-            let p = to_clarabel_csc(&problem.p);
-            let a = to_clarabel_csc(&problem.a);
-            let cones = to_clarabel_cones(&problem.cones);
-            let solver = DefaultSolver::new(&p, &problem.q, &a, &problem.b, &cones, settings)
-                .map_err(|e| SolverError::Setup { backend: "clarabel", message: e.to_string() })?;
-            self.stored = Some(Stored {
-                p_colptr: problem.p.colptr.clone(),
-                p_rowval: problem.p.rowval.clone(),
-                a_colptr: problem.a.colptr.clone(),
-                a_rowval: problem.a.rowval.clone(),
-                nrows: problem.a.nrows,
-                cones: problem.cones.clone(),
-                solver,
-            });
+            self.setup(problem, false)?;
         }
-        let stored = self.stored.as_mut().expect("set up above");
+        let mut out = self.run();
+        if !out.status.is_solved() && !out.status.is_infeasible() && !out.status.is_unbounded() && self.native.is_none()
+        {
+            // iterative refinement of the KKT solves is off for speed (it
+            // costs a third of the time on these small programs and changes
+            // nothing when they are well conditioned); a solve that did not
+            // end cleanly is repeated with it on
+            let first = out.iterations;
+            self.setup(problem, true)?;
+            out = self.run();
+            out.iterations += first;
+            self.stored = None;
+        }
+        Ok(out)
+    }
+}
+
+impl ClarabelBackend {
+    fn setup(&mut self, problem: &ConicProblem, refine: bool) -> Result<(), SolverError> {
+        let settings = self.clarabel_settings(refine);
+        let p = to_clarabel_csc(&problem.p);
+        let a = to_clarabel_csc(&problem.a);
+        let cones = to_clarabel_cones(&problem.cones);
+        let solver = DefaultSolver::new(&p, &problem.q, &a, &problem.b, &cones, settings)
+            .map_err(|e| SolverError::Setup { backend: "clarabel", message: e.to_string() })?;
+        self.stored = Some(Stored {
+            p_colptr: problem.p.colptr.clone(),
+            p_rowval: problem.p.rowval.clone(),
+            a_colptr: problem.a.colptr.clone(),
+            a_rowval: problem.a.rowval.clone(),
+            nrows: problem.a.nrows,
+            cones: problem.cones.clone(),
+            solver,
+        });
+        Ok(())
+    }
+
+    fn run(&mut self) -> Solution {
+        let stored = self.stored.as_mut().expect("set up before running");
         stored.solver.solve();
         let sol = &stored.solver.solution;
-        Ok(Solution {
+        Solution {
             status: map_status(sol.status),
             x: sol.x.clone(),
             s: sol.s.clone(),
@@ -208,7 +238,7 @@ impl ConicBackend for ClarabelBackend {
             objective: sol.obj_val,
             iterations: sol.iterations,
             solve_time_s: sol.solve_time,
-        })
+        }
     }
 }
 

@@ -22,7 +22,10 @@
 //! ([`SolverError`]), and it is detected before any solve.
 //!
 //! Back-ends, one file each behind a cargo feature:
-//! * [`ClarabelBackend`] (feature `clarabel`): interior point, every cone.
+//! * `ClarabelBackend` (feature `clarabel`): interior point, every cone
+//!   (PSD cones with feature `sdp`, which links OpenBLAS/LAPACK);
+//! * `OsqpBackend` (feature `osqp`): ADMM with polishing, zero and
+//!   non-negative cones (quadratic programs).
 //!
 //! Capabilities only some back-ends have are separate traits:
 //! [`UpdateData`] (re-solve a problem of unchanged sparsity by overwriting its
@@ -33,10 +36,14 @@ mod backend;
 #[cfg(feature = "clarabel")]
 mod clarabel_backend;
 mod csc;
+#[cfg(feature = "osqp")]
+mod osqp_backend;
 mod problem;
 
 pub use backend::{BackendKind, ConicBackend, Solution, SolveStatus, SolverError, SolverSettings, UpdateData};
 #[cfg(feature = "clarabel")]
 pub use clarabel_backend::{ClarabelBackend, ClarabelLinearSolver};
 pub use csc::{CscMatrix, TripletMatrix};
+#[cfg(feature = "osqp")]
+pub use osqp_backend::OsqpBackend;
 pub use problem::{Cone, ConicProblem};

@@ -50,10 +50,11 @@ fn check_lp_with_equality(backend: &mut dyn ConicBackend) {
     assert_eq!(sol.status, SolveStatus::Solved);
     assert!((sol.x[0] - 2.0).abs() < 1e-6 && (sol.x[1] - 1.0).abs() < 1e-6, "{:?}", sol.x);
     assert!((sol.objective - 4.0).abs() < 1e-6);
-    // duals: P x + q + A' z = 0
+    // duals: P x + q + A' z = 0, with z >= 0 on the inequalities
     let mut r = problem.q.clone();
     problem.a.mul_transpose_add(&sol.z, 1.0, &mut r);
-    assert!(r.iter().all(|v| v.abs() < 1e-6), "dual residual {r:?}");
+    assert!(r.iter().all(|v| v.abs() < 1e-6), "{}: dual residual {r:?}", backend.name());
+    assert!(sol.z[1..].iter().all(|z| *z >= -1e-8), "{}: duals {:?}", backend.name(), sol.z);
 }
 
 fn check_soc(backend: &mut dyn ConicBackend) {
@@ -65,9 +66,31 @@ fn check_soc(backend: &mut dyn ConicBackend) {
         b: vec![0.0, 0.0, 0.0, 3.0, 4.0],
         cones: vec![Cone::Zero(2), Cone::Soc(3)],
     };
+    if !backend.supports(&Cone::Soc(3)) {
+        assert!(matches!(backend.solve(&problem), Err(SolverError::UnsupportedCone { .. })));
+        return;
+    }
     let sol = backend.solve(&problem).expect("well-formed");
     assert_eq!(sol.status, SolveStatus::Solved);
     assert!((sol.objective - 5.0).abs() < 1e-6, "{}", sol.objective);
+}
+
+fn check_psd(backend: &mut dyn ConicBackend) {
+    // min x  s.t. [[x, 1], [1, x]] >= 0  ->  x = 1 (svec: x, sqrt2, x)
+    let problem = ConicProblem {
+        p: CscMatrix::zeros(1, 1),
+        q: vec![1.0],
+        a: csc(3, 1, &[(0, 0, -1.0), (2, 0, -1.0)]),
+        b: vec![0.0, std::f64::consts::SQRT_2, 0.0],
+        cones: vec![Cone::PsdTriangle(2)],
+    };
+    if !backend.supports(&Cone::PsdTriangle(2)) {
+        assert!(matches!(backend.solve(&problem), Err(SolverError::UnsupportedCone { .. })));
+        return;
+    }
+    let sol = backend.solve(&problem).expect("well-formed");
+    assert_eq!(sol.status, SolveStatus::Solved);
+    assert!((sol.x[0] - 1.0).abs() < 1e-6, "{:?}", sol.x);
 }
 
 fn check_infeasible(backend: &mut dyn ConicBackend) {
@@ -170,6 +193,7 @@ fn run_suite(kind: BackendKind) {
     check_small_qp(b.as_mut());
     check_lp_with_equality(b.as_mut());
     check_soc(b.as_mut());
+    check_psd(b.as_mut());
     check_infeasible(b.as_mut());
     check_unbounded(b.as_mut());
     check_bad_input(b.as_mut());

@@ -3,11 +3,14 @@
 
 use crate::plan::Plan;
 use crate::problem::{LocalProblem, TrackError};
-use crate::quadrotor_socp::QuadrotorSocp;
+use crate::qp::QuadrotorQp;
+use crate::quadrotor::ConicTracker;
+use crate::sdp::QuadrotorSdp;
+use crate::socp::QuadrotorSocp;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use swarmtrack_core::error::{ConfigError, positive};
-use swarmtrack_solvers::{BackendKind, SolverSettings};
+use swarmtrack_solvers::{BackendKind, Cone, SolverSettings};
 
 /// Solves local tracking problems, one after another, keeping its workspace
 /// (buffers, back-end structure) between time steps.
@@ -31,25 +34,38 @@ pub enum FormulationKind {
     /// Problem 6 as the second-order cone program it is equivalent to.
     #[default]
     Socp,
+    /// Problem 6 literally: epigraph and coverage LMIs as PSD cones.
+    Sdp,
+    /// The QP relaxation: coverage balls replaced by inscribed polyhedra.
+    Qp,
 }
 
 impl FormulationKind {
     /// Every formulation.
-    pub const ALL: &'static [FormulationKind] = &[FormulationKind::Socp];
+    pub const ALL: &'static [FormulationKind] = &[FormulationKind::Socp, FormulationKind::Sdp, FormulationKind::Qp];
 
     /// The name used in files.
     pub fn as_str(&self) -> &'static str {
         match self {
             FormulationKind::Socp => "socp",
+            FormulationKind::Sdp => "sdp",
+            FormulationKind::Qp => "qp",
         }
     }
 
-    /// Whether the formulation can run on `backend` (the cones it emits are
-    /// ones the back-end takes).
-    pub fn works_with(&self, backend: BackendKind) -> bool {
-        match (self, backend) {
-            (FormulationKind::Socp, BackendKind::Clarabel) => true,
+    /// The cone kinds the formulation emits.
+    pub fn cones(&self) -> &'static [Cone] {
+        match self {
+            FormulationKind::Socp => &[Cone::Nonneg(1), Cone::Soc(4)],
+            FormulationKind::Sdp => &[Cone::Zero(1), Cone::Nonneg(1), Cone::PsdTriangle(4)],
+            FormulationKind::Qp => &[Cone::Nonneg(1)],
         }
+    }
+
+    /// Whether the formulation can run on `backend` (every cone it emits is
+    /// one the back-end takes in this build).
+    pub fn works_with(&self, backend: BackendKind) -> bool {
+        self.cones().iter().all(|c| backend.supports(c))
     }
 
     /// Every (formulation, back-end) pair that works, for messages.
@@ -80,8 +96,11 @@ pub struct TrackerSettings {
     pub formulation: FormulationKind,
     /// The back-end.
     pub backend: BackendKind,
-    /// Exact pruning of coverage constraints (convex hull + reachability).
+    /// Exact pruning of coverage constraints (convex hull + reachability;
+    /// for `qp`, one support row per facet).
     pub prune: bool,
+    /// Facets of the polygon inscribed in each coverage ball (`qp`).
+    pub qp_facets: usize,
     /// Penalty per unit of slack in the softened re-solve. It must exceed
     /// the largest constraint multiplier for the penalty to be exact; the
     /// default is far above the multipliers of Table 9.1's problems.
@@ -96,6 +115,7 @@ impl Default for TrackerSettings {
             formulation: FormulationKind::Socp,
             backend: BackendKind::Clarabel,
             prune: true,
+            qp_facets: 16,
             soft_penalty: 1e6,
             solver: SolverSettings::default(),
         }
@@ -107,6 +127,9 @@ impl TrackerSettings {
     /// A [`ConfigError`] naming the bad field, or the impossible pair.
     pub fn validate(&self) -> Result<(), ConfigError> {
         positive("soft_penalty", self.soft_penalty)?;
+        if !(3..=4096).contains(&self.qp_facets) {
+            return Err(ConfigError::new("qp_facets", format!("must be in 3..=4096, got {}", self.qp_facets)));
+        }
         if self.solver.max_iter == 0 {
             return Err(ConfigError::new("solver.max_iter", "must be at least 1"));
         }
@@ -143,7 +166,10 @@ impl TrackerSettings {
 pub fn make_tracker(settings: &TrackerSettings) -> Result<Box<dyn TrackingSolver>, TrackError> {
     settings.validate()?;
     let backend = settings.backend.create(settings.solver);
+    let (prune, m) = (settings.prune, settings.soft_penalty);
     Ok(match settings.formulation {
-        FormulationKind::Socp => Box::new(QuadrotorSocp::new(backend, settings.prune, settings.soft_penalty)),
+        FormulationKind::Socp => Box::new(ConicTracker::new(QuadrotorSocp::default(), backend, prune, m)),
+        FormulationKind::Sdp => Box::new(ConicTracker::new(QuadrotorSdp::default(), backend, prune, m)),
+        FormulationKind::Qp => Box::new(ConicTracker::new(QuadrotorQp::new(settings.qp_facets), backend, prune, m)),
     })
 }

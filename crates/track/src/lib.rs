@@ -13,10 +13,17 @@
 //! coverage constraint `||x_{k+2} - t*_{k+1}|| <= R` for every worst-case
 //! target (7.8).
 //!
-//! A formulation ([`FormulationKind`]) turns the TP into a solver-neutral
-//! [`swarmtrack_solvers::ConicProblem`]; a back-end solves it. Every
-//! formulation reports the same objective: its plan's inputs are rolled out
-//! through the exact dynamics and (7.2) is evaluated with its constant terms.
+//! A formulation ([`FormulationKind`], trait [`ConicFormulation`]) turns the
+//! TP into a solver-neutral [`swarmtrack_solvers::ConicProblem`]; a back-end
+//! solves it; [`ConicTracker`] drives both. Formulations:
+//! * `socp` ([`QuadrotorSocp`]): Problem 6 as the SOCP it is equivalent to;
+//! * `sdp` ([`QuadrotorSdp`]): Problem 6 literally, LMIs as PSD cones;
+//! * `qp` ([`QuadrotorQp`]): coverage balls replaced by inscribed polyhedra
+//!   (sound, slightly conservative; any QP back-end).
+//!
+//! Every formulation reports the same objective: its plan's inputs are
+//! rolled out through the exact dynamics and (7.2) is evaluated with its
+//! constant terms.
 //!
 //! When the problem is infeasible (or the back-end fails), it is solved again
 //! with slacked state and coverage constraints and a large exact penalty; the
@@ -34,10 +41,16 @@ mod formulation;
 mod plan;
 mod problem;
 pub mod pruning;
-mod quadrotor_socp;
+pub mod qp;
+pub mod quadrotor;
 pub mod request;
+pub mod sdp;
+pub mod socp;
 
 pub use formulation::{FormulationKind, TrackerSettings, TrackingSolver, make_tracker};
 pub use plan::{Plan, PlanStatus};
 pub use problem::{LocalProblem, TrackError};
-pub use quadrotor_socp::QuadrotorSocp;
+pub use qp::QuadrotorQp;
+pub use quadrotor::{ConicFormulation, ConicTracker, QuadrotorTp};
+pub use sdp::QuadrotorSdp;
+pub use socp::QuadrotorSocp;

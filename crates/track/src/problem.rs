@@ -1,6 +1,6 @@
 //! The input of one local tracking problem.
 
-use swarmtrack_core::error::{ConfigError, finite, non_negative, positive};
+use swarmtrack_core::error::{ConfigError, finite, finite_lazy, non_negative, positive};
 use swarmtrack_core::{AgentModel, AgentState, TrackingParams, Vec2};
 
 /// One agent's tracking problem at time `k`.
@@ -64,20 +64,20 @@ impl LocalProblem {
             (AgentModel::Quadrotor(q), AgentState::Quadrotor(s)) => {
                 q.validate().map_err(|e| e.within("quadrotor"))?;
                 for (i, v) in s.position.iter().enumerate() {
-                    finite(&format!("state.position[{i}]"), *v)?;
+                    finite_lazy(|| format!("state.position[{i}]"), *v)?;
                 }
                 for (i, v) in s.velocity.iter().enumerate() {
-                    finite(&format!("state.velocity[{i}]"), *v)?;
+                    finite_lazy(|| format!("state.velocity[{i}]"), *v)?;
                 }
             }
         }
         for (q, t) in self.targets.iter().enumerate() {
-            finite(&format!("targets[{q}][0]"), t.x)?;
-            finite(&format!("targets[{q}][1]"), t.y)?;
+            finite_lazy(|| format!("targets[{q}][0]"), t.x)?;
+            finite_lazy(|| format!("targets[{q}][1]"), t.y)?;
         }
         for (q, t) in self.escort.iter().enumerate() {
-            finite(&format!("escort[{q}][0]"), t.x)?;
-            finite(&format!("escort[{q}][1]"), t.y)?;
+            finite_lazy(|| format!("escort[{q}][0]"), t.x)?;
+            finite_lazy(|| format!("escort[{q}][1]"), t.y)?;
         }
         non_negative("w_max", self.w_max)?;
         positive("range", self.range)?;

@@ -1,0 +1,327 @@
+//! The quadrotor tracking problem (Problem 6): the data every formulation
+//! shares, and the driver that turns any [`ConicFormulation`] plus any
+//! back-end into a [`TrackingSolver`].
+//!
+//! # The problem
+//!
+//! With `a_t = p_k + t dt v_k` the dynamics (7.4)-(7.5) give
+//!
+//! ```text
+//! p_{k+t} = a_t + dt^2 sum_{r=0}^{t-2} (t-1-r) u_{k+r}        t = 1..N
+//! v_{k+t} = v_k + dt  sum_{r=0}^{t-1} u_{k+r}
+//! ```
+//!
+//! so `p_{k+1}` is fixed and `p_{k+2} = a_2 + dt^2 u_k`. With `m` targets of
+//! mean `t-bar` the criterion (7.2) is, up to a constant,
+//! `sum_t w_t m ||p_{k+t} - t-bar||^2 + rho ||U||^2` with `w_t = 1` for
+//! `t < N` and `w_N = 1 + phi`. The constraints are (7.6)-(7.7) and the
+//! coverage LMIs (2.20) `||p_{k+2} - (t*_q, 0)|| <= R` against the worst-case
+//! targets (7.8).
+//!
+//! # The driver
+//!
+//! [`ConicTracker`] prepares [`QuadrotorTp`], lets the formulation pick its
+//! coverage constraints (exactly pruned or not) and build the program,
+//! solves it; when the program is infeasible or the back-end fails, it
+//! solves the formulation's softened program (slacked state and coverage
+//! constraints, exact penalty); it then clips the inputs to the force
+//! bounds, rolls them out through the exact dynamics and reports (7.2) with
+//! its constants on that rollout, so every formulation reports the same
+//! objective.
+
+use crate::formulation::TrackingSolver;
+use crate::plan::{Plan, PlanStatus};
+use crate::problem::{LocalProblem, TrackError};
+use std::time::Instant;
+use swarmtrack_core::cost::local_objective;
+use swarmtrack_core::coverage::extend_worst_case_targets;
+use swarmtrack_core::{AgentModel, AgentState, QuadrotorModel, QuadrotorParams, Vec2, Vec3, worst_case_targets};
+use swarmtrack_solvers::{ConicBackend, ConicProblem, SolveStatus};
+
+/// Everything the formulations need about one quadrotor problem, computed
+/// once per time step (buffers kept between steps).
+#[derive(Debug, Clone, Default)]
+pub struct QuadrotorTp {
+    /// Horizon `N`.
+    pub n: usize,
+    /// Time step.
+    pub dt: f64,
+    /// Input weight.
+    pub rho: f64,
+    /// Terminal weight.
+    pub phi: f64,
+    /// Current position.
+    pub p0: Vec3,
+    /// Current velocity.
+    pub v0: Vec3,
+    /// Limits (2.10).
+    pub limits: QuadrotorParams,
+    /// Sensing range `R`.
+    pub range: f64,
+    /// Number of targets in the cost (1 for the virtual home target, 0 for
+    /// none).
+    pub m: f64,
+    /// Mean of the targets in the cost (`h = 0`).
+    pub mean: Vec3,
+    /// Sum of the targets in the cost (`h = 0`).
+    pub sum: Vec3,
+    /// Worst-case points (7.8) of the tracked and escorted targets.
+    pub worst: Vec<Vec2>,
+    /// `hessian[r * N + s]`: the scalar block `(r, s)` of `P` in the
+    /// condensed variables (`P = kron(hessian, I3)`).
+    pub hessian: Vec<f64>,
+    /// Linear cost of `u_{k+r}` in the condensed variables.
+    pub linear: Vec<Vec3>,
+    /// Box of every reachable `p_{k+2}` (input and velocity bounds at
+    /// `k + 1`, altitude bound), lower corner.
+    pub reach_lo: [f64; 3],
+    /// Upper corner of the reachable box.
+    pub reach_hi: [f64; 3],
+    /// Whether the reachable box is empty (the bounds at `k + 1` cannot be
+    /// met; the program is then infeasible anyway).
+    pub reach_empty: bool,
+}
+
+impl QuadrotorTp {
+    /// `a_t = p_k + t dt v_k`, the position at `k + t` with zero inputs.
+    pub fn free(&self, t: usize) -> Vec3 {
+        self.p0 + self.v0 * (t as f64 * self.dt)
+    }
+
+    /// Coefficient of `u_{k+r}` in `p_{k+t}`.
+    pub fn g(&self, t: usize, r: usize) -> f64 {
+        if r + 2 <= t { self.dt * self.dt * (t - 1 - r) as f64 } else { 0.0 }
+    }
+
+    /// Weight `w_t` of step `t` in (7.2).
+    pub fn weight(&self, t: usize) -> f64 {
+        if t == self.n { 1.0 + self.phi } else { 1.0 }
+    }
+
+    /// Whether `h_{k+1}`, fixed by the current state, satisfies the altitude
+    /// bound (else only a softened program can be solved).
+    pub fn fixed_altitude_ok(&self) -> bool {
+        self.free(1).z >= self.limits.h_min - 1e-9 * self.limits.h_min.abs().max(1.0)
+    }
+
+    /// Fills the data for `problem` (a quadrotor problem).
+    fn prepare(&mut self, problem: &LocalProblem, params: QuadrotorParams, position: Vec3, velocity: Vec3) {
+        let tp = &problem.params;
+        self.n = tp.horizon;
+        self.dt = tp.dt;
+        self.rho = tp.rho;
+        self.phi = tp.phi;
+        self.p0 = position;
+        self.v0 = velocity;
+        self.limits = params;
+        self.range = problem.range;
+        let (m, mean) = if problem.targets.is_empty() {
+            match problem.home {
+                Some(h) => (1.0, h),
+                None => (0.0, Vec2::zeros()),
+            }
+        } else {
+            let sum: Vec2 = problem.targets.iter().sum();
+            (problem.targets.len() as f64, sum / problem.targets.len() as f64)
+        };
+        self.m = m;
+        self.mean = Vec3::new(mean.x, mean.y, 0.0);
+        self.sum = self.mean * m;
+        let n = self.n;
+        self.hessian.clear();
+        self.hessian.resize(n * n, 0.0);
+        self.linear.clear();
+        self.linear.resize(n, Vec3::zeros());
+        for r in 0..n {
+            for s in r..n {
+                let mut v: f64 = (1..=n).map(|t| self.weight(t) * m * self.g(t, r) * self.g(t, s)).sum();
+                if r == s {
+                    v += self.rho;
+                }
+                self.hessian[r * n + s] = 2.0 * v;
+                self.hessian[s * n + r] = 2.0 * v;
+            }
+            self.linear[r] =
+                (1..=n).map(|t| (self.free(t) - self.mean) * (2.0 * self.weight(t) * m * self.g(t, r))).sum();
+        }
+        worst_case_targets(&position, &problem.targets, problem.w_max, tp.dt, &mut self.worst);
+        extend_worst_case_targets(&position, &problem.escort, problem.w_max, tp.dt, &mut self.worst);
+        let a2 = self.free(2);
+        let l = &self.limits;
+        self.reach_empty = false;
+        for ax in 0..3 {
+            let ulo = (-l.f_max).max((-l.v_max - velocity[ax]) / self.dt);
+            let uhi = l.f_max.min((l.v_max - velocity[ax]) / self.dt);
+            self.reach_empty |= ulo > uhi;
+            self.reach_lo[ax] = a2[ax] + self.dt * self.dt * ulo;
+            self.reach_hi[ax] = a2[ax] + self.dt * self.dt * uhi;
+        }
+        self.reach_lo[2] = self.reach_lo[2].max(l.h_min);
+        self.reach_empty |= self.reach_lo[2] > self.reach_hi[2];
+    }
+}
+
+/// One way of writing the quadrotor TP as a [`ConicProblem`].
+pub trait ConicFormulation: Send {
+    /// Name, as in files.
+    fn name(&self) -> &'static str;
+
+    /// Chooses the coverage constraints to emit from `tp.worst`; with
+    /// `prune`, drops only constraints that cannot change the feasible set.
+    fn select(&mut self, tp: &QuadrotorTp, prune: bool);
+
+    /// Number of coverage constraints selected (cones or rows, as the
+    /// formulation counts them).
+    fn selected(&self) -> usize;
+
+    /// Builds the program into `out` (buffers reused). `soft`: the softened
+    /// program, whose feasible set is never empty; `penalty` is its exact
+    /// penalty per unit of slack.
+    fn build(&mut self, tp: &QuadrotorTp, soft: bool, penalty: f64, out: &mut ConicProblem);
+
+    /// The inputs `u_k .. u_{k+N-1}` (`3N` numbers) of a primal solution.
+    fn inputs(&self, tp: &QuadrotorTp, x: &[f64], out: &mut Vec<f64>);
+}
+
+/// A quadrotor tracker: a formulation on a back-end, with its workspace.
+pub struct ConicTracker<F: ConicFormulation> {
+    formulation: F,
+    backend: Box<dyn ConicBackend>,
+    prune: bool,
+    soft_penalty: f64,
+    tp: QuadrotorTp,
+    program: ConicProblem,
+    u: Vec<f64>,
+}
+
+impl<F: ConicFormulation> ConicTracker<F> {
+    /// `formulation` solved on `backend`; `prune` turns exact pruning on;
+    /// `soft_penalty` is `M` of the softened re-solve.
+    pub fn new(formulation: F, backend: Box<dyn ConicBackend>, prune: bool, soft_penalty: f64) -> Self {
+        Self {
+            formulation,
+            backend,
+            prune,
+            soft_penalty,
+            tp: QuadrotorTp::default(),
+            program: ConicProblem::default(),
+            u: Vec::new(),
+        }
+    }
+
+    /// The last program built (for inspection and tests).
+    pub fn last_program(&self) -> &ConicProblem {
+        &self.program
+    }
+
+    /// The data of the last problem.
+    pub fn last_data(&self) -> &QuadrotorTp {
+        &self.tp
+    }
+
+    /// Coverage constraints selected for the last problem.
+    pub fn selected_constraints(&self) -> usize {
+        self.formulation.selected()
+    }
+
+    /// Builds and solves one program; whether it produced inputs. The hard
+    /// program must be solved; the softened one is a best effort, so an
+    /// iterate stopped by an iteration or time limit is used as well (its
+    /// inputs are clipped and rolled out like any other).
+    fn attempt(&mut self, soft: bool, iterations: &mut u32, status: &mut SolveStatus) -> Result<bool, TrackError> {
+        self.formulation.build(&self.tp, soft, self.soft_penalty, &mut self.program);
+        let sol = self.backend.solve(&self.program)?;
+        *iterations += sol.iterations;
+        *status = sol.status;
+        let usable =
+            sol.status.is_solved() || (soft && matches!(sol.status, SolveStatus::MaxIterations | SolveStatus::MaxTime));
+        if usable && sol.x.iter().all(|v| v.is_finite()) {
+            self.formulation.inputs(&self.tp, &sol.x, &mut self.u);
+            Ok(true)
+        } else {
+            Ok(false)
+        }
+    }
+}
+
+impl<F: ConicFormulation> TrackingSolver for ConicTracker<F> {
+    fn name(&self) -> &'static str {
+        self.formulation.name()
+    }
+
+    fn solve(&mut self, problem: &LocalProblem) -> Result<Plan, TrackError> {
+        let start = Instant::now();
+        problem.validate()?;
+        let (params, state) = match (&problem.model, &problem.state) {
+            (AgentModel::Quadrotor(p), AgentState::Quadrotor(s)) => (*p, *s),
+        };
+        self.tp.prepare(problem, params, state.position, state.velocity);
+        self.formulation.select(&self.tp, self.prune);
+
+        let mut iterations = 0;
+        let mut solver_status = SolveStatus::NumericalError;
+        let mut status = PlanStatus::Solved;
+        let mut solved = self.tp.fixed_altitude_ok() && self.attempt(false, &mut iterations, &mut solver_status)?;
+        if !solved {
+            status = PlanStatus::Softened;
+            solved = self.attempt(true, &mut iterations, &mut solver_status)?;
+        }
+
+        let n = self.tp.n;
+        let model = QuadrotorModel { params, dt: problem.params.dt };
+        let us: Vec<Vec3> = if solved {
+            self.u.chunks(3).take(n).map(|c| model.clamp_input(&Vec3::new(c[0], c[1], c[2]))).collect()
+        } else {
+            status = PlanStatus::Failed;
+            let mut s = state;
+            (0..n)
+                .map(|_| {
+                    let u = model.braking_input(&s);
+                    s = model.step(&s, &u);
+                    u
+                })
+                .collect()
+        };
+        let positions = model.rollout(&state, &us);
+        let input_sq_sum: f64 = us.iter().map(|u| u.norm_squared()).sum();
+        let objective =
+            local_objective(&positions, input_sq_sum, &problem.targets, problem.params.rho, problem.params.phi);
+        let p2 = positions[1];
+        let r_tol = problem.range * (1.0 + 1e-6);
+        let coverage_ok =
+            self.tp.worst.iter().all(|w| ((p2.x - w.x).powi(2) + (p2.y - w.y).powi(2) + p2.z * p2.z).sqrt() <= r_tol);
+        Ok(Plan {
+            status,
+            solver_status,
+            inputs: us.iter().flat_map(|u| [u.x, u.y, u.z]).collect(),
+            input_dim: 3,
+            positions,
+            objective,
+            coverage_ok,
+            solve_time_s: start.elapsed().as_secs_f64(),
+            iterations,
+            coverage_constraints: self.formulation.selected(),
+        })
+    }
+}
+
+/// Exact pruning of ball constraints: the worst-case points that some
+/// reachable `p_{k+2}` could push out of range (see [`crate::pruning`]),
+/// reduced to the vertices of their convex hull. Filtering first is exact:
+/// the dropped points can never bind, and among the rest the farthest from
+/// any `p` is a hull vertex. Appends to `kept`; `order` and `hull` are work
+/// buffers.
+pub fn prune_balls(tp: &QuadrotorTp, order: &mut Vec<usize>, hull: &mut Vec<usize>, kept: &mut Vec<Vec2>) {
+    let start = kept.len();
+    for w in &tp.worst {
+        if tp.reach_empty || !crate::pruning::never_binds(w, &tp.reach_lo, &tp.reach_hi, tp.range) {
+            kept.push(*w);
+        }
+    }
+    if kept.len() - start > 3 {
+        crate::pruning::convex_hull_indices(&kept[start..], order, hull);
+        let vertices: Vec<Vec2> = hull.iter().map(|&i| kept[start + i]).collect();
+        kept.truncate(start);
+        kept.extend(vertices);
+    }
+}

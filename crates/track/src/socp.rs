@@ -1,0 +1,210 @@
+//! Problem 6 as the second-order cone program it is equivalent to
+//! (formulation `socp`).
+//!
+//! The states are eliminated (see [`crate::quadrotor`]), the quadratic cost
+//! goes straight into `P` (the epigraph LMIs of 7.1.5 are the
+//! Schur-complement form of the same quadratic), and each coverage LMI
+//! (2.20) `[I3, d; d', R^2] >= 0`, `d = p_{k+2} - (t*_q, 0)`, is by the
+//! Schur complement `||d|| <= R`: a second-order cone `(R, d)`.
+//!
+//! ```text
+//! minimise   1/2 U' P U + q' U
+//! subject to |u_{k+t}|_inf <= f_max                   (6N rows)
+//!            |v_{k+t}|_inf <= v_max,  t = 1..N        (6N rows)
+//!            h_{k+t} >= h_min,        t = 2..N        (N-1 rows; h_{k+1} is fixed)
+//!            ||p_{k+2} - (t*_q, 0)|| <= R             (one SOC(4) per kept q)
+//! ```
+//!
+//! Softened: `||d_q|| <= R + sigma_q` per cone, one shared slack `sigma_x`
+//! on every velocity and altitude row, penalty `M (sum sigma_q + sigma_x)`;
+//! input bounds stay hard, so `U = 0` is always feasible.
+//!
+//! # References
+//! Thesis, Problem 6 (7.10), (7.3)-(7.8), (2.20).
+
+use crate::quadrotor::{ConicFormulation, QuadrotorTp, prune_balls};
+use swarmtrack_core::Vec2;
+use swarmtrack_solvers::{Cone, ConicProblem};
+
+/// The SOCP formulation and its buffers.
+#[derive(Debug, Default)]
+pub struct QuadrotorSocp {
+    order: Vec<usize>,
+    hull: Vec<usize>,
+    kept: Vec<Vec2>,
+}
+
+/// Writes the condensed `P` (upper triangle of `kron(hessian, I3)`) and `q`
+/// for `nvar` variables, the first `3N` being `U`; the rest get linear cost
+/// `extra_cost`.
+pub(crate) fn condensed_cost(tp: &QuadrotorTp, nvar: usize, extra_cost: f64, pr: &mut ConicProblem) {
+    let n = tp.n;
+    pr.p.nrows = nvar;
+    pr.p.ncols = nvar;
+    pr.p.colptr.clear();
+    pr.p.rowval.clear();
+    pr.p.nzval.clear();
+    pr.p.colptr.push(0);
+    for s in 0..n {
+        for ax in 0..3 {
+            for r in 0..=s {
+                pr.p.rowval.push(3 * r + ax);
+                pr.p.nzval.push(tp.hessian[r * n + s]);
+            }
+            pr.p.colptr.push(pr.p.rowval.len());
+        }
+    }
+    for _ in 3 * n..nvar {
+        pr.p.colptr.push(pr.p.rowval.len());
+    }
+
+    pr.q.clear();
+    for r in 0..n {
+        pr.q.extend_from_slice(tp.linear[r].as_slice());
+    }
+    pr.q.resize(nvar, extra_cost);
+}
+
+/// Row layout of the condensed state constraints: input box (`6N`),
+/// velocity (`6N`), altitude (`N - 1`).
+pub(crate) struct StateRows {
+    pub base_v: usize,
+    pub base_h: usize,
+    pub end: usize,
+}
+
+impl StateRows {
+    pub(crate) fn new(n: usize) -> Self {
+        Self { base_v: 6 * n, base_h: 12 * n, end: 13 * n - 1 }
+    }
+}
+
+/// Fills `b` for the condensed state rows.
+pub(crate) fn state_rows_b(tp: &QuadrotorTp, rows: &StateRows, b: &mut [f64]) {
+    let l = &tp.limits;
+    b[..rows.base_v].fill(l.f_max);
+    for t in 1..=tp.n {
+        for ax in 0..3 {
+            let row = rows.base_v + 2 * (3 * (t - 1) + ax);
+            b[row] = l.v_max - tp.v0[ax];
+            b[row + 1] = l.v_max + tp.v0[ax];
+        }
+    }
+    for t in 2..=tp.n {
+        b[rows.base_h + t - 2] = tp.free(t).z - l.h_min;
+    }
+}
+
+/// Pushes the entries of the condensed state rows in column `(r, ax)` of
+/// `U` (rows increasing).
+pub(crate) fn state_rows_column(
+    tp: &QuadrotorTp,
+    rows: &StateRows,
+    r: usize,
+    ax: usize,
+    a: &mut swarmtrack_solvers::CscMatrix,
+) {
+    let j = 3 * r + ax;
+    a.rowval.extend_from_slice(&[2 * j, 2 * j + 1]);
+    a.nzval.extend_from_slice(&[1.0, -1.0]);
+    for t in (r + 1)..=tp.n {
+        let row = rows.base_v + 2 * (3 * (t - 1) + ax);
+        a.rowval.extend_from_slice(&[row, row + 1]);
+        a.nzval.extend_from_slice(&[tp.dt, -tp.dt]);
+    }
+    if ax == 2 {
+        for t in (r + 2)..=tp.n {
+            a.rowval.push(rows.base_h + t - 2);
+            a.nzval.push(-tp.g(t, r));
+        }
+    }
+}
+
+impl ConicFormulation for QuadrotorSocp {
+    fn name(&self) -> &'static str {
+        "socp"
+    }
+
+    fn select(&mut self, tp: &QuadrotorTp, prune: bool) {
+        self.kept.clear();
+        if prune {
+            prune_balls(tp, &mut self.order, &mut self.hull, &mut self.kept);
+        } else {
+            self.kept.extend_from_slice(&tp.worst);
+        }
+    }
+
+    fn selected(&self) -> usize {
+        self.kept.len()
+    }
+
+    fn build(&mut self, tp: &QuadrotorTp, soft: bool, penalty: f64, pr: &mut ConicProblem) {
+        let n = tp.n;
+        let k = self.kept.len();
+        let nu = 3 * n;
+        let nvar = nu + if soft { k + 1 } else { 0 };
+        let rows = StateRows::new(n);
+        let ns = if soft { k + 1 } else { 0 };
+        let base_s = rows.end;
+        let base_c = base_s + ns;
+        let m_rows = base_c + 4 * k;
+        let dt2 = tp.dt * tp.dt;
+
+        condensed_cost(tp, nvar, penalty, pr);
+
+        pr.b.clear();
+        pr.b.resize(m_rows, 0.0);
+        state_rows_b(tp, &rows, &mut pr.b);
+        let a2 = tp.free(2);
+        for (c, w) in self.kept.iter().enumerate() {
+            let row = base_c + 4 * c;
+            pr.b[row] = tp.range;
+            pr.b[row + 1] = a2.x - w.x;
+            pr.b[row + 2] = a2.y - w.y;
+            pr.b[row + 3] = a2.z;
+        }
+
+        let a = &mut pr.a;
+        a.nrows = m_rows;
+        a.ncols = nvar;
+        a.colptr.clear();
+        a.rowval.clear();
+        a.nzval.clear();
+        a.colptr.push(0);
+        for r in 0..n {
+            for ax in 0..3 {
+                state_rows_column(tp, &rows, r, ax, a);
+                if r == 0 {
+                    for c in 0..k {
+                        a.rowval.push(base_c + 4 * c + 1 + ax);
+                        a.nzval.push(-dt2);
+                    }
+                }
+                a.colptr.push(a.rowval.len());
+            }
+        }
+        if soft {
+            for c in 0..k {
+                a.rowval.extend_from_slice(&[base_s + c, base_c + 4 * c]);
+                a.nzval.extend_from_slice(&[-1.0, -1.0]);
+                a.colptr.push(a.rowval.len());
+            }
+            for row in rows.base_v..rows.end {
+                a.rowval.push(row);
+                a.nzval.push(-1.0);
+            }
+            a.rowval.push(base_s + k);
+            a.nzval.push(-1.0);
+            a.colptr.push(a.rowval.len());
+        }
+
+        pr.cones.clear();
+        pr.cones.push(Cone::Nonneg(base_c));
+        pr.cones.extend(std::iter::repeat_n(Cone::Soc(4), k));
+    }
+
+    fn inputs(&self, tp: &QuadrotorTp, x: &[f64], out: &mut Vec<f64>) {
+        out.clear();
+        out.extend_from_slice(&x[..3 * tp.n]);
+    }
+}

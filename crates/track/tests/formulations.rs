@@ -1,0 +1,159 @@
+//! The formulations and back-ends compared on the same problems:
+//! SDP and SOCP optima agree (1e-5 relative); the QP relaxation is never
+//! below the SOCP optimum and its plans satisfy the true coverage
+//! constraints; Clarabel and OSQP agree on the QP (1e-4 relative); pruned
+//! and unpruned optima agree (1e-8 relative).
+
+use proptest::prelude::*;
+use swarmtrack_core::{AgentModel, AgentState, QuadrotorParams, QuadrotorState, TrackingParams, Vec2, Vec3};
+use swarmtrack_solvers::BackendKind;
+use swarmtrack_track::fixtures::{binding_coverage_quadrotor, steady_state_quadrotor};
+use swarmtrack_track::{FormulationKind, LocalProblem, Plan, PlanStatus, TrackerSettings, make_tracker};
+
+fn solve(p: &LocalProblem, formulation: FormulationKind, backend: BackendKind, prune: bool) -> Plan {
+    let settings = TrackerSettings { formulation, backend, prune, ..TrackerSettings::default() };
+    make_tracker(&settings).expect("valid pair").solve(p).expect("valid problem")
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / a.abs().max(b.abs()).max(1e-12)
+}
+
+/// Whether the rollout's `x_{k+2}` is within range of every worst-case
+/// target, recomputed here.
+fn covers(p: &LocalProblem, plan: &Plan) -> bool {
+    let x = p.state.position();
+    let x2 = plan.positions[1];
+    p.targets.iter().all(|t| {
+        let d = t - Vec2::new(x.x, x.y);
+        let w = if d.norm() > 0.0 {
+            t + d * (p.w_max * p.params.dt / d.norm())
+        } else {
+            t + Vec2::new(p.w_max * p.params.dt, 0.0)
+        };
+        ((x2.x - w.x).powi(2) + (x2.y - w.y).powi(2) + x2.z * x2.z).sqrt() <= p.range * (1.0 + 1e-7)
+    })
+}
+
+prop_compose! {
+    fn instance()(
+        pos in (20.0f64..80.0, 20.0f64..80.0, 10.0f64..25.0),
+        vel in prop::array::uniform3(-1.5f64..1.5),
+        spread in 5.0f64..28.0,
+        offsets in prop::collection::vec((-1.0f64..1.0, -1.0f64..1.0), 1..40),
+        far in prop::collection::vec((-1.0f64..1.0, -1.0f64..1.0), 0..4),
+        w_max in 0.0f64..3.0,
+        range in 38.0f64..60.0,
+        horizon in 2usize..5,
+    ) -> LocalProblem {
+        let centre = Vec2::new(pos.0, pos.1);
+        let mut targets: Vec<Vec2> = offsets.iter().map(|o| centre + Vec2::new(o.0, o.1) * spread).collect();
+        // a few targets out near the edge of the range make coverage bind
+        targets.extend(far.iter().map(|o| {
+            let d = Vec2::new(o.0, o.1 + 1e-3);
+            centre + d / d.norm() * (0.8 * range)
+        }));
+        LocalProblem {
+            params: TrackingParams { horizon, ..TrackingParams::default() },
+            model: AgentModel::Quadrotor(QuadrotorParams::default()),
+            state: AgentState::Quadrotor(QuadrotorState { position: Vec3::new(pos.0, pos.1, pos.2), velocity: Vec3::from(vel) }),
+            targets,
+            escort: Vec::new(),
+            w_max,
+            range,
+            home: None,
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, .. ProptestConfig::default() })]
+
+    #[test]
+    fn sdp_and_socp_optima_agree(p in instance()) {
+        let socp = solve(&p, FormulationKind::Socp, BackendKind::Clarabel, true);
+        let sdp = solve(&p, FormulationKind::Sdp, BackendKind::Clarabel, true);
+        prop_assert_eq!(socp.status, sdp.status);
+        if socp.status == PlanStatus::Solved {
+            prop_assert!(rel(socp.objective, sdp.objective) <= 1e-5, "socp {} sdp {}", socp.objective, sdp.objective);
+        }
+    }
+
+    #[test]
+    fn qp_relaxation_is_sound(p in instance()) {
+        let socp = solve(&p, FormulationKind::Socp, BackendKind::Clarabel, true);
+        let qp = solve(&p, FormulationKind::Qp, BackendKind::Clarabel, true);
+        if qp.status == PlanStatus::Solved {
+            prop_assert!(covers(&p, &qp), "the QP plan must satisfy the true coverage constraint");
+            prop_assert!(qp.coverage_ok);
+            // the relaxation's feasible set is inside the true one
+            prop_assert_eq!(socp.status, PlanStatus::Solved);
+            prop_assert!(qp.objective >= socp.objective * (1.0 - 1e-7), "qp {} below socp {}", qp.objective, socp.objective);
+        }
+    }
+
+    #[test]
+    fn clarabel_and_osqp_agree_on_the_qp(p in instance()) {
+        let c = solve(&p, FormulationKind::Qp, BackendKind::Clarabel, true);
+        let o = solve(&p, FormulationKind::Qp, BackendKind::Osqp, true);
+        prop_assert_eq!(c.status, o.status);
+        if c.status == PlanStatus::Solved {
+            prop_assert!(rel(c.objective, o.objective) <= 1e-4, "clarabel {} osqp {}", c.objective, o.objective);
+        }
+    }
+
+    #[test]
+    fn pruning_does_not_change_the_optimum(p in instance()) {
+        for f in FormulationKind::ALL {
+            let a = solve(&p, *f, BackendKind::Clarabel, true);
+            let b = solve(&p, *f, BackendKind::Clarabel, false);
+            prop_assert_eq!(a.status, b.status);
+            if a.status == PlanStatus::Solved {
+                prop_assert!(rel(a.objective, b.objective) <= 1e-8, "{}: pruned {} unpruned {} ({:?} {} / {:?} {})", f, a.objective, b.objective, a.solver_status, a.iterations, b.solver_status, b.iterations);
+            }
+        }
+    }
+}
+
+#[test]
+fn coverage_binds_in_the_fixture_and_every_pair_keeps_it() {
+    let p = binding_coverage_quadrotor(60, 3);
+    let socp = solve(&p, FormulationKind::Socp, BackendKind::Clarabel, true);
+    assert_eq!(socp.status, PlanStatus::Solved);
+    assert!(socp.coverage_constraints > 0, "the far group cannot be pruned away");
+    for f in FormulationKind::ALL {
+        for b in BackendKind::ALL {
+            if !f.works_with(*b) {
+                continue;
+            }
+            let plan = solve(&p, *f, *b, true);
+            assert_eq!(plan.status, PlanStatus::Solved, "{f}+{b}");
+            assert!(covers(&p, &plan), "{f}+{b} must keep coverage");
+        }
+    }
+}
+
+#[test]
+fn impossible_pairs_are_refused_naming_the_working_ones() {
+    let settings =
+        TrackerSettings { formulation: FormulationKind::Socp, backend: BackendKind::Osqp, ..Default::default() };
+    let err = make_tracker(&settings).err().expect("socp cannot run on osqp").to_string();
+    assert!(err.contains("backend") && err.contains("qp+osqp") && err.contains("socp+clarabel"), "{err}");
+}
+
+#[test]
+fn steady_state_problems_solve_on_every_pair() {
+    for m in [1, 10, 100] {
+        let p = steady_state_quadrotor(m, 11);
+        let reference = solve(&p, FormulationKind::Socp, BackendKind::Clarabel, true);
+        for f in FormulationKind::ALL {
+            for b in BackendKind::ALL {
+                if f.works_with(*b) {
+                    let plan = solve(&p, *f, *b, true);
+                    assert_eq!(plan.status, PlanStatus::Solved, "{f}+{b} m={m}");
+                    assert!(plan.objective >= reference.objective * (1.0 - 1e-6), "{f}+{b} m={m}");
+                }
+            }
+        }
+    }
+}
