@@ -223,3 +223,22 @@ fn clarabel_reuses_structure() {
     b.solve(&p).unwrap();
     assert_eq!(b.structure_reuses(), 1);
 }
+
+#[cfg(feature = "osqp")]
+#[test]
+fn osqp_reuses_structure_and_warm_starts() {
+    use swarmtrack_solvers::{OsqpBackend, UpdateData};
+    let mut b = OsqpBackend::new(SolverSettings::default());
+    let first = b.solve(&small_qp()).unwrap();
+    let mut p = small_qp();
+    p.q[0] = -3.5;
+    let second = b.solve(&p).unwrap();
+    assert_eq!(b.structure_reuses(), 1);
+    assert_eq!(second.status, SolveStatus::Solved);
+    // the same problem again starts from its own solution: few iterations
+    let again = b.solve(&p).unwrap();
+    assert!(again.iterations <= first.iterations.max(25), "{} vs {}", again.iterations, first.iterations);
+    b.reset_structure();
+    b.solve(&p).unwrap();
+    assert_eq!(b.structure_reuses(), 2);
+}
