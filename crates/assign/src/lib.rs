@@ -16,17 +16,23 @@
 //! * Algorithms ([`AssignmentKind`]), each writing only its step
 //!   ([`AssignmentAlgorithm`]): central Lloyd (Voronoi of the centroids),
 //!   synchronous distributed (Algorithm 1, every neighbour pair once per
-//!   step, Gauss-Seidel in a fixed order).
+//!   step, Gauss-Seidel in a fixed order), gossip (Algorithms 2 and 5) over
+//!   a lossy, delayed network with an exchange protocol that never leaves a
+//!   gap ([`exchange`]).
 #![deny(missing_docs)]
 
+pub mod exchange;
+pub mod gossip;
 mod lloyd;
 pub mod partition;
 mod recompose;
 pub mod region;
 mod sync;
 
+pub use exchange::{ExchangeAgent, ExchangeMessage, ProtocolSettings};
+pub use gossip::{GossipAssignment, GossipSettings, GossipVariant};
 pub use lloyd::LloydAssignment;
-pub use partition::{Partition, PartitionCheck};
+pub use partition::{CoverCheck, Partition, PartitionCheck};
 pub use region::{HalfPlane, Region};
 pub use sync::SyncAssignment;
 
@@ -121,6 +127,9 @@ pub enum AssignmentKind {
     /// Algorithm 1: every neighbour pair exchanges once per step.
     #[default]
     Sync,
+    /// Algorithms 2 and 5: gossip over a network, with loss-tolerant
+    /// exchanges.
+    Gossip,
 }
 
 impl AssignmentKind {
@@ -129,14 +138,21 @@ impl AssignmentKind {
         match self {
             AssignmentKind::Lloyd => "lloyd",
             AssignmentKind::Sync => "sync",
+            AssignmentKind::Gossip => "gossip",
         }
     }
 
-    /// A fresh instance of the algorithm.
-    pub fn create(&self) -> Box<dyn AssignmentAlgorithm> {
+    /// A fresh instance of the algorithm; gossip talks over `network`.
+    pub fn create(
+        &self,
+        gossip: GossipSettings,
+        network: Box<dyn swarmtrack_core::Network>,
+        rounds_per_step: usize,
+    ) -> Box<dyn AssignmentAlgorithm> {
         match self {
             AssignmentKind::Lloyd => Box::new(LloydAssignment),
             AssignmentKind::Sync => Box::new(SyncAssignment),
+            AssignmentKind::Gossip => Box::new(GossipAssignment::new(gossip, network, rounds_per_step)),
         }
     }
 }

@@ -24,16 +24,29 @@ pub struct PartitionCheck {
     pub max_overlap: f64,
     /// Number of empty regions.
     pub empty_regions: usize,
-    /// Number of pieces that are not convex (the representation's
-    /// invariant; 0 unless something is broken).
-    pub nonconvex_pieces: usize,
+    /// Largest excess of a piece's convex hull over its area, relative to
+    /// `|Q|`: how far the pieces are from the representation's invariant
+    /// (convex pieces), in the same units as the other measures.
+    pub convexity_defect: f64,
+}
+
+/// What [`Partition::cover_check`] measured, relative to `|Q|`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoverCheck {
+    /// Area of `Q` in no region.
+    pub gap: f64,
+    /// Area in two regions (summed over pairs).
+    pub overlap: f64,
+    /// Area in three regions (an agent that took in a neighbour's piece can
+    /// pass it on before that neighbour has let go of it).
+    pub triple_overlap: f64,
 }
 
 impl PartitionCheck {
     /// Whether the regions cover `Q` with disjoint interiors to `tol`
     /// (relative to `|Q|`) and none is empty.
     pub fn is_valid(&self, tol: f64) -> bool {
-        self.area_error <= tol && self.max_overlap <= tol && self.empty_regions == 0 && self.nonconvex_pieces == 0
+        self.area_error <= tol && self.max_overlap <= tol && self.empty_regions == 0 && self.convexity_defect <= tol
     }
 }
 
@@ -42,6 +55,13 @@ impl Partition {
     /// of `Q`'s coordinates.
     pub fn eps(&self) -> f64 {
         eps_for(&self.area)
+    }
+
+    /// How far inside the chord of its neighbours a corner of a piece may
+    /// lie and the piece still count as convex (m): 1e-9 of the scale of `Q`
+    /// (rounding of short edges; 1e-7 m for the default `Q`).
+    pub fn convexity_tolerance(&self) -> f64 {
+        1000.0 * self.eps()
     }
 
     /// Distance below which two region boundaries touch (m): 1e-9 of the
@@ -69,20 +89,29 @@ impl Partition {
     /// `v^i = {g : ||g - y_i||^2 - w_i <= ||g - y_j||^2 - w_j for all j}`
     /// (Definition 12 with squared distances, DESIGN.md). Equal weights give
     /// the Voronoi partition. Coincident generators are separated by a tiny
-    /// deterministic nudge (1e-7 of the diagonal of `Q`) so every cell keeps
-    /// an interior.
+    /// deterministic nudge (1e-7 of the diagonal of `Q`, towards the inside
+    /// of `Q`) so every cell keeps an interior.
     ///
     /// # Panics
     /// If `weights` and `generators` differ in length (a caller bug).
     pub fn power(area: &Area, generators: &[Vec2], weights: &[f64]) -> Partition {
         assert_eq!(generators.len(), weights.len(), "one weight per generator");
         let eps = eps_for(area);
+        let snap = snap_for(area);
         let mut ys: Vec<Vec2> = generators.to_vec();
         let nudge = 1e-7 * area.diameter();
+        let centre = area.centre();
         for i in 1..ys.len() {
+            let mut turn = 0;
             while (0..i).any(|j| (ys[j] - ys[i]).norm() <= 10.0 * eps) {
-                let a = i as f64 * 2.399_963_229_728_653; // golden angle
+                // towards the inside of Q (so the nudged cell is not empty),
+                // turned by up to 45 degrees so several copies separate
+                let inward = centre - ys[i];
+                let base = if inward.norm() > 0.0 { inward.y.atan2(inward.x) } else { 0.0 };
+                let frac = ((i + turn) as f64 * 0.618_033_988_749_895).fract() - 0.5;
+                let a = base + frac * std::f64::consts::FRAC_PI_2;
                 ys[i] += Vec2::new(a.cos(), a.sin()) * nudge;
+                turn += 1;
             }
         }
         let w_max = weights.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -110,7 +139,7 @@ impl Partition {
                         break;
                     }
                     if let Some(h) = HalfPlane::power_bisector(&ys[i], weights[i], &ys[j], weights[j]) {
-                        cell = cell.clip(&h, eps);
+                        cell = cell.clip(&h, snap, eps);
                         if cell.is_empty() {
                             break;
                         }
@@ -173,16 +202,7 @@ impl Partition {
     /// the region; a region holding none uses its area centroid
     /// (DESIGN.md); an empty region `None`.
     pub fn centroid(&self, i: usize, observed: &[Vec2]) -> Option<Vec2> {
-        let eps = self.eps();
-        let r = &self.regions[i];
-        let (mut sum, mut count) = (Vec2::zeros(), 0usize);
-        for p in observed {
-            if r.contains(p, eps) {
-                sum += p;
-                count += 1;
-            }
-        }
-        if count > 0 { Some(sum / count as f64) } else { r.area_centroid() }
+        region_centroid(&self.regions[i], observed, self.eps())
     }
 
     /// The energy `H(v, C(v))` of (6.9) for the true target positions:
@@ -232,6 +252,50 @@ impl Partition {
         split_pair(&self.regions[i], &self.regions[j], ci, wi, cj, wj, &self.area)
     }
 
+    /// Measures how far the regions are from covering `Q` when they may
+    /// overlap (gossip): the uncovered area (exact: the union is the sum of
+    /// each region minus those before it), the area in two regions summed
+    /// over pairs, and the area in three.
+    pub fn cover_check(&self) -> CoverCheck {
+        let q = self.area.measure();
+        let eps = self.eps();
+        let n = self.regions.len();
+        let mut union = 0.0;
+        let mut before = Region::empty();
+        for r in &self.regions {
+            union += r.difference(&before, eps).area();
+            before = before.union_disjoint(r);
+        }
+        let mut overlap = 0.0;
+        let mut triple = 0.0;
+        for i in 0..n {
+            for j in (i + 1)..n {
+                let both = self.regions[i].intersection(&self.regions[j]);
+                let a = both.area();
+                if a <= 0.0 {
+                    continue;
+                }
+                overlap += a;
+                for k in (j + 1)..n {
+                    triple += both.intersection_area(&self.regions[k]);
+                }
+            }
+        }
+        CoverCheck { gap: ((q - union) / q).max(0.0), overlap: overlap / q, triple_overlap: triple / q }
+    }
+
+    /// Symmetric-difference area between this partition and `other`,
+    /// region by region, relative to `|Q|`.
+    pub fn symmetric_difference(&self, other: &Partition) -> f64 {
+        let total: f64 = self
+            .regions
+            .iter()
+            .zip(&other.regions)
+            .map(|(a, b)| (a.area() + b.area() - 2.0 * a.intersection_area(b)).max(0.0))
+            .sum();
+        total / self.area.measure()
+    }
+
     /// Measures how far the regions are from a partition of `Q`.
     pub fn check(&self) -> PartitionCheck {
         let q = self.area.measure();
@@ -246,9 +310,60 @@ impl Partition {
             area_error: (total - q).abs() / q,
             max_overlap: max_overlap / q,
             empty_regions: self.regions.iter().filter(|r| r.area() <= 0.0).count(),
-            nonconvex_pieces: self.regions.iter().filter(|r| !r.pieces_are_convex(1e-9)).count(),
+            convexity_defect: self.regions.iter().map(|r| r.convexity_defect()).fold(0.0, f64::max) / q,
         }
     }
+}
+
+/// The centroid (6.13) of `region` from measured target positions: the mean
+/// of those inside it (within `eps`); its area centroid when none is;
+/// `None` for an empty region.
+pub fn region_centroid(region: &Region, observed: &[Vec2], eps: f64) -> Option<Vec2> {
+    let (mut sum, mut count) = (Vec2::zeros(), 0usize);
+    for p in observed {
+        if region.contains(p, eps) {
+            sum += p;
+            count += 1;
+        }
+    }
+    if count > 0 { Some(sum / count as f64) } else { region.area_centroid() }
+}
+
+/// The outcome of (6.14) for an exchange between `i` and `j`, with what each
+/// side gains (so each can take in its gains before giving anything up).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExchangeSplit {
+    /// `v_i'`.
+    pub vi: Region,
+    /// `v_j'`.
+    pub vj: Region,
+    /// `v_i' ∩ v_j` (what `i` takes from `j`).
+    pub gains_i: Region,
+    /// `v_j' ∩ v_i` (what `j` takes from `i`).
+    pub gains_j: Region,
+}
+
+/// (6.14) for `v_i`, `v_j` with their gains; `None` when the update does not
+/// apply (see [`Partition::pairwise_update`]). Both sides of an exchange
+/// compute it from the same inputs (the regions as sent over the network),
+/// so they get the same result bit for bit.
+pub fn exchange_split(
+    vi: &Region,
+    ci: &Vec2,
+    wi: f64,
+    vj: &Region,
+    cj: &Vec2,
+    wj: f64,
+    area: &Area,
+) -> Option<ExchangeSplit> {
+    let (new_i, new_j) = split_pair(vi, vj, ci, wi, cj, wj, area)?;
+    let (eps, snap) = (eps_for(area), snap_for(area));
+    let h = HalfPlane::power_bisector(ci, wi, cj, wj)?;
+    let mut gains_i = vj.clip(&h, snap, eps);
+    let mut gains_j = vi.clip(&h.complement(), snap, eps);
+    gains_i.merge_pieces(eps);
+    gains_j.merge_pieces(eps);
+    Some(ExchangeSplit { vi: new_i, vj: new_j, gains_i, gains_j })
 }
 
 /// The split (6.14) of `v_i ∪ v_j` by the (power) bisector of the centres;
@@ -265,7 +380,7 @@ pub fn split_pair(
     let eps = eps_for(area);
     let h = HalfPlane::power_bisector(ci, wi, cj, wj)?;
     let union = vi.union_disjoint(vj);
-    let (mut a, mut b) = union.split(&h, eps);
+    let (mut a, mut b) = union.split(&h, snap_for(area), eps);
     let tiny = 1e-14 * area.measure();
     if a.area() <= tiny || b.area() <= tiny {
         return None;
@@ -273,6 +388,13 @@ pub fn split_pair(
     a.merge_pieces(eps);
     b.merge_pieces(eps);
     Some((a, b))
+}
+
+/// Distance along an edge below which a cut is moved onto the edge's end:
+/// 1e-8 of the scale of `Q`'s coordinates (1e-6 m for the default `Q`).
+/// Borders then deviate from the bisector by at most this much.
+pub fn snap_for(area: &Area) -> f64 {
+    1e4 * eps_for(area)
 }
 
 /// Length below which two points of `area` are the same.

@@ -223,7 +223,7 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
             break;
         }
     }
-    pieces.iter().all(|p| ring_is_convex(p, 1e-9)).then_some(pieces)
+    pieces.iter().all(|p| ring_is_convex(p, 1000.0 * eps)).then_some(pieces)
 }
 
 /// Winding-number point-in-polygon for a closed ring (no repeat).
@@ -263,7 +263,7 @@ mod tests {
         // slice into thin strips by slanted lines, as repeated bisector cuts do
         for k in 1..20 {
             let h = HalfPlane::new(Vec2::new(1.0, 0.01 * k as f64), 0.1 * k as f64).unwrap();
-            let (a, b) = r.split(&h, 1e-12);
+            let (a, b) = r.split(&h, 1e-12, 1e-12);
             r = a.union_disjoint(&b);
         }
         assert!(r.piece_count() > 30, "{}", r.piece_count());
@@ -289,7 +289,7 @@ mod tests {
         ]);
         for k in 1..8 {
             let h = HalfPlane::new(Vec2::new(0.3, 1.0), 0.37 * k as f64).unwrap();
-            let (a, b) = r.split(&h, 1e-12);
+            let (a, b) = r.split(&h, 1e-12, 1e-12);
             r = a.union_disjoint(&b);
         }
         let area = r.area();

@@ -121,7 +121,11 @@ fn make_piece(mut pts: Vec<Coord<f64>>, eps: f64) -> Option<Polygon<f64>> {
 
 /// Splits a convex ring by `h`: `(inside, outside)` with shared intersection
 /// points. Vertices within `eps` of the border count as on it (in both).
-fn split_ring(r: &[Coord<f64>], h: &HalfPlane, eps: f64) -> (Vec<Coord<f64>>, Vec<Coord<f64>>) {
+/// A crossing closer than `weld` to an end of its edge is moved onto that end
+/// (both halves alike): both halves then consist of old vertices and points on
+/// old edges, so they stay convex, and no new vertex lands next to an old one
+/// (the source of needle-thin pieces where three regions meet).
+fn split_ring(r: &[Coord<f64>], h: &HalfPlane, eps: f64, weld: f64) -> (Vec<Coord<f64>>, Vec<Coord<f64>>) {
     let n = r.len();
     let mut inside = Vec::with_capacity(n + 2);
     let mut outside = Vec::with_capacity(n + 2);
@@ -135,7 +139,14 @@ fn split_ring(r: &[Coord<f64>], h: &HalfPlane, eps: f64) -> (Vec<Coord<f64>>, Ve
         let s_cur = sd(cur);
         if (s_prev < 0.0 && s_cur > 0.0) || (s_prev > 0.0 && s_cur < 0.0) {
             let t = s_prev / (s_prev - s_cur);
-            let x = Coord { x: p_prev.x + t * (cur.x - p_prev.x), y: p_prev.y + t * (cur.y - p_prev.y) };
+            let len = (cur.x - p_prev.x).hypot(cur.y - p_prev.y);
+            let x = if t * len <= weld {
+                p_prev
+            } else if (1.0 - t) * len <= weld {
+                *cur
+            } else {
+                Coord { x: p_prev.x + t * (cur.x - p_prev.x), y: p_prev.y + t * (cur.y - p_prev.y) }
+            };
             inside.push(x);
             outside.push(x);
         }
@@ -197,33 +208,29 @@ fn rings_touch(a: &[Coord<f64>], b: &[Coord<f64>], tol: f64) -> bool {
     (0..na).any(|i| (0..nb).any(|j| segments_cross(&a[i], &a[(i + 1) % na], &b[j], &b[(j + 1) % nb])))
 }
 
-/// Whether `a -> b -> c` turns left or goes straight on (not back): the
-/// sine of the turn is at least `-tol`, and a turn with sine within `tol` of
-/// zero must keep the direction.
-fn convex_turn(a: &Coord<f64>, b: &Coord<f64>, c: &Coord<f64>, tol: f64) -> bool {
-    let (e1x, e1y) = (b.x - a.x, b.y - a.y);
-    let (e2x, e2y) = (c.x - b.x, c.y - b.y);
-    let l = (e1x.hypot(e1y) * e2x.hypot(e2y)).max(1e-300);
-    let sin = (e1x * e2y - e1y * e2x) / l;
-    let cos = (e1x * e2x + e1y * e2y) / l;
-    sin > tol || (sin >= -tol && cos > 0.0)
-}
-
-/// Whether an open ring is a convex counter-clockwise polygon: every turn
-/// is left or straight on ([`convex_turn`]) and the turns add up to one
-/// full revolution (a ring that doubles back on itself, like a zero-width
-/// spike, turns more).
+/// Whether an open ring is a convex counter-clockwise polygon within `tol`
+/// metres: it has positive area, every vertex lies at most `tol` outside the
+/// line of every edge longer than `tol` (a global test: a bend split over a
+/// few nanometre-long edges passes every local corner test but not this
+/// one), and it winds once.
 pub(crate) fn ring_is_convex(r: &[Coord<f64>], tol: f64) -> bool {
     let n = r.len();
-    if n < 3 {
+    if n < 3 || ring_signed_area(r) <= 0.0 {
         return false;
+    }
+    for i in 0..n {
+        let (p, q) = (&r[i], &r[(i + 1) % n]);
+        let len = (q.x - p.x).hypot(q.y - p.y);
+        if len <= tol {
+            continue;
+        }
+        if r.iter().any(|v| cross(p, q, v) < -tol * len) {
+            return false;
+        }
     }
     let mut total = 0.0;
     for k in 0..n {
         let (a, b, c) = (&r[k], &r[(k + 1) % n], &r[(k + 2) % n]);
-        if !convex_turn(a, b, c, tol) {
-            return false;
-        }
         let (e1x, e1y) = (b.x - a.x, b.y - a.y);
         let (e2x, e2y) = (c.x - b.x, c.y - b.y);
         total += (e1x * e2y - e1y * e2x).atan2(e1x * e2x + e1y * e2y);
@@ -268,7 +275,7 @@ pub(crate) fn try_merge(a: &[Coord<f64>], b: &[Coord<f64>], eps: f64) -> Option<
             for k in 0..(nb - len - 1) {
                 out.push(b[(b_after_start + k) % nb]);
             }
-            if !ring_is_convex(&out, 1e-12) {
+            if !ring_is_convex(&out, eps) {
                 return None;
             }
             return Some(out);
@@ -349,7 +356,7 @@ fn clip_convex(subject: &[Coord<f64>], clip: &[Coord<f64>], eps: f64) -> Vec<Coo
         // inside = left of a->b: normal = (dy, -dx) pointing right (outside)
         let normal = Vec2::new(b.y - a.y, -(b.x - a.x));
         let Some(h) = HalfPlane::new(normal, normal.dot(&v(&a))) else { continue };
-        out = split_ring(&out, &h, eps).0;
+        out = split_ring(&out, &h, eps, 0.0).0;
     }
     out
 }
@@ -479,13 +486,16 @@ impl Region {
     }
 
     /// `(self ∩ h, self ∩ complement(h))`, sharing their border exactly.
-    /// Vertices within `eps` of the line count as on it.
-    pub fn split(&self, h: &HalfPlane, eps: f64) -> (Region, Region) {
+    /// Vertices within `eps` of the line count as on it; a crossing within
+    /// `snap` of a vertex is moved onto the vertex (the border then passes
+    /// through it, off the line by at most `snap`, on both sides alike);
+    /// pieces narrower than `eps` are dropped.
+    pub fn split(&self, h: &HalfPlane, snap: f64, eps: f64) -> (Region, Region) {
         let mut inside = Vec::new();
         let mut outside = Vec::new();
         for p in &self.shape.0 {
             let r = ring(p);
-            let (a, b) = split_ring(r, h, eps);
+            let (a, b) = split_ring(r, h, eps, snap);
             if let Some(pa) = make_piece(a, eps) {
                 inside.push(pa);
             }
@@ -496,9 +506,9 @@ impl Region {
         (Region { shape: MultiPolygon(inside) }, Region { shape: MultiPolygon(outside) })
     }
 
-    /// `self ∩ h`.
-    pub fn clip(&self, h: &HalfPlane, eps: f64) -> Region {
-        let pieces = self.shape.0.iter().filter_map(|p| make_piece(split_ring(ring(p), h, eps).0, eps)).collect();
+    /// `self ∩ h`, with the tolerances of [`Region::split`].
+    pub fn clip(&self, h: &HalfPlane, snap: f64, eps: f64) -> Region {
+        let pieces = self.shape.0.iter().filter_map(|p| make_piece(split_ring(ring(p), h, eps, snap).0, eps)).collect();
         Region { shape: MultiPolygon(pieces) }
     }
 
@@ -577,8 +587,45 @@ impl Region {
         if hull_area - self.area() <= 10.0 * eps * size { make_piece(hull, eps) } else { None }
     }
 
-    /// Whether every piece is convex and counter-clockwise (turns of at least
-    /// `-tol` times the adjacent edge lengths).
+    /// The largest amount, over the pieces, by which a piece's convex hull
+    /// exceeds its area (m^2): 0 for convex pieces up to rounding. Unlike
+    /// [`Region::pieces_are_convex`] it does not mind the rounding of
+    /// corners a few nanometres apart, which decides nothing.
+    pub fn convexity_defect(&self) -> f64 {
+        self.shape
+            .0
+            .iter()
+            .map(|p| {
+                let r = ring(p);
+                let a = ring_signed_area(r);
+                if a < 0.0 {
+                    return f64::INFINITY;
+                }
+                let mut pts: Vec<Coord<f64>> = r.to_vec();
+                pts.sort_unstable_by(|x, y| x.x.total_cmp(&y.x).then(x.y.total_cmp(&y.y)));
+                let mut hull: Vec<Coord<f64>> = Vec::with_capacity(pts.len() + 1);
+                for q in pts.iter() {
+                    while hull.len() >= 2 && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], q) <= 0.0 {
+                        hull.pop();
+                    }
+                    hull.push(*q);
+                }
+                let lower = hull.len() + 1;
+                for q in pts.iter().rev().skip(1) {
+                    while hull.len() >= lower && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], q) <= 0.0 {
+                        hull.pop();
+                    }
+                    hull.push(*q);
+                }
+                hull.pop();
+                (ring_signed_area(&hull) - a).max(0.0)
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// Whether every piece is convex and counter-clockwise within `tol`
+    /// metres (no corner more than `tol` inside the chord of its
+    /// neighbours).
     pub fn pieces_are_convex(&self, tol: f64) -> bool {
         self.shape.0.iter().all(|p| ring_is_convex(ring(p), tol))
     }
@@ -593,6 +640,51 @@ impl Region {
             return false;
         }
         self.shape.0.iter().any(|p| other.shape.0.iter().any(|q| rings_touch(ring(p), ring(q), tol)))
+    }
+
+    /// The intersection with another region, as convex pieces.
+    pub fn intersection(&self, other: &Region) -> Region {
+        let mut pieces = Vec::new();
+        for p in &self.shape.0 {
+            for q in &other.shape.0 {
+                if let Some(piece) = make_piece(clip_convex(ring(p), ring(q), 0.0), 0.0) {
+                    pieces.push(piece);
+                }
+            }
+        }
+        Region { shape: MultiPolygon(pieces) }
+    }
+
+    /// `self` minus `other`, as convex pieces: each piece of `self` is cut
+    /// along the edges of each piece of `other` and the parts outside kept.
+    pub fn difference(&self, other: &Region, eps: f64) -> Region {
+        let mut current: Vec<Vec<Coord<f64>>> = self.shape.0.iter().map(|p| ring(p).to_vec()).collect();
+        for q in &other.shape.0 {
+            let qr = ring(q);
+            let n = qr.len();
+            let mut next = Vec::with_capacity(current.len());
+            for p in current {
+                // walk the edges of q: what lies outside an edge is kept,
+                // what lies inside goes on to the next edge; what is inside
+                // every edge is in q and dropped
+                let mut rest = p;
+                for i in 0..n {
+                    let (a, b) = (qr[i], qr[(i + 1) % n]);
+                    let normal = Vec2::new(b.y - a.y, -(b.x - a.x));
+                    let Some(h) = HalfPlane::new(normal, normal.dot(&v(&a))) else { continue };
+                    let (inside, outside) = split_ring(&rest, &h, eps, 0.0);
+                    if outside.len() >= 3 && ring_signed_area(&outside) > 0.0 {
+                        next.push(outside);
+                    }
+                    rest = inside;
+                    if rest.len() < 3 {
+                        break;
+                    }
+                }
+            }
+            current = next;
+        }
+        Region { shape: MultiPolygon(current.into_iter().filter_map(|r| make_piece(r, eps)).collect()) }
     }
 
     /// Area of the intersection with another region (m^2).
@@ -640,7 +732,7 @@ mod tests {
         let q = Area::default();
         let r = Region::rectangle(&q);
         let h = HalfPlane::bisector(&Vec2::new(20.0, 30.0), &Vec2::new(70.0, 55.0)).unwrap();
-        let (a, b) = r.split(&h, 1e-12);
+        let (a, b) = r.split(&h, 1e-12, 1e-12);
         assert!((a.area() + b.area() - 1e4).abs() < 1e-9);
         assert!(a.intersection_area(&b) < 1e-9);
         assert!(a.contains(&Vec2::new(20.0, 30.0), 0.0));
@@ -654,7 +746,7 @@ mod tests {
         let q = Area::default();
         let r = Region::rectangle(&q);
         let h = HalfPlane::new(Vec2::new(1.0, 0.3), 40.0).unwrap();
-        let (a, b) = r.split(&h, 1e-12);
+        let (a, b) = r.split(&h, 1e-12, 1e-12);
         let mut u = a.union_disjoint(&b);
         assert_eq!(u.piece_count(), 2);
         u.merge_pieces(1e-9);
@@ -726,9 +818,18 @@ mod tests {
                 Coord { x: a.cos(), y: a.sin() }
             })
             .collect();
-        let n = star.len();
-        assert!((0..n).all(|k| convex_turn(&star[k], &star[(k + 1) % n], &star[(k + 2) % n], 1e-12)));
         assert!(!ring_is_convex(&star, 1e-12));
+        // a bend hidden in a nanometre-long edge: each corner alone looks
+        // convex, the ring is not
+        let bent = [
+            Coord { x: 0.0, y: 0.0 },
+            Coord { x: 10.0, y: 0.0 },
+            Coord { x: 10.0, y: 5.0 },
+            Coord { x: 5.0, y: 5.0 - 1e-5 },
+            Coord { x: 5.0 - 1e-9, y: 5.0 - 1e-5 },
+            Coord { x: 0.0, y: 5.0 },
+        ];
+        assert!(!ring_is_convex(&bent, 1e-10));
         let square =
             [Coord { x: 0.0, y: 0.0 }, Coord { x: 1.0, y: 0.0 }, Coord { x: 1.0, y: 1.0 }, Coord { x: 0.0, y: 1.0 }];
         assert!(ring_is_convex(&square, 1e-12));

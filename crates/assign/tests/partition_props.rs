@@ -33,7 +33,11 @@ fn run(kind: AssignmentKind, agents: &[Vec2], targets: &[Vec2], steps: usize) ->
     let observations = vec![targets.to_vec(); agents.len()];
     let weights = vec![0.0; agents.len()];
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut algo = kind.create();
+    let mut algo = kind.create(
+        Default::default(),
+        Box::new(swarmtrack_core::SimulatedNetwork::perfect(ChaCha8Rng::seed_from_u64(0))),
+        3,
+    );
     let mut energies = vec![partition.energy(targets)];
     for k in 0..steps {
         let mut ctx = AssignContext { observations: &observations, weights: &weights, rng: &mut rng };
@@ -78,7 +82,11 @@ fn long_sync_runs_do_not_fragment_regions() {
     let mut partition = Partition::voronoi(&area, &agents);
     let observations = vec![targets.clone(); agents.len()];
     let weights = vec![0.0; agents.len()];
-    let mut algo = AssignmentKind::Sync.create();
+    let mut algo = AssignmentKind::Sync.create(
+        Default::default(),
+        Box::new(swarmtrack_core::SimulatedNetwork::perfect(ChaCha8Rng::seed_from_u64(0))),
+        3,
+    );
     for _ in 0..200 {
         let mut ctx = AssignContext { observations: &observations, weights: &weights, rng: &mut rng };
         algo.step(&mut partition, &mut ctx);

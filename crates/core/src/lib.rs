@@ -17,7 +17,10 @@
 //!   (7.8) ([`coverage`]);
 //! * parameters as serde structs whose defaults are Table 9.1 ([`params`]);
 //! * seeded random streams ([`rng`]): one `u64` seed, one ChaCha stream per
-//!   purpose, so enabling one kind of noise never changes another draw.
+//!   purpose, so enabling one kind of noise never changes another draw;
+//! * the [`Network`] trait agents talk through, with an in-process perfect /
+//!   lossy / delayed implementation ([`SimulatedNetwork`]) and counters of
+//!   messages and bytes.
 //!
 //! Nothing here depends on the solvers, the assignment layer or the simulator.
 #![deny(missing_docs)]
@@ -27,6 +30,7 @@ pub mod cost;
 pub mod coverage;
 pub mod error;
 pub mod geometry;
+pub mod network;
 pub mod params;
 pub mod quadrotor;
 pub mod rng;
@@ -37,6 +41,7 @@ pub use agent::{AgentModel, AgentState};
 pub use coverage::{covered_mask, worst_case_targets};
 pub use error::ConfigError;
 pub use geometry::{Area, Vec2, Vec3, ground};
+pub use network::{AgentId, Envelope, Network, NetworkKind, NetworkSettings, NetworkStats, SimulatedNetwork};
 pub use params::{QuadrotorParams, SensingParams, TargetMotion, TargetParams, TrackingParams};
 pub use quadrotor::{QuadrotorModel, QuadrotorState};
 pub use rng::{RngStream, stream_rng};

@@ -46,7 +46,12 @@ pub struct StepRecord {
     pub targets: Vec<[f64; 2]>,
     /// Each agent's centroid (6.13) used by the assignment layer.
     pub centroids: Vec<[f64; 2]>,
-    /// For each target, the agent whose region holds it (`null` if none).
+    /// Targets in no region (a gap in the partition; should be 0).
+    pub targets_unassigned: usize,
+    /// Targets in more than one region (an unfinished gossip exchange).
+    pub targets_in_overlap: usize,
+    /// For each target, the agent whose region holds it (`null` if none;
+    /// the lowest index when regions overlap).
     pub assignment: Vec<Option<usize>>,
     /// Each agent's region as convex rings `[[E, N], ...]`.
     pub regions: Vec<Vec<Vec<[f64; 2]>>>,

@@ -48,9 +48,11 @@
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use swarmtrack_assign::AssignmentKind;
+use swarmtrack_assign::{AssignmentKind, GossipSettings};
 use swarmtrack_core::error::{ConfigError, finite, finite_lazy, positive};
-use swarmtrack_core::{Area, QuadrotorParams, SensingParams, TargetMotion, TargetParams, TrackingParams};
+use swarmtrack_core::{
+    Area, NetworkSettings, QuadrotorParams, SensingParams, TargetMotion, TargetParams, TrackingParams,
+};
 use swarmtrack_track::TrackerSettings;
 
 /// Which agent must cover each target at the start.
@@ -76,6 +78,8 @@ pub struct AgentsSpec {
     /// Range `[lo, hi]` of random start altitudes; default
     /// `[h_min, 3 h_min]`.
     pub altitude: Option<[f64; 2]>,
+    /// Sensing range `R^i` of each agent; default `sensing.range` for all.
+    pub ranges: Option<Vec<f64>>,
     /// Draws of the random start before giving up on covering every target.
     pub placement_attempts: usize,
     /// A random start is redrawn until every target is within
@@ -92,6 +96,7 @@ impl Default for AgentsSpec {
             count: None,
             positions: None,
             altitude: None,
+            ranges: None,
             placement_attempts: 100_000,
             start_coverage: StartCoverage::Owner,
         }
@@ -176,6 +181,50 @@ pub struct Scenario {
     /// only move targets between agents that see them); without it a target
     /// handed to an agent that cannot see it yet is covered by nobody.
     pub escort: bool,
+    /// The network gossip talks over.
+    pub network: NetworkSettings,
+    /// Gossip rule and exchange-protocol retries (`algorithm = "gossip"`).
+    pub gossip: GossipSettings,
+    /// Power weights of the regions (Definition 12).
+    pub power: PowerSettings,
+}
+
+/// How region weights follow sensing ranges.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PowerRule {
+    /// No weights: the Voronoi partition.
+    #[default]
+    None,
+    /// `w_i = scale * R_i^2`: the power diagram of the sensing discs, so an
+    /// agent that sees farther gets more ground.
+    RangeSquared,
+}
+
+/// The `[power]` table of a scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PowerSettings {
+    /// The rule.
+    pub rule: PowerRule,
+    /// Its scale.
+    pub scale: f64,
+}
+
+impl Default for PowerSettings {
+    fn default() -> Self {
+        Self { rule: PowerRule::None, scale: 1.0 }
+    }
+}
+
+impl PowerSettings {
+    /// The weight of an agent with sensing range `range`.
+    pub fn weight(&self, range: f64) -> f64 {
+        match self.rule {
+            PowerRule::None => 0.0,
+            PowerRule::RangeSquared => self.scale * range * range,
+        }
+    }
 }
 
 impl Default for Scenario {
@@ -194,6 +243,9 @@ impl Default for Scenario {
             targets: TargetsSpec::default(),
             solver: TrackerSettings::default(),
             escort: true,
+            network: NetworkSettings::default(),
+            gossip: GossipSettings::default(),
+            power: PowerSettings::default(),
         }
     }
 }
@@ -290,6 +342,20 @@ impl Scenario {
                 ));
             }
         }
+        if let Some(r) = &self.agents.ranges {
+            if r.len() != n {
+                return Err(ConfigError::new(
+                    "agents.ranges",
+                    format!("has {} ranges but agents.count is {n}", r.len()),
+                ));
+            }
+            for (i, v) in r.iter().enumerate() {
+                positive(&format!("agents.ranges[{i}]"), *v)?;
+            }
+        }
+        self.network.validate().map_err(|e| e.within("network"))?;
+        self.gossip.validate().map_err(|e| e.within("gossip"))?;
+        crate::scenario::finite_scale(self.power.scale)?;
         if self.agents.placement_attempts == 0 {
             return Err(ConfigError::new("agents.placement_attempts", "must be at least 1"));
         }
@@ -320,10 +386,19 @@ impl Scenario {
         Ok(())
     }
 
+    /// The sensing range of agent `i`.
+    pub fn range_of(&self, i: usize) -> f64 {
+        self.agents.ranges.as_ref().and_then(|r| r.get(i).copied()).unwrap_or(self.sensing.range)
+    }
+
     /// The altitude band of random starts.
     pub fn start_altitudes(&self) -> [f64; 2] {
         self.agents.altitude.unwrap_or([self.quadrotor.h_min, 3.0 * self.quadrotor.h_min.max(1.0 / 3.0)])
     }
+}
+
+fn finite_scale(v: f64) -> Result<(), ConfigError> {
+    swarmtrack_core::error::non_negative("power.scale", v).map(|_| ())
 }
 
 fn one_line(s: &str) -> String {
@@ -358,6 +433,10 @@ mod tests {
             ("algorithm = \"magic\"", "algorithm"),
             ("[agents]\npositions = [[1.0, 2.0]]", "agents.positions[0]"),
             ("[solver]\nbackend = \"cplex\"", "solver.backend"),
+            ("[network]\np_loss = 2.0", "network.p_loss"),
+            ("[gossip]\np_gossip = -0.5", "gossip.p_gossip"),
+            ("[agents]\ncount = 2\nranges = [40.0]", "agents.ranges"),
+            ("[agents]\ncount = 2\nranges = [40.0, -1.0]", "agents.ranges[1]"),
             ("[area]\ne_max = -5.0", "area.e_max"),
             ("steps = 0", "steps"),
             ("[agents]\nvelocity = 3", "agents.velocity"),

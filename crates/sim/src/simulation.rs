@@ -89,6 +89,8 @@ impl Simulation {
         };
         let n = s.agents.count();
         let range = s.sensing.range;
+        let ranges: Vec<f64> = (0..n).map(|i| s.range_of(i)).collect();
+        let weights: Vec<f64> = ranges.iter().map(|r| s.power.weight(*r)).collect();
         let margin = tparams.worst_case_speed() * s.tracking.dt;
         let positions: Vec<Vec3> = match &s.agents.positions {
             Some(p) => p.iter().map(|x| Vec3::new(x[0], x[1], x[2])).collect(),
@@ -106,7 +108,7 @@ impl Simulation {
                             )
                         })
                         .collect();
-                    if start_covers(&draw, &targets.positions, range - margin, s.agents.start_coverage) {
+                    if start_covers(&draw, &targets.positions, &ranges, &weights, margin, s.agents.start_coverage) {
                         found = Some(draw);
                         break;
                     }
@@ -127,17 +129,19 @@ impl Simulation {
         };
         let model = AgentModel::Quadrotor(s.quadrotor);
         let ground: Vec<Vec2> = positions.iter().map(|p| Vec2::new(p.x, p.y)).collect();
-        let partition = Partition::voronoi(&area, &ground);
+        let partition = Partition::power(&area, &ground, &weights);
         let agents = positions
             .iter()
-            .map(|p| {
+            .zip(&ranges)
+            .zip(&weights)
+            .map(|((p, &range), &weight)| {
                 let state = AgentState::Quadrotor(QuadrotorState { position: *p, velocity: Vec3::zeros() });
                 let tracker = make_tracker(&s.solver).map_err(|e| ConfigError::new("solver", e.to_string()))?;
                 Ok(AgentRuntime {
                     state,
                     model,
                     range,
-                    weight: 0.0,
+                    weight,
                     plan: Plan::default(),
                     tracker,
                     problem: LocalProblem {
@@ -155,15 +159,17 @@ impl Simulation {
                 })
             })
             .collect::<Result<Vec<_>, ConfigError>>()?;
+        let network = swarmtrack_core::SimulatedNetwork::new(&s.network, stream_rng(s.seed, RngStream::Network));
+        let assignment = s.algorithm.create(s.gossip, Box::new(network), s.network.rounds_per_step);
         Ok(Simulation {
             scenario: s.clone(),
             k: 0,
-            weights: vec![0.0; agents.len()],
+            weights: agents.iter().map(|a| a.weight).collect(),
             observed: vec![Vec::new(); agents.len()],
             agents,
             targets,
             partition,
-            assignment: s.algorithm.create(),
+            assignment,
             rng_motion: stream_rng(s.seed, RngStream::TargetMotion),
             rng_sensing: stream_rng(s.seed, RngStream::Sensing),
             rng_assign: stream_rng(s.seed, RngStream::Assignment),
@@ -260,6 +266,7 @@ impl Simulation {
         let covered = covered_mask(&with_range, &self.targets.positions);
         let violations = covered.iter().filter(|c| !**c).count();
         let m = self.targets.len();
+        let owners = self.partition.owners(&self.targets.positions);
         let record = StepRecord {
             k: self.k,
             cost,
@@ -278,7 +285,14 @@ impl Simulation {
             agents: positions.iter().map(|p| [p.x, p.y, p.z]).collect(),
             targets: self.targets.positions.iter().map(|t| [t.x, t.y]).collect(),
             centroids: centroids.iter().map(|c| [c.x, c.y]).collect(),
-            assignment: self.partition.owners(&self.targets.positions),
+            targets_unassigned: owners.iter().filter(|o| o.is_none()).count(),
+            targets_in_overlap: self
+                .targets
+                .positions
+                .iter()
+                .filter(|t| self.partition.containing_count(t) > 1)
+                .count(),
+            assignment: owners,
             regions: self.partition.regions.iter().map(|r| r.to_rings()).collect(),
         };
 
@@ -301,21 +315,30 @@ fn max_speed(model: &AgentModel) -> f64 {
     }
 }
 
-/// Whether every target is within `reach` of an agent: its owner (closest
-/// on the ground) or any agent.
-fn start_covers(agents: &[Vec3], targets: &[Vec2], reach: f64, rule: StartCoverage) -> bool {
-    let r2 = reach * reach;
+/// Whether every target is within `R^i - margin` of an agent: its owner
+/// (the agent whose initial (power) Voronoi region holds it) or any agent.
+fn start_covers(
+    agents: &[Vec3],
+    targets: &[Vec2],
+    ranges: &[f64],
+    weights: &[f64],
+    margin: f64,
+    rule: StartCoverage,
+) -> bool {
     let d2 = |x: &Vec3, t: &Vec2| (x.x - t.x).powi(2) + (x.y - t.y).powi(2) + x.z * x.z;
+    let sees = |i: usize, t: &Vec2| {
+        let reach = ranges[i] - margin;
+        reach > 0.0 && d2(&agents[i], t) <= reach * reach
+    };
     targets.iter().all(|t| match rule {
-        StartCoverage::Any => agents.iter().any(|x| d2(x, t) <= r2),
-        StartCoverage::Owner => agents
-            .iter()
-            .min_by(|a, b| {
-                let ga = (a.x - t.x).powi(2) + (a.y - t.y).powi(2);
-                let gb = (b.x - t.x).powi(2) + (b.y - t.y).powi(2);
+        StartCoverage::Any => (0..agents.len()).any(|i| sees(i, t)),
+        StartCoverage::Owner => (0..agents.len())
+            .min_by(|&a, &b| {
+                let ga = (agents[a].x - t.x).powi(2) + (agents[a].y - t.y).powi(2) - weights[a];
+                let gb = (agents[b].x - t.x).powi(2) + (agents[b].y - t.y).powi(2) - weights[b];
                 ga.total_cmp(&gb)
             })
-            .is_some_and(|x| d2(x, t) <= r2),
+            .is_some_and(|i| sees(i, t)),
     })
 }
 

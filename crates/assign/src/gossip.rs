@@ -1,0 +1,192 @@
+//! Gossip assignment: Algorithm 2 (one random neighbour pair starts an
+//! exchange per step) and Algorithm 5 (each agent starts one with
+//! probability `p_gossip` with a uniformly chosen neighbour), every exchange
+//! run by the loss-tolerant protocol of [`crate::exchange`] over a
+//! [`Network`].
+
+use crate::exchange::{ExchangeAgent, ProtocolSettings};
+use crate::partition::Partition;
+use crate::{AssignContext, AssignmentAlgorithm, ExchangeStats};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+use swarmtrack_core::error::ConfigError;
+use swarmtrack_core::{Envelope, Network};
+
+/// Which gossip rule starts exchanges.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum GossipVariant {
+    /// Algorithm 2: exactly one random neighbour pair (both idle) starts an
+    /// exchange per step.
+    Pairwise,
+    /// Algorithm 5: each idle agent starts one with probability `p_gossip`
+    /// with a uniformly chosen neighbour.
+    #[default]
+    PerAgent,
+}
+
+/// The `[gossip]` table of a scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct GossipSettings {
+    /// Algorithm 2 or 5.
+    pub variant: GossipVariant,
+    /// Probability that an agent starts an exchange in a step (Algorithm 5);
+    /// `None` means `1 / n`.
+    pub p_gossip: Option<f64>,
+    /// Retries of the exchange protocol.
+    pub protocol: ProtocolSettings,
+}
+
+impl GossipSettings {
+    /// # Errors
+    /// A [`ConfigError`] naming the bad field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if let Some(p) = self.p_gossip
+            && !(p.is_finite() && (0.0..=1.0).contains(&p))
+        {
+            return Err(ConfigError::new("p_gossip", format!("must be in [0, 1], got {p}")));
+        }
+        self.protocol.validate().map_err(|e| e.within("protocol"))
+    }
+}
+
+/// Gossip over a network; the agents' regions are written back into the
+/// partition after every step (a region that holds gains of an unfinished
+/// exchange overlaps its peer's).
+pub struct GossipAssignment {
+    settings: GossipSettings,
+    network: Box<dyn Network>,
+    rounds_per_step: usize,
+    agents: Vec<ExchangeAgent>,
+    step: u64,
+    inbox: Vec<Envelope>,
+}
+
+impl GossipAssignment {
+    /// Gossip with `settings` over `network`, `rounds_per_step` communication
+    /// rounds per time step.
+    pub fn new(settings: GossipSettings, network: Box<dyn Network>, rounds_per_step: usize) -> Self {
+        Self {
+            settings,
+            network,
+            rounds_per_step: rounds_per_step.max(1),
+            agents: Vec::new(),
+            step: 0,
+            inbox: Vec::new(),
+        }
+    }
+
+    /// The agents (their regions and protocol states).
+    pub fn agents(&self) -> &[ExchangeAgent] {
+        &self.agents
+    }
+
+    /// Mutable access to the agents (departures and arrivals).
+    pub fn agents_mut(&mut self) -> &mut Vec<ExchangeAgent> {
+        &mut self.agents
+    }
+
+    /// Whether no exchange is in progress (every region is settled).
+    pub fn settled(&self) -> bool {
+        self.agents.iter().all(|a| !a.busy())
+    }
+
+    /// The network's counters.
+    pub fn network_stats(&self) -> swarmtrack_core::NetworkStats {
+        self.network.stats()
+    }
+
+    fn ensure_agents(&mut self, partition: &Partition, weights: &[f64]) {
+        if self.agents.len() != partition.len() {
+            self.agents = partition
+                .regions
+                .iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    ExchangeAgent::new(
+                        i,
+                        r.clone(),
+                        weights.get(i).copied().unwrap_or(0.0),
+                        partition.area,
+                        self.settings.protocol,
+                    )
+                })
+                .collect();
+        }
+    }
+}
+
+impl AssignmentAlgorithm for GossipAssignment {
+    fn name(&self) -> &'static str {
+        match self.settings.variant {
+            GossipVariant::Pairwise => "gossip (Algorithm 2)",
+            GossipVariant::PerAgent => "gossip (Algorithm 5)",
+        }
+    }
+
+    fn step(&mut self, partition: &mut Partition, ctx: &mut AssignContext<'_>) -> ExchangeStats {
+        self.ensure_agents(partition, ctx.weights);
+        let before = self.network.stats();
+        let completed_before: u64 = self.agents.iter().map(|a| a.counters.completed).sum();
+        let step = self.step;
+        let net = self.network.as_mut();
+        for a in &mut self.agents {
+            a.on_step(step, net);
+        }
+        // the neighbour sets, an input of Algorithms 2 and 5
+        let pairs = partition.neighbours();
+        match self.settings.variant {
+            GossipVariant::Pairwise => {
+                let idle: Vec<(usize, usize)> =
+                    pairs.iter().copied().filter(|&(i, j)| !self.agents[i].busy() && !self.agents[j].busy()).collect();
+                if !idle.is_empty() {
+                    let (i, j) = idle[ctx.rng.random_range(0..idle.len())];
+                    let (a, b) = if ctx.rng.random::<bool>() { (i, j) } else { (j, i) };
+                    self.agents[a].start(b, &ctx.observations[a], step, net);
+                }
+            }
+            GossipVariant::PerAgent => {
+                let n = self.agents.len();
+                let p = self.settings.p_gossip.unwrap_or(1.0 / n.max(1) as f64);
+                let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); n];
+                for &(i, j) in &pairs {
+                    neighbours[i].push(j);
+                    neighbours[j].push(i);
+                }
+                for i in 0..n {
+                    // one draw per agent and step, whatever its state, so the
+                    // stream does not depend on the protocol's timing
+                    let go = ctx.rng.random::<f64>() < p;
+                    let pick = ctx.rng.random::<f64>();
+                    if go && !self.agents[i].busy() && !neighbours[i].is_empty() {
+                        let j =
+                            neighbours[i][((pick * neighbours[i].len() as f64) as usize).min(neighbours[i].len() - 1)];
+                        self.agents[i].start(j, &ctx.observations[i], step, net);
+                    }
+                }
+            }
+        }
+        for _ in 0..self.rounds_per_step {
+            net.end_round();
+            for i in 0..self.agents.len() {
+                self.inbox.clear();
+                net.receive(i, &mut self.inbox);
+                for env in &self.inbox {
+                    self.agents[i].handle(env, &ctx.observations[i], step, net);
+                }
+            }
+        }
+        for (r, a) in partition.regions.iter_mut().zip(&self.agents) {
+            r.clone_from(a.held());
+        }
+        self.step += 1;
+        let after = self.network.stats();
+        let completed: u64 = self.agents.iter().map(|a| a.counters.completed).sum();
+        ExchangeStats {
+            exchanges: (completed - completed_before) as usize,
+            messages: (after.sent - before.sent) as usize,
+            bytes: (after.bytes_sent - before.bytes_sent) as usize,
+        }
+    }
+}
