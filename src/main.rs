@@ -45,7 +45,7 @@ enum Command {
     },
     /// Reproduce a thesis table or figure (writes a markdown table and SVGs).
     ///
-    /// Studies: solver-comparison.
+    /// Studies: solver-comparison, assignment-convergence.
     Experiment {
         /// The study.
         name: String,

@@ -92,3 +92,32 @@ fn long_runs_keep_a_compact_valid_partition() {
     }
     assert!(worst <= 80, "up to {worst} convex pieces for 10 regions");
 }
+
+#[test]
+fn gossip_over_a_lossy_network_keeps_every_target_assigned_and_covered() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/table-9-1-slow-quadrotor-gossip.toml");
+    for variant in [swarmtrack::assign::GossipVariant::PerAgent, swarmtrack::assign::GossipVariant::Pairwise] {
+        let mut scenario = Scenario::from_file(&path).unwrap();
+        scenario.network.kind = swarmtrack::core::NetworkKind::Lossy;
+        scenario.network.p_loss = 0.3;
+        scenario.gossip.variant = variant;
+        let mut sim = Simulation::new(&scenario).unwrap();
+        let mut records = RecordCollector::default();
+        run(&mut sim, &mut [&mut records]);
+        // overlaps are allowed (a target tracked twice while an exchange is
+        // unfinished), gaps are not
+        for r in &records.records {
+            assert_eq!(r.coverage_violations, 0, "{variant:?}: violation at k = {}", r.k);
+            assert_eq!(r.targets_unassigned, 0, "{variant:?}: a target without region at k = {}", r.k);
+            assert!(r.assignment.iter().all(|a| a.is_some()));
+        }
+        let exchanges: usize = records.records.iter().map(|r| r.exchanges).sum();
+        assert!(exchanges > 10, "{variant:?}: gossip must exchange ({exchanges})");
+    }
+}
+
+#[test]
+fn gossip_static_and_slow_runs_keep_coverage() {
+    check_table_9_1("table-9-1-static-quadrotor-gossip.toml");
+    check_table_9_1("table-9-1-slow-quadrotor-gossip.toml");
+}

@@ -1,6 +1,7 @@
 //! `swarmtrack experiment NAME`: the thesis's tables and figures, each
 //! reproduced by one study that writes a markdown table and SVGs.
 
+mod assignment_convergence;
 mod solver_comparison;
 
 use crate::runner::RunError;
@@ -46,16 +47,21 @@ pub enum ExperimentKind {
     /// Every formulation x back-end pair on the quadrotor TP for m = 10,
     /// 100, 1000.
     SolverComparison,
+    /// Section 6.5.2: synchronous against gossip assignment with static
+    /// targets.
+    AssignmentConvergence,
 }
 
 impl ExperimentKind {
     /// Every study.
-    pub const ALL: &'static [ExperimentKind] = &[ExperimentKind::SolverComparison];
+    pub const ALL: &'static [ExperimentKind] =
+        &[ExperimentKind::SolverComparison, ExperimentKind::AssignmentConvergence];
 
     /// The name on the command line.
     pub fn as_str(&self) -> &'static str {
         match self {
             ExperimentKind::SolverComparison => "solver-comparison",
+            ExperimentKind::AssignmentConvergence => "assignment-convergence",
         }
     }
 
@@ -78,6 +84,7 @@ impl ExperimentKind {
             .map_err(|e| RunError::Io { path: dir.display().to_string(), message: e.to_string() })?;
         match self {
             ExperimentKind::SolverComparison => solver_comparison::run(dir, options),
+            ExperimentKind::AssignmentConvergence => assignment_convergence::run(dir, options),
         }
     }
 }
