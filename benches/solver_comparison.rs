@@ -19,13 +19,23 @@ fn comparison(c: &mut Criterion) {
             }
             for m in [10usize, 100, 1000] {
                 let problem = steady_state_quadrotor(m, 7);
-                let settings = TrackerSettings { formulation: *f, backend: *b, ..TrackerSettings::default() };
+                // the pair alone: no hand-off of QP-shaped programs to dense_qp
+                let settings =
+                    TrackerSettings { formulation: *f, backend: *b, qp_backend: None, ..TrackerSettings::default() };
                 let mut tracker = make_tracker(&settings).expect("working pair");
                 group.bench_with_input(BenchmarkId::new(format!("{f}_{b}"), m), &problem, |bench, p| {
                     bench.iter(|| black_box(tracker.solve(black_box(p)).expect("valid problem")))
                 });
             }
         }
+    }
+    // the default tracker: socp on clarabel, QP-shaped programs on dense_qp
+    for m in [10usize, 100, 1000] {
+        let problem = steady_state_quadrotor(m, 7);
+        let mut tracker = make_tracker(&TrackerSettings::default()).expect("default settings");
+        group.bench_with_input(BenchmarkId::new("socp_clarabel+dense_qp", m), &problem, |bench, p| {
+            bench.iter(|| black_box(tracker.solve(black_box(p)).expect("valid problem")))
+        });
     }
     group.finish();
 }

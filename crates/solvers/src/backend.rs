@@ -168,6 +168,13 @@ pub trait ConicBackend: Send {
     /// The cone kinds it takes, for messages.
     fn supported_cones(&self) -> &'static str;
 
+    /// Whether it takes a positive *semi*definite `P` (linear programs and
+    /// singular quadratics); a back-end that needs `P` positive definite
+    /// refuses the others with [`SolverError::InvalidProblem`].
+    fn takes_semidefinite_p(&self) -> bool {
+        true
+    }
+
     /// Solves `problem`.
     ///
     /// # Errors
@@ -217,6 +224,8 @@ pub enum BackendKind {
     /// OSQP operator-splitting QP solver.
     #[cfg(feature = "osqp")]
     Osqp,
+    /// Dense active-set QP solver (Goldfarb-Idnani).
+    DenseQp,
 }
 
 impl BackendKind {
@@ -226,6 +235,7 @@ impl BackendKind {
         BackendKind::Clarabel,
         #[cfg(feature = "osqp")]
         BackendKind::Osqp,
+        BackendKind::DenseQp,
     ];
 
     /// snake_case name.
@@ -235,6 +245,7 @@ impl BackendKind {
             BackendKind::Clarabel => "clarabel",
             #[cfg(feature = "osqp")]
             BackendKind::Osqp => "osqp",
+            BackendKind::DenseQp => "dense_qp",
         }
     }
 
@@ -248,6 +259,7 @@ impl BackendKind {
             },
             #[cfg(feature = "osqp")]
             BackendKind::Osqp => matches!(cone, Cone::Zero(_) | Cone::Nonneg(_)),
+            BackendKind::DenseQp => matches!(cone, Cone::Zero(_) | Cone::Nonneg(_)),
         }
     }
 
@@ -258,6 +270,7 @@ impl BackendKind {
             BackendKind::Clarabel => Box::new(crate::ClarabelBackend::new(settings)),
             #[cfg(feature = "osqp")]
             BackendKind::Osqp => Box::new(crate::OsqpBackend::new(settings)),
+            BackendKind::DenseQp => Box::new(crate::DenseQpBackend::new(settings)),
         }
     }
 }

@@ -25,7 +25,11 @@
 //! * `ClarabelBackend` (feature `clarabel`): interior point, every cone
 //!   (PSD cones with feature `sdp`, which links OpenBLAS/LAPACK);
 //! * `OsqpBackend` (feature `osqp`): ADMM with polishing, zero and
-//!   non-negative cones (quadratic programs).
+//!   non-negative cones (quadratic programs);
+//! * [`DenseQpBackend`] (always): the dual active-set method of Goldfarb and
+//!   Idnani for small strictly convex QPs (zero and non-negative cones, `P`
+//!   positive definite), exact and a few microseconds on the tracking
+//!   problems.
 //!
 //! Capabilities only some back-ends have are separate traits:
 //! [`UpdateData`] (re-solve a problem of unchanged sparsity by overwriting its
@@ -36,6 +40,7 @@ mod backend;
 #[cfg(feature = "clarabel")]
 mod clarabel_backend;
 mod csc;
+mod dense_qp;
 #[cfg(feature = "osqp")]
 mod osqp_backend;
 mod problem;
@@ -44,6 +49,7 @@ pub use backend::{BackendKind, ConicBackend, Solution, SolveStatus, SolverError,
 #[cfg(feature = "clarabel")]
 pub use clarabel_backend::{ClarabelBackend, ClarabelLinearSolver};
 pub use csc::{CscMatrix, TripletMatrix};
+pub use dense_qp::DenseQpBackend;
 #[cfg(feature = "osqp")]
 pub use osqp_backend::OsqpBackend;
 pub use problem::{Cone, ConicProblem};

@@ -46,6 +46,10 @@ fn check_lp_with_equality(backend: &mut dyn ConicBackend) {
         b: vec![3.0, 2.0, 0.0],
         cones: vec![Cone::Zero(1), Cone::Nonneg(2)],
     };
+    if !backend.takes_semidefinite_p() {
+        assert!(matches!(backend.solve(&problem), Err(SolverError::InvalidProblem(_))), "an LP needs a semidefinite P");
+        return check_qp_with_equality(backend);
+    }
     let sol = backend.solve(&problem).expect("well-formed");
     assert_eq!(sol.status, SolveStatus::Solved);
     assert!((sol.x[0] - 2.0).abs() < 1e-6 && (sol.x[1] - 1.0).abs() < 1e-6, "{:?}", sol.x);
@@ -55,6 +59,28 @@ fn check_lp_with_equality(backend: &mut dyn ConicBackend) {
     problem.a.mul_transpose_add(&sol.z, 1.0, &mut r);
     assert!(r.iter().all(|v| v.abs() < 1e-6), "{}: dual residual {r:?}", backend.name());
     assert!(sol.z[1..].iter().all(|z| *z >= -1e-8), "{}: duals {:?}", backend.name(), sol.z);
+}
+
+/// min 1/2 (x^2 + y^2 + z^2) s.t. x + y + z = 3, x <= 0.5 -> x = 0.5,
+/// y = z = 1.25; duals z_eq = -1.25, z_ineq = 0.75.
+fn check_qp_with_equality(backend: &mut dyn ConicBackend) {
+    let problem = ConicProblem {
+        p: csc(3, 3, &[(0, 0, 1.0), (1, 1, 1.0), (2, 2, 1.0)]),
+        q: vec![0.0; 3],
+        a: csc(2, 3, &[(0, 0, 1.0), (0, 1, 1.0), (0, 2, 1.0), (1, 0, 1.0)]),
+        b: vec![3.0, 0.5],
+        cones: vec![Cone::Zero(1), Cone::Nonneg(1)],
+    };
+    let sol = backend.solve(&problem).expect("well-formed");
+    assert_eq!(sol.status, SolveStatus::Solved, "{}", backend.name());
+    let expect = [0.5, 1.25, 1.25];
+    assert!(sol.x.iter().zip(expect).all(|(a, b)| (a - b).abs() < 1e-6), "{}: {:?}", backend.name(), sol.x);
+    // P x + q + A' z = 0
+    let mut r = vec![0.0; 3];
+    problem.p.sym_upper_mul(&sol.x, &mut r);
+    problem.a.mul_transpose_add(&sol.z, 1.0, &mut r);
+    assert!(r.iter().all(|v| v.abs() < 1e-6), "{}: dual residual {r:?} (z = {:?})", backend.name(), sol.z);
+    assert!(sol.z[1] >= -1e-9);
 }
 
 fn check_soc(backend: &mut dyn ConicBackend) {
@@ -96,7 +122,7 @@ fn check_psd(backend: &mut dyn ConicBackend) {
 fn check_infeasible(backend: &mut dyn ConicBackend) {
     // x >= 1 and x <= 0
     let problem = ConicProblem {
-        p: CscMatrix::zeros(1, 1),
+        p: if backend.takes_semidefinite_p() { CscMatrix::zeros(1, 1) } else { csc(1, 1, &[(0, 0, 1.0)]) },
         q: vec![1.0],
         a: csc(2, 1, &[(0, 0, -1.0), (1, 0, 1.0)]),
         b: vec![-1.0, 0.0],
@@ -108,7 +134,10 @@ fn check_infeasible(backend: &mut dyn ConicBackend) {
 }
 
 fn check_unbounded(backend: &mut dyn ConicBackend) {
-    // min -x s.t. x >= 0
+    // min -x s.t. x >= 0 (a strictly convex problem is never unbounded)
+    if !backend.takes_semidefinite_p() {
+        return;
+    }
     let problem = ConicProblem {
         p: CscMatrix::zeros(1, 1),
         q: vec![-1.0],
@@ -156,7 +185,9 @@ fn check_unsupported_cones(backend: &mut dyn ConicBackend) {
             cones: vec![cone],
         };
         let r = backend.solve(&problem);
-        if backend.supports(&cone) {
+        if backend.supports(&cone) && !backend.takes_semidefinite_p() {
+            assert!(matches!(r, Err(SolverError::InvalidProblem(_))), "{}: singular P must be refused", backend.name());
+        } else if backend.supports(&cone) {
             assert!(r.is_ok(), "{} refused a {} cone: {r:?}", backend.name(), cone.kind());
         } else {
             match r {
@@ -192,6 +223,7 @@ fn run_suite(kind: BackendKind) {
     let mut b = kind.create(SolverSettings::default());
     check_small_qp(b.as_mut());
     check_lp_with_equality(b.as_mut());
+    check_qp_with_equality(b.as_mut());
     check_soc(b.as_mut());
     check_psd(b.as_mut());
     check_infeasible(b.as_mut());
@@ -241,4 +273,64 @@ fn osqp_reuses_structure_and_warm_starts() {
     b.reset_structure();
     b.solve(&p).unwrap();
     assert_eq!(b.structure_reuses(), 2);
+}
+
+mod random_qps {
+    use super::*;
+    use proptest::prelude::*;
+
+    prop_compose! {
+        /// A random strictly convex QP with inequalities (and sometimes an
+        /// equality) that has a feasible point: x0 satisfies every row.
+        fn qp()(n in 2usize..8, m in 1usize..20, seed in prop::collection::vec(-1.0f64..1.0, 400), eq in any::<bool>()) -> ConicProblem {
+            let mut it = seed.into_iter().cycle();
+            let mut next = move || it.next().unwrap();
+            // P = B'B + I (upper triangle)
+            let bm: Vec<f64> = (0..n * n).map(|_| next()).collect();
+            let mut p = Vec::new();
+            for j in 0..n {
+                for i in 0..=j {
+                    let mut v: f64 = (0..n).map(|k| bm[k * n + i] * bm[k * n + j]).sum();
+                    if i == j { v += 1.0; }
+                    p.push((i, j, v));
+                }
+            }
+            let q: Vec<f64> = (0..n).map(|_| 3.0 * next()).collect();
+            let x0: Vec<f64> = (0..n).map(|_| next()).collect();
+            let rows = m + usize::from(eq);
+            let mut a = Vec::new();
+            let mut b = Vec::new();
+            for r in 0..rows {
+                let row: Vec<f64> = (0..n).map(|_| next()).collect();
+                for (j, v) in row.iter().enumerate() { a.push((r, j, *v)); }
+                let ax: f64 = row.iter().zip(&x0).map(|(u, v)| u * v).sum();
+                b.push(if eq && r == 0 { ax } else { ax + 0.5 * (next() + 1.0) });
+            }
+            let mut cones = Vec::new();
+            if eq { cones.push(Cone::Zero(1)); }
+            cones.push(Cone::Nonneg(m));
+            ConicProblem { p: csc(n, n, &p), q, a: csc(rows, n, &a), b, cones }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 200, .. ProptestConfig::default() })]
+
+        #[test]
+        fn dense_qp_agrees_with_clarabel(p in qp()) {
+            let d = BackendKind::DenseQp.create(SolverSettings::default()).solve(&p).expect("well-formed");
+            let c = BackendKind::Clarabel.create(SolverSettings::default()).solve(&p).expect("well-formed");
+            prop_assert_eq!(c.status, SolveStatus::Solved);
+            prop_assert_eq!(d.status, SolveStatus::Solved);
+            let scale = c.objective.abs().max(1.0);
+            prop_assert!((d.objective - c.objective).abs() <= 1e-7 * scale, "dense {} clarabel {}", d.objective, c.objective);
+            prop_assert!(p.max_violation(&d.x) <= 1e-8, "dense violates by {}", p.max_violation(&d.x));
+            // KKT: P x + q + A' z = 0 with z >= 0 on the inequalities
+            let mut r = vec![0.0; p.num_vars()];
+            p.p.sym_upper_mul(&d.x, &mut r);
+            for (ri, qi) in r.iter_mut().zip(&p.q) { *ri += qi; }
+            p.a.mul_transpose_add(&d.z, 1.0, &mut r);
+            prop_assert!(r.iter().all(|v| v.abs() <= 1e-7 * scale), "dual residual {:?}", r);
+        }
+    }
 }

@@ -101,6 +101,10 @@ pub struct TrackerSettings {
     pub prune: bool,
     /// Facets of the polygon inscribed in each coverage ball (`qp`).
     pub qp_facets: usize,
+    /// Where a `socp` program goes when pruning left it without coverage
+    /// cones, so that it is a quadratic program (`none`: `backend` as
+    /// always). The same program: the optimum is the same.
+    pub qp_backend: Option<BackendKind>,
     /// Penalty per unit of slack in the softened re-solve. It must exceed
     /// the largest constraint multiplier for the penalty to be exact; the
     /// default is far above the multipliers of Table 9.1's problems.
@@ -116,6 +120,7 @@ impl Default for TrackerSettings {
             backend: BackendKind::Clarabel,
             prune: true,
             qp_facets: 16,
+            qp_backend: Some(BackendKind::DenseQp),
             soft_penalty: 1e6,
             solver: SolverSettings::default(),
         }
@@ -168,7 +173,13 @@ pub fn make_tracker(settings: &TrackerSettings) -> Result<Box<dyn TrackingSolver
     let backend = settings.backend.create(settings.solver);
     let (prune, m) = (settings.prune, settings.soft_penalty);
     Ok(match settings.formulation {
-        FormulationKind::Socp => Box::new(ConicTracker::new(QuadrotorSocp::default(), backend, prune, m)),
+        FormulationKind::Socp => {
+            let t = ConicTracker::new(QuadrotorSocp::default(), backend, prune, m);
+            match settings.qp_backend {
+                Some(q) if q != settings.backend => Box::new(t.with_qp_backend(q.create(settings.solver))),
+                _ => Box::new(t),
+            }
+        }
         FormulationKind::Sdp => Box::new(ConicTracker::new(QuadrotorSdp::default(), backend, prune, m)),
         FormulationKind::Qp => Box::new(ConicTracker::new(QuadrotorQp::new(settings.qp_facets), backend, prune, m)),
     })

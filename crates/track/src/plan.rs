@@ -55,6 +55,8 @@ pub struct Plan {
     pub iterations: u32,
     /// Coverage constraints passed to the back-end after pruning.
     pub coverage_constraints: usize,
+    /// The back-end that solved the last program.
+    pub solved_by: &'static str,
 }
 
 impl Plan {

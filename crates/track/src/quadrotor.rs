@@ -36,7 +36,7 @@ use std::time::Instant;
 use swarmtrack_core::cost::local_objective;
 use swarmtrack_core::coverage::extend_worst_case_targets;
 use swarmtrack_core::{AgentModel, AgentState, QuadrotorModel, QuadrotorParams, Vec2, Vec3, worst_case_targets};
-use swarmtrack_solvers::{ConicBackend, ConicProblem, SolveStatus};
+use swarmtrack_solvers::{Cone, ConicBackend, ConicProblem, SolveStatus};
 
 /// Everything the formulations need about one quadrotor problem, computed
 /// once per time step (buffers kept between steps).
@@ -187,11 +187,13 @@ pub trait ConicFormulation: Send {
 pub struct ConicTracker<F: ConicFormulation> {
     formulation: F,
     backend: Box<dyn ConicBackend>,
+    qp_backend: Option<Box<dyn ConicBackend>>,
     prune: bool,
     soft_penalty: f64,
     tp: QuadrotorTp,
     program: ConicProblem,
     u: Vec<f64>,
+    solved_by: &'static str,
 }
 
 impl<F: ConicFormulation> ConicTracker<F> {
@@ -201,12 +203,24 @@ impl<F: ConicFormulation> ConicTracker<F> {
         Self {
             formulation,
             backend,
+            qp_backend: None,
             prune,
             soft_penalty,
             tp: QuadrotorTp::default(),
             program: ConicProblem::default(),
             u: Vec::new(),
+            solved_by: "",
         }
+    }
+
+    /// Hands hard programs that turn out to be quadratic programs (only zero
+    /// and non-negative cones: for `socp`, when pruning left no coverage
+    /// cone) to `qp_backend` instead (the same program, so the same
+    /// optimum); a program it refuses (a singular `P`) goes to the main
+    /// back-end.
+    pub fn with_qp_backend(mut self, qp_backend: Box<dyn ConicBackend>) -> Self {
+        self.qp_backend = Some(qp_backend);
+        self
     }
 
     /// The last program built (for inspection and tests).
@@ -230,7 +244,16 @@ impl<F: ConicFormulation> ConicTracker<F> {
     /// inputs are clipped and rolled out like any other).
     fn attempt(&mut self, soft: bool, iterations: &mut u32, status: &mut SolveStatus) -> Result<bool, TrackError> {
         self.formulation.build(&self.tp, soft, self.soft_penalty, &mut self.program);
-        let sol = self.backend.solve(&self.program)?;
+        let is_qp = self.program.cones.iter().all(|c| matches!(c, Cone::Zero(_) | Cone::Nonneg(_)));
+        let fast = match &mut self.qp_backend {
+            Some(b) if !soft && is_qp => b.solve(&self.program).ok().map(|sol| (sol, b.name())),
+            _ => None,
+        };
+        let (sol, by) = match fast {
+            Some(found) => found,
+            None => (self.backend.solve(&self.program)?, self.backend.name()),
+        };
+        self.solved_by = by;
         *iterations += sol.iterations;
         *status = sol.status;
         let usable =
@@ -301,6 +324,7 @@ impl<F: ConicFormulation> TrackingSolver for ConicTracker<F> {
             solve_time_s: start.elapsed().as_secs_f64(),
             iterations,
             coverage_constraints: self.formulation.selected(),
+            solved_by: self.solved_by,
         })
     }
 }

@@ -103,6 +103,16 @@ proptest! {
     }
 
     #[test]
+    fn the_qp_fast_path_does_not_change_the_optimum(p in instance()) {
+        let fast = make_tracker(&TrackerSettings::default()).unwrap().solve(&p).unwrap();
+        let slow = make_tracker(&TrackerSettings { qp_backend: None, ..TrackerSettings::default() }).unwrap().solve(&p).unwrap();
+        prop_assert_eq!(fast.status, slow.status);
+        if fast.status == PlanStatus::Solved {
+            prop_assert!(rel(fast.objective, slow.objective) <= 1e-8, "fast {} ({}) slow {} ({})", fast.objective, fast.solved_by, slow.objective, slow.solved_by);
+        }
+    }
+
+    #[test]
     fn pruning_does_not_change_the_optimum(p in instance()) {
         for f in FormulationKind::ALL {
             let a = solve(&p, *f, BackendKind::Clarabel, true);

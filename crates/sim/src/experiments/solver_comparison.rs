@@ -35,7 +35,7 @@ fn measure(
     backend: BackendKind,
     repeats: usize,
 ) -> Option<(f64, f64, u32, &'static str, usize)> {
-    let settings = TrackerSettings { formulation, backend, ..TrackerSettings::default() };
+    let settings = TrackerSettings { formulation, backend, qp_backend: None, ..TrackerSettings::default() };
     let mut tracker = make_tracker(&settings).ok()?;
     let mut plan = tracker.solve(problem).ok()?;
     for _ in 0..WARM_UP.min(repeats) {
