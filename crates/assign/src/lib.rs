@@ -32,7 +32,7 @@ mod sync;
 pub use exchange::{ExchangeAgent, ExchangeMessage, ProtocolSettings};
 pub use gossip::{GossipAssignment, GossipSettings, GossipVariant};
 pub use lloyd::LloydAssignment;
-pub use partition::{CoverCheck, Partition, PartitionCheck};
+pub use partition::{CoverCheck, Partition, PartitionCheck, RegionIndex};
 pub use region::{HalfPlane, Region};
 pub use sync::SyncAssignment;
 

@@ -15,6 +15,115 @@ pub struct Partition {
     pub regions: Vec<Region>,
 }
 
+/// The regions' pieces bucketed in a grid over `Q`, for point queries in
+/// near-constant time: each cell lists the `(region, piece)` pairs whose
+/// bounding box meets it, in region order.
+#[derive(Debug, Clone)]
+pub struct RegionIndex {
+    origin: Vec2,
+    cell: f64,
+    cols: usize,
+    rows: usize,
+    start: Vec<usize>,
+    items: Vec<(u32, u32)>,
+}
+
+impl RegionIndex {
+    /// Indexes `partition` (about one cell per piece).
+    pub fn build(partition: &Partition) -> Self {
+        let area = &partition.area;
+        let pieces: usize = partition.regions.iter().map(|r| r.piece_count()).sum::<usize>().max(1);
+        let cell = (area.measure() / pieces as f64).sqrt().max(1e-9 * area.diameter());
+        let cols = ((area.width() / cell).ceil() as usize).clamp(1, 4096);
+        let rows = ((area.height() / cell).ceil() as usize).clamp(1, 4096);
+        let cell = (area.width() / cols as f64).max(area.height() / rows as f64);
+        let mut index = RegionIndex {
+            origin: Vec2::new(area.e_min, area.n_min),
+            cell,
+            cols,
+            rows,
+            start: vec![0; cols * rows + 1],
+            items: Vec::new(),
+        };
+        let mut spans = Vec::with_capacity(pieces);
+        for (i, r) in partition.regions.iter().enumerate() {
+            for (j, piece) in r.pieces().iter().enumerate() {
+                let ring = crate::region::ring(piece);
+                let (mut lo, mut hi) =
+                    (Vec2::new(f64::INFINITY, f64::INFINITY), Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY));
+                for c in ring {
+                    lo = lo.inf(&Vec2::new(c.x, c.y));
+                    hi = hi.sup(&Vec2::new(c.x, c.y));
+                }
+                let eps = partition.eps();
+                let (x0, y0) = index.coords(&Vec2::new(lo.x - eps, lo.y - eps));
+                let (x1, y1) = index.coords(&Vec2::new(hi.x + eps, hi.y + eps));
+                spans.push((i as u32, j as u32, x0, y0, x1, y1));
+            }
+        }
+        for &(_, _, x0, y0, x1, y1) in &spans {
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    index.start[y * cols + x + 1] += 1;
+                }
+            }
+        }
+        for c in 0..cols * rows {
+            index.start[c + 1] += index.start[c];
+        }
+        index.items = vec![(0, 0); index.start[cols * rows]];
+        let mut fill = index.start.clone();
+        for &(i, j, x0, y0, x1, y1) in &spans {
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    let c = y * cols + x;
+                    index.items[fill[c]] = (i, j);
+                    fill[c] += 1;
+                }
+            }
+        }
+        index
+    }
+
+    fn coords(&self, p: &Vec2) -> (usize, usize) {
+        let cx = ((p.x - self.origin.x) / self.cell).floor();
+        let cy = ((p.y - self.origin.y) / self.cell).floor();
+        let cx = if cx.is_finite() { cx.clamp(0.0, (self.cols - 1) as f64) as usize } else { 0 };
+        let cy = if cy.is_finite() { cy.clamp(0.0, (self.rows - 1) as f64) as usize } else { 0 };
+        (cx, cy)
+    }
+
+    fn candidates(&self, p: &Vec2) -> &[(u32, u32)] {
+        let (cx, cy) = self.coords(p);
+        let c = cy * self.cols + cx;
+        &self.items[self.start[c]..self.start[c + 1]]
+    }
+
+    /// [`Partition::owner_of`] through the index (the partition it was
+    /// built from).
+    pub fn owner_of(&self, partition: &Partition, p: &Vec2) -> Option<usize> {
+        let eps = partition.eps();
+        self.candidates(p)
+            .iter()
+            .find(|(i, j)| partition.regions[*i as usize].piece_contains(*j as usize, p, eps))
+            .map(|(i, _)| *i as usize)
+    }
+
+    /// [`Partition::containing_count`] through the index.
+    pub fn containing_count(&self, partition: &Partition, p: &Vec2) -> usize {
+        let eps = partition.eps();
+        let mut count = 0;
+        let mut last = u32::MAX;
+        for (i, j) in self.candidates(p) {
+            if *i != last && partition.regions[*i as usize].piece_contains(*j as usize, p, eps) {
+                count += 1;
+                last = *i;
+            }
+        }
+        count
+    }
+}
+
 /// What [`Partition::check`] measured.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PartitionCheck {
@@ -159,9 +268,14 @@ impl Partition {
         self.regions.iter().position(|r| r.contains(p, eps))
     }
 
-    /// [`Partition::owner_of`] for every point.
+    /// [`Partition::owner_of`] for every point (through a [`RegionIndex`]
+    /// when there are many).
     pub fn owners(&self, points: &[Vec2]) -> Vec<Option<usize>> {
-        points.iter().map(|p| self.owner_of(p)).collect()
+        if points.len() * self.regions.len() <= 4096 {
+            return points.iter().map(|p| self.owner_of(p)).collect();
+        }
+        let index = self.index();
+        points.iter().map(|p| index.owner_of(self, p)).collect()
     }
 
     /// Number of regions whose closed set contains `p`.
@@ -170,19 +284,37 @@ impl Partition {
         self.regions.iter().filter(|r| r.contains(p, eps)).count()
     }
 
+    /// A grid index of the regions' pieces for fast point queries.
+    pub fn index(&self) -> RegionIndex {
+        RegionIndex::build(self)
+    }
+
     /// Neighbour pairs `(i, j)`, `i < j`, whose boundaries touch (6.11),
-    /// in lexicographic order.
+    /// in lexicographic order. Only pairs whose bounding boxes meet are
+    /// tested (sweep along East).
     pub fn neighbours(&self) -> Vec<(usize, usize)> {
         let tol = self.touch_tolerance();
         let n = self.regions.len();
+        let boxes: Vec<Option<(Vec2, Vec2)>> = self.regions.iter().map(|r| r.bounding_box()).collect();
+        let mut order: Vec<usize> = (0..n).filter(|&i| boxes[i].is_some()).collect();
+        order.sort_unstable_by(|&a, &b| boxes[a].expect("some").0.x.total_cmp(&boxes[b].expect("some").0.x));
         let mut out = Vec::new();
-        for i in 0..n {
-            for j in (i + 1)..n {
+        for (k, &i) in order.iter().enumerate() {
+            let (lo_i, hi_i) = boxes[i].expect("some");
+            for &j in &order[k + 1..] {
+                let (lo_j, hi_j) = boxes[j].expect("some");
+                if lo_j.x > hi_i.x + tol {
+                    break;
+                }
+                if lo_j.y > hi_i.y + tol || lo_i.y > hi_j.y + tol {
+                    continue;
+                }
                 if self.regions[i].touches(&self.regions[j], tol) {
-                    out.push((i, j));
+                    out.push((i.min(j), i.max(j)));
                 }
             }
         }
+        out.sort_unstable();
         out
     }
 

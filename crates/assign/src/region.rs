@@ -465,6 +465,11 @@ impl Region {
         })
     }
 
+    /// Whether piece `j` contains `p` (within `eps`).
+    pub fn piece_contains(&self, j: usize, p: &Vec2, eps: f64) -> bool {
+        self.shape.0.get(j).is_some_and(|piece| ring_contains(ring(piece), &Coord { x: p.x, y: p.y }, eps))
+    }
+
     /// Axis-aligned bounding box `(min, max)`, `None` when empty.
     pub fn bounding_box(&self) -> Option<(Vec2, Vec2)> {
         let mut it = self.shape.0.iter().flat_map(|p| ring(p).iter());

@@ -96,3 +96,40 @@ fn long_sync_runs_do_not_fragment_regions() {
     assert!(partition.check().is_valid(1e-9));
     assert!(pieces <= 40, "{pieces} pieces, {vertices} vertices after 200 steps");
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 32, .. ProptestConfig::default() })]
+
+    /// The grid index and the sweep over bounding boxes answer exactly what
+    /// the full scans answer.
+    #[test]
+    fn indexed_queries_match_full_scans(agents in points(2..30), probes in points(50..200), steps in 0usize..4) {
+        let agents = to_vec2(&agents);
+        let probes = to_vec2(&probes);
+        let area = Area::default();
+        let mut partition = Partition::voronoi(&area, &agents);
+        let observations = vec![probes.clone(); agents.len()];
+        let weights = vec![0.0; agents.len()];
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut algo = AssignmentKind::Sync.create(Default::default(), Box::new(swarmtrack_core::SimulatedNetwork::perfect(ChaCha8Rng::seed_from_u64(0))), 3);
+        for _ in 0..steps {
+            let mut ctx = AssignContext { observations: &observations, weights: &weights, rng: &mut rng };
+            algo.step(&mut partition, &mut ctx);
+        }
+        let index = partition.index();
+        for p in &probes {
+            prop_assert_eq!(index.owner_of(&partition, p), partition.owner_of(p));
+            prop_assert_eq!(index.containing_count(&partition, p), partition.containing_count(p));
+        }
+        let tol = partition.touch_tolerance();
+        let mut brute = Vec::new();
+        for i in 0..partition.len() {
+            for j in (i + 1)..partition.len() {
+                if partition.regions[i].touches(&partition.regions[j], tol) {
+                    brute.push((i, j));
+                }
+            }
+        }
+        prop_assert_eq!(partition.neighbours(), brute);
+    }
+}

@@ -19,6 +19,22 @@ pub fn closest_agent_sum(agents: &[Vec3], targets: &[Vec2]) -> f64 {
     targets.iter().map(|t| agents.iter().map(|x| dist2(x, t)).fold(f64::INFINITY, f64::min)).sum()
 }
 
+/// [`closest_agent_sum`] with the agents in a [`crate::PointGrid`] over
+/// `area`: the same minimum for every target (exact, not approximate) and
+/// the same summation order, in `O(m)` grid queries instead of `O(m n)`.
+pub fn closest_agent_sum_indexed(agents: &[Vec3], targets: &[Vec2], area: &crate::Area) -> f64 {
+    if agents.is_empty() {
+        return if targets.is_empty() { 0.0 } else { f64::INFINITY };
+    }
+    let ground: Vec<Vec2> = agents.iter().map(|x| Vec2::new(x.x, x.y)).collect();
+    let cell = (area.measure() / agents.len() as f64).sqrt();
+    let grid = crate::PointGrid::build(area, cell, &ground);
+    targets
+        .iter()
+        .map(|t| grid.nearest_by(t, |i, d2| d2 + agents[i].z * agents[i].z).map_or(f64::INFINITY, |(_, d)| d))
+        .sum()
+}
+
 /// The single-step criterion (2.7):
 ///
 /// ```text
@@ -57,6 +73,27 @@ pub fn horizon_cost(paths: &[PlannedPath<'_>], targets: &[Vec2], rho: f64, phi: 
         at_t.clear();
         at_t.extend(paths.iter().filter_map(|p| p.positions.get(t).or(p.positions.last()).copied()));
         let s = closest_agent_sum(&at_t, targets);
+        total += if t + 1 == horizon { (1.0 + phi) * s } else { s };
+    }
+    total
+}
+
+/// [`horizon_cost`] with a grid index per horizon step (exact, same
+/// summation order).
+pub fn horizon_cost_indexed(
+    paths: &[PlannedPath<'_>],
+    targets: &[Vec2],
+    rho: f64,
+    phi: f64,
+    area: &crate::Area,
+) -> f64 {
+    let horizon = paths.iter().map(|p| p.positions.len()).max().unwrap_or(0);
+    let mut total = rho * paths.iter().map(|p| p.input_sq_sum).sum::<f64>();
+    let mut at_t = Vec::with_capacity(paths.len());
+    for t in 0..horizon {
+        at_t.clear();
+        at_t.extend(paths.iter().filter_map(|p| p.positions.get(t).or(p.positions.last()).copied()));
+        let s = closest_agent_sum_indexed(&at_t, targets, area);
         total += if t + 1 == horizon { (1.0 + phi) * s } else { s };
     }
     total
@@ -116,6 +153,21 @@ mod tests {
         let a = horizon_cost(&[PlannedPath { positions: &positions, input_sq_sum: 3.0 }], &targets, 0.1, 0.5);
         let b = local_objective(&positions, 3.0, &targets, 0.1, 0.5);
         assert!((a - b).abs() < 1e-12);
+    }
+
+    #[test]
+    fn indexed_sums_are_the_plain_sums() {
+        use rand::Rng;
+        let mut rng = crate::rng::stream_rng(5, crate::rng::RngStream::Study);
+        let area = crate::Area::default();
+        let agents: Vec<Vec3> = (0..40)
+            .map(|_| {
+                Vec3::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0), rng.random_range(10.0..30.0))
+            })
+            .collect();
+        let targets: Vec<Vec2> =
+            (0..500).map(|_| Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0))).collect();
+        assert_eq!(closest_agent_sum(&agents, &targets), closest_agent_sum_indexed(&agents, &targets, &area));
     }
 
     #[test]

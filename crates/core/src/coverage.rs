@@ -51,6 +51,24 @@ pub fn covered_mask(agents: &[(Vec3, f64)], targets: &[Vec2]) -> Vec<bool> {
     targets.iter().map(|t| agents.iter().any(|(x, r)| in_range(x, *r, t))).collect()
 }
 
+/// [`covered_mask`] with the agents in a grid (exact).
+pub fn covered_mask_indexed(agents: &[(Vec3, f64)], targets: &[Vec2], area: &crate::Area) -> Vec<bool> {
+    if agents.is_empty() {
+        return vec![false; targets.len()];
+    }
+    let ground: Vec<Vec2> = agents.iter().map(|(x, _)| Vec2::new(x.x, x.y)).collect();
+    let reach = agents.iter().map(|(_, r)| *r).fold(0.0, f64::max);
+    let grid = crate::PointGrid::build(area, reach.max(1e-9), &ground);
+    let mut near = Vec::new();
+    targets
+        .iter()
+        .map(|t| {
+            grid.within(t, reach, &mut near);
+            near.iter().any(|&i| in_range(&agents[i].0, agents[i].1, t))
+        })
+        .collect()
+}
+
 /// Number of targets outside the range of every agent: the violations of
 /// (2.17).
 pub fn coverage_violations(agents: &[(Vec3, f64)], targets: &[Vec2]) -> usize {
@@ -68,6 +86,24 @@ mod tests {
         worst_case_targets(&agent, &[Vec2::new(3.0, 4.0), Vec2::new(0.0, 0.0)], 2.0, 0.5, &mut out);
         assert!((out[0] - Vec2::new(3.6, 4.8)).norm() < 1e-12);
         assert!((out[1] - Vec2::new(1.0, 0.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn indexed_coverage_is_plain_coverage() {
+        use rand::Rng;
+        let mut rng = crate::rng::stream_rng(6, crate::rng::RngStream::Study);
+        let area = crate::Area::default();
+        let agents: Vec<(Vec3, f64)> = (0..30)
+            .map(|_| {
+                (
+                    Vec3::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0), rng.random_range(10.0..30.0)),
+                    rng.random_range(15.0..40.0),
+                )
+            })
+            .collect();
+        let targets: Vec<Vec2> =
+            (0..800).map(|_| Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0))).collect();
+        assert_eq!(covered_mask(&agents, &targets), covered_mask_indexed(&agents, &targets, &area));
     }
 
     #[test]

@@ -35,6 +35,7 @@ pub mod params;
 pub mod quadrotor;
 pub mod rng;
 pub mod sensing;
+pub mod spatial;
 pub mod target;
 
 pub use agent::{AgentModel, AgentState};
@@ -45,5 +46,6 @@ pub use network::{AgentId, Envelope, Network, NetworkKind, NetworkSettings, Netw
 pub use params::{QuadrotorParams, SensingParams, TargetMotion, TargetParams, TrackingParams};
 pub use quadrotor::{QuadrotorModel, QuadrotorState};
 pub use rng::{RngStream, stream_rng};
-pub use sensing::{Observation, sense};
+pub use sensing::{Observation, sense, sense_indexed};
+pub use spatial::PointGrid;
 pub use target::TargetSet;

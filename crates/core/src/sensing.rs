@@ -63,6 +63,50 @@ pub fn sense<R: Rng + ?Sized>(
     }
 }
 
+/// [`sense`] with the targets in a [`crate::PointGrid`]: only targets
+/// within the ground radius `sqrt(R^2 - h^2)` are examined, in index order,
+/// so the observations (and the noise drawn) are those of [`sense`].
+/// `candidates` is a work buffer.
+pub fn sense_indexed<R: Rng + ?Sized>(
+    agent: &Vec3,
+    targets: &[Vec2],
+    grid: &crate::PointGrid,
+    params: &SensingParams,
+    rng: &mut R,
+    candidates: &mut Vec<usize>,
+    out: &mut Vec<Observation>,
+) {
+    out.clear();
+    let ground = params.range * params.range - agent.z * agent.z;
+    if ground < 0.0 {
+        candidates.clear();
+        return;
+    }
+    grid.within(&Vec2::new(agent.x, agent.y), ground.sqrt() * (1.0 + 1e-12), candidates);
+    let r2 = params.range * params.range;
+    let bound = params.noise_bound * params.noise;
+    for &q in candidates.iter() {
+        let t = &targets[q];
+        let de = agent.x - t.x;
+        let dn = agent.y - t.y;
+        let d2 = de * de + dn * dn + agent.z * agent.z;
+        if d2 > r2 {
+            continue;
+        }
+        let position = if params.noise > 0.0 {
+            let d = d2.sqrt();
+            let ze: f64 = StandardNormal.sample(rng);
+            let zn: f64 = StandardNormal.sample(rng);
+            let ze = (ze * params.noise).clamp(-bound, bound);
+            let zn = (zn * params.noise).clamp(-bound, bound);
+            t + Vec2::new(ze, zn) * d
+        } else {
+            *t
+        };
+        out.push(Observation { target: q, position });
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -78,6 +122,23 @@ mod tests {
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].target, 0);
         assert_eq!(out[0].position, targets[0]);
+    }
+
+    #[test]
+    fn indexed_sensing_is_plain_sensing() {
+        use rand::Rng;
+        let area = crate::Area::default();
+        let mut rng = stream_rng(2, RngStream::Targets);
+        let targets: Vec<Vec2> =
+            (0..3000).map(|_| Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0))).collect();
+        let grid = crate::PointGrid::build(&area, 10.0, &targets);
+        let params = SensingParams { range: 30.0, noise: 0.3, noise_bound: 3.0 };
+        let (mut a, mut b, mut buf) = (Vec::new(), Vec::new(), Vec::new());
+        for agent in [Vec3::new(50.0, 50.0, 10.0), Vec3::new(2.0, 97.0, 29.0), Vec3::new(50.0, 50.0, 31.0)] {
+            sense(&agent, &targets, &params, &mut stream_rng(9, RngStream::Sensing), &mut a);
+            sense_indexed(&agent, &targets, &grid, &params, &mut stream_rng(9, RngStream::Sensing), &mut buf, &mut b);
+            assert_eq!(a, b);
+        }
     }
 
     #[test]

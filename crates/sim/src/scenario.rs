@@ -187,6 +187,10 @@ pub struct Scenario {
     pub gossip: GossipSettings,
     /// Power weights of the regions (Definition 12).
     pub power: PowerSettings,
+    /// Threads the agents' tracking problems are solved on: 1 (default)
+    /// solves them one after another, 0 uses one thread per core. The
+    /// results do not depend on it.
+    pub threads: usize,
 }
 
 /// How region weights follow sensing ranges.
@@ -246,6 +250,7 @@ impl Default for Scenario {
             network: NetworkSettings::default(),
             gossip: GossipSettings::default(),
             power: PowerSettings::default(),
+            threads: 1,
         }
     }
 }
@@ -356,6 +361,9 @@ impl Scenario {
         self.network.validate().map_err(|e| e.within("network"))?;
         self.gossip.validate().map_err(|e| e.within("gossip"))?;
         crate::scenario::finite_scale(self.power.scale)?;
+        if self.threads > 1024 {
+            return Err(ConfigError::new("threads", format!("must be at most 1024, got {}", self.threads)));
+        }
         if self.agents.placement_attempts == 0 {
             return Err(ConfigError::new("agents.placement_attempts", "must be at least 1"));
         }

@@ -14,13 +14,15 @@ use crate::record::StepRecord;
 use crate::scenario::{Scenario, StartCoverage};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use std::time::Instant;
-use swarmtrack_assign::{AssignContext, AssignmentAlgorithm, ExchangeStats, Partition};
-use swarmtrack_core::cost::{PlannedPath, horizon_cost, single_step_cost};
-use swarmtrack_core::coverage::covered_mask;
+use swarmtrack_assign::{AssignContext, AssignmentAlgorithm, ExchangeStats, Partition, RegionIndex};
+use swarmtrack_core::cost::{PlannedPath, closest_agent_sum_indexed, horizon_cost_indexed};
+use swarmtrack_core::coverage::covered_mask_indexed;
 use swarmtrack_core::error::ConfigError;
 use swarmtrack_core::{
-    AgentModel, AgentState, Observation, QuadrotorState, RngStream, TargetSet, Vec2, Vec3, sense, stream_rng,
+    AgentModel, AgentState, Observation, PointGrid, QuadrotorState, RngStream, TargetSet, Vec2, Vec3, sense_indexed,
+    stream_rng,
 };
 use swarmtrack_track::{LocalProblem, Plan, PlanStatus, TrackingSolver, make_tracker};
 
@@ -63,6 +65,9 @@ pub struct Simulation {
     rng_assign: ChaCha8Rng,
     observed: Vec<Vec<Vec2>>,
     weights: Vec<f64>,
+    target_grid: PointGrid,
+    candidates: Vec<usize>,
+    pool: Option<rayon::ThreadPool>,
 }
 
 impl Simulation {
@@ -173,6 +178,12 @@ impl Simulation {
             rng_motion: stream_rng(s.seed, RngStream::TargetMotion),
             rng_sensing: stream_rng(s.seed, RngStream::Sensing),
             rng_assign: stream_rng(s.seed, RngStream::Assignment),
+            target_grid: PointGrid::default(),
+            candidates: Vec::new(),
+            pool: match s.threads {
+                1 => None,
+                t => rayon::ThreadPoolBuilder::new().num_threads(t).build().ok(),
+            },
         })
     }
 
@@ -187,10 +198,20 @@ impl Simulation {
         let s = &self.scenario;
         let dt = s.tracking.dt;
 
-        // 1. sensing (2.15)
+        // 1. sensing (2.15), targets bucketed in a grid
+        let max_range = self.agents.iter().map(|a| a.range).fold(0.0, f64::max);
+        self.target_grid.rebuild(&s.area, 0.5 * max_range, &self.targets.positions);
         for (a, obs) in self.agents.iter_mut().zip(self.observed.iter_mut()) {
             let sensing = swarmtrack_core::SensingParams { range: a.range, ..s.sensing };
-            sense(&a.state.position(), &self.targets.positions, &sensing, &mut self.rng_sensing, &mut a.observations);
+            sense_indexed(
+                &a.state.position(),
+                &self.targets.positions,
+                &self.target_grid,
+                &sensing,
+                &mut self.rng_sensing,
+                &mut self.candidates,
+                &mut a.observations,
+            );
             obs.clear();
             obs.extend(a.observations.iter().map(|o| o.position));
         }
@@ -202,48 +223,33 @@ impl Simulation {
             let stats: ExchangeStats = self.assignment.step(&mut self.partition, &mut ctx);
             (stats, ctx.centroids(&self.partition))
         };
+        let index = self.partition.index();
 
-        // 3. tracking: targets observed inside the own region
-        let eps = self.partition.eps();
+        // 3. tracking: targets observed inside the own region, each agent on
+        // its own (in parallel when threads are configured: same results)
+        let positions: Vec<Vec3> = self.agents.iter().map(|a| a.state.position()).collect();
+        let reach: Vec<f64> =
+            self.agents.iter().map(|a| a.range - (a.problem.w_max + max_speed(&a.model)) * dt).collect();
+        let shared = TrackingInputs {
+            partition: &self.partition,
+            index: &index,
+            positions: &positions,
+            reach: &reach,
+            centroids: &centroids,
+            escort: s.escort,
+            params: &s.tracking,
+        };
+        match &self.pool {
+            Some(pool) => pool.install(|| {
+                self.agents.par_iter_mut().enumerate().for_each(|(i, a)| track_one(i, a, &shared));
+            }),
+            None => self.agents.iter_mut().enumerate().for_each(|(i, a)| track_one(i, a, &shared)),
+        }
         let mut softened = 0;
         let mut failed = 0;
         let mut tp_max: f64 = 0.0;
         let mut tp_total = 0.0;
-        let positions: Vec<Vec3> = self.agents.iter().map(|a| a.state.position()).collect();
-        let reach: Vec<f64> =
-            self.agents.iter().map(|a| a.range - (a.problem.w_max + max_speed(&a.model)) * dt).collect();
-        let escort = s.escort;
-        for (i, a) in self.agents.iter_mut().enumerate() {
-            let region = &self.partition.regions[i];
-            a.problem.state = a.state;
-            a.problem.targets.clear();
-            a.problem.escort.clear();
-            let mut covered = Vec::with_capacity(a.covered_ids.len());
-            for o in &a.observations {
-                if region.contains(&o.position, eps) {
-                    a.problem.targets.push(o.position);
-                    covered.push(o.target);
-                } else if escort && a.covered_ids.binary_search(&o.target).is_ok() {
-                    // handed over: keep covering it until its new owner can
-                    let owner = self.partition.owner_of(&o.position);
-                    let owner_sees = owner.is_some_and(|j| {
-                        let x = positions[j];
-                        let d = ((x.x - o.position.x).powi(2) + (x.y - o.position.y).powi(2) + x.z * x.z).sqrt();
-                        j == i || d <= reach[j]
-                    });
-                    if !owner_sees {
-                        a.problem.escort.push(o.position);
-                        covered.push(o.target);
-                    }
-                }
-            }
-            covered.sort_unstable();
-            a.covered_ids = covered;
-            a.problem.home = Some(centroids[i]);
-            a.plan = match a.tracker.solve(&a.problem) {
-                Ok(plan) => plan,
-                Err(_) => braking_plan(&a.state, &a.model, &s.tracking),
-            };
+        for a in &self.agents {
             match a.plan.status {
                 PlanStatus::Solved => {}
                 PlanStatus::Softened => softened += 1,
@@ -259,19 +265,21 @@ impl Simulation {
             .iter()
             .map(|a| PlannedPath { positions: &a.plan.positions, input_sq_sum: a.plan.input_sq_sum() })
             .collect();
-        let cost = horizon_cost(&paths, &self.targets.positions, s.tracking.rho, s.tracking.phi);
-        let first_sq: Vec<f64> = self.agents.iter().map(|a| a.plan.first_input().iter().map(|u| u * u).sum()).collect();
-        let cost_single_step = single_step_cost(&positions, &first_sq, &self.targets.positions, s.tracking.rho);
+        let cost = horizon_cost_indexed(&paths, &self.targets.positions, s.tracking.rho, s.tracking.phi, &s.area);
+        let first_sq: f64 = self.agents.iter().map(|a| a.plan.first_input().iter().map(|u| u * u).sum::<f64>()).sum();
+        let cost_single_step =
+            closest_agent_sum_indexed(&positions, &self.targets.positions, &s.area) + s.tracking.rho * first_sq;
         let with_range: Vec<(Vec3, f64)> = self.agents.iter().map(|a| (a.state.position(), a.range)).collect();
-        let covered = covered_mask(&with_range, &self.targets.positions);
+        let covered = covered_mask_indexed(&with_range, &self.targets.positions, &s.area);
         let violations = covered.iter().filter(|c| !**c).count();
         let m = self.targets.len();
-        let owners = self.partition.owners(&self.targets.positions);
+        let owners: Vec<Option<usize>> =
+            self.targets.positions.iter().map(|t| index.owner_of(&self.partition, t)).collect();
         let record = StepRecord {
             k: self.k,
             cost,
             cost_single_step,
-            energy: self.partition.energy(&self.targets.positions),
+            energy: partition_energy(&owners, &self.targets.positions, self.partition.len()),
             covered_fraction: if m == 0 { 1.0 } else { (m - violations) as f64 / m as f64 },
             coverage_violations: violations,
             softened,
@@ -290,7 +298,7 @@ impl Simulation {
                 .targets
                 .positions
                 .iter()
-                .filter(|t| self.partition.containing_count(t) > 1)
+                .filter(|t| index.containing_count(&self.partition, t) > 1)
                 .count(),
             assignment: owners,
             regions: self.partition.regions.iter().map(|r| r.to_rings()).collect(),
@@ -306,6 +314,63 @@ impl Simulation {
         self.k += 1;
         StepRecord { step_time_s: start.elapsed().as_secs_f64(), ..record }
     }
+}
+
+/// What every agent's tracking step reads.
+struct TrackingInputs<'a> {
+    partition: &'a Partition,
+    index: &'a RegionIndex,
+    positions: &'a [Vec3],
+    reach: &'a [f64],
+    centroids: &'a [Vec2],
+    escort: bool,
+    params: &'a swarmtrack_core::TrackingParams,
+}
+
+/// Agent `i`'s tracking problem: the targets it observes in its region, the
+/// targets it escorts, its plan.
+fn track_one(i: usize, a: &mut AgentRuntime, x: &TrackingInputs<'_>) {
+    let eps = x.partition.eps();
+    let region = &x.partition.regions[i];
+    a.problem.state = a.state;
+    a.problem.targets.clear();
+    a.problem.escort.clear();
+    let mut covered = Vec::with_capacity(a.covered_ids.len());
+    for o in &a.observations {
+        if region.contains(&o.position, eps) {
+            a.problem.targets.push(o.position);
+            covered.push(o.target);
+        } else if x.escort && a.covered_ids.binary_search(&o.target).is_ok() {
+            // handed over: keep covering it until its new owner can
+            let owner = x.index.owner_of(x.partition, &o.position);
+            let owner_sees = owner.is_some_and(|j| {
+                let p = x.positions[j];
+                let d = ((p.x - o.position.x).powi(2) + (p.y - o.position.y).powi(2) + p.z * p.z).sqrt();
+                j == i || d <= x.reach[j]
+            });
+            if !owner_sees {
+                a.problem.escort.push(o.position);
+                covered.push(o.target);
+            }
+        }
+    }
+    covered.sort_unstable();
+    a.covered_ids = covered;
+    a.problem.home = Some(x.centroids[i]);
+    a.plan = match a.tracker.solve(&a.problem) {
+        Ok(plan) => plan,
+        Err(_) => braking_plan(&a.state, &a.model, x.params),
+    };
+}
+
+/// H (6.9) from the owner of every target: each charged to the centre of
+/// mass of the targets of its region.
+fn partition_energy(owners: &[Option<usize>], targets: &[Vec2], n: usize) -> f64 {
+    let centres: Vec<Vec2> = swarmtrack_core::cost::target_centroids(owners, targets, n)
+        .into_iter()
+        .map(|c| c.unwrap_or_else(Vec2::zeros))
+        .collect();
+    swarmtrack_core::cost::energy(owners, &centres, targets)
 }
 
 /// Largest ground speed of a vehicle model.

@@ -1,0 +1,199 @@
+//! A uniform grid over the ground plane for neighbourhood queries: which
+//! points lie within a disc, which is nearest. Built in `O(points)`, so it
+//! can be rebuilt every time step as targets and agents move.
+//!
+//! Queries return candidates in increasing index order, so code that walks
+//! them draws random numbers, breaks ties and sums in the same order as a
+//! scan over all points would: indexed and unindexed runs agree bit for bit.
+
+use crate::geometry::{Area, Vec2};
+
+/// Points of the ground plane bucketed by grid cell.
+#[derive(Debug, Clone, Default)]
+pub struct PointGrid {
+    origin: Vec2,
+    cell: f64,
+    cols: usize,
+    rows: usize,
+    /// `start[c]..start[c + 1]` indexes `items` for cell `c`.
+    start: Vec<usize>,
+    /// Point indices, grouped by cell, increasing within a cell.
+    items: Vec<usize>,
+    points: Vec<Vec2>,
+}
+
+impl PointGrid {
+    /// A grid over `area` (points outside are clamped into the border cells)
+    /// with square cells of side `cell` (at least 1e-9 of the area's size),
+    /// holding `points`.
+    pub fn build(area: &Area, cell: f64, points: &[Vec2]) -> Self {
+        let mut g = PointGrid::default();
+        g.rebuild(area, cell, points);
+        g
+    }
+
+    /// Rebuilds in place, reusing the buffers.
+    pub fn rebuild(&mut self, area: &Area, cell: f64, points: &[Vec2]) {
+        let size = area.width().max(area.height());
+        let cell = if cell.is_finite() && cell > 0.0 { cell.max(1e-9 * size) } else { size };
+        self.origin = Vec2::new(area.e_min, area.n_min);
+        self.cell = cell;
+        // bound the cell count by the number of points (and at least 1)
+        let max_cells = (4 * points.len()).max(1) as f64;
+        let mut cols = (area.width() / cell).ceil().max(1.0);
+        let mut rows = (area.height() / cell).ceil().max(1.0);
+        if cols * rows > max_cells {
+            let f = (cols * rows / max_cells).sqrt();
+            cols = (cols / f).ceil().max(1.0);
+            rows = (rows / f).ceil().max(1.0);
+            self.cell = (area.width() / cols).max(area.height() / rows);
+        }
+        self.cols = cols as usize;
+        self.rows = rows as usize;
+        let n_cells = self.cols * self.rows;
+        self.start.clear();
+        self.start.resize(n_cells + 1, 0);
+        self.points.clear();
+        self.points.extend_from_slice(points);
+        for p in points {
+            let c = self.cell_of(p);
+            self.start[c + 1] += 1;
+        }
+        for c in 0..n_cells {
+            self.start[c + 1] += self.start[c];
+        }
+        self.items.clear();
+        self.items.resize(points.len(), 0);
+        let mut fill = self.start.clone();
+        for (i, p) in points.iter().enumerate() {
+            let c = self.cell_of(p);
+            self.items[fill[c]] = i;
+            fill[c] += 1;
+        }
+    }
+
+    fn coords(&self, p: &Vec2) -> (usize, usize) {
+        let cx = ((p.x - self.origin.x) / self.cell).floor();
+        let cy = ((p.y - self.origin.y) / self.cell).floor();
+        let cx = if cx.is_finite() { cx.clamp(0.0, (self.cols - 1) as f64) as usize } else { 0 };
+        let cy = if cy.is_finite() { cy.clamp(0.0, (self.rows - 1) as f64) as usize } else { 0 };
+        (cx, cy)
+    }
+
+    fn cell_of(&self, p: &Vec2) -> usize {
+        let (cx, cy) = self.coords(p);
+        cy * self.cols + cx
+    }
+
+    /// Number of points held.
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Whether no point is held.
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// Indices of the points within `radius` of `centre` (closed disc),
+    /// increasing, appended to `out` after clearing it.
+    pub fn within(&self, centre: &Vec2, radius: f64, out: &mut Vec<usize>) {
+        out.clear();
+        if self.points.is_empty() || radius.is_nan() || radius < 0.0 {
+            return;
+        }
+        let r2 = radius * radius;
+        let (x0, y0) = self.coords(&Vec2::new(centre.x - radius, centre.y - radius));
+        let (x1, y1) = self.coords(&Vec2::new(centre.x + radius, centre.y + radius));
+        for cy in y0..=y1 {
+            for cx in x0..=x1 {
+                let c = cy * self.cols + cx;
+                for &i in &self.items[self.start[c]..self.start[c + 1]] {
+                    if (self.points[i] - centre).norm_squared() <= r2 {
+                        out.push(i);
+                    }
+                }
+            }
+        }
+        out.sort_unstable();
+    }
+
+    /// The point minimising `cost(i, ground distance^2)` where `cost` is at
+    /// least the squared ground distance (for example the 3-D squared
+    /// distance to a point at a height): the search widens ring by ring and
+    /// stops once no farther cell can beat the best. Ties go to the lower
+    /// index. `None` when empty.
+    pub fn nearest_by(&self, centre: &Vec2, cost: impl Fn(usize, f64) -> f64) -> Option<(usize, f64)> {
+        if self.points.is_empty() {
+            return None;
+        }
+        let (cx, cy) = self.coords(centre);
+        let mut best: Option<(usize, f64)> = None;
+        let max_ring = self.cols.max(self.rows);
+        for ring in 0..=max_ring {
+            // any point in this ring is at least (ring - 1) cells away
+            if let Some((_, b)) = best {
+                let gap = (ring as f64 - 1.0).max(0.0) * self.cell;
+                if gap * gap > b {
+                    break;
+                }
+            }
+            let (lo_x, hi_x) = (cx as isize - ring as isize, cx as isize + ring as isize);
+            let (lo_y, hi_y) = (cy as isize - ring as isize, cy as isize + ring as isize);
+            for y in lo_y..=hi_y {
+                if y < 0 || y >= self.rows as isize {
+                    continue;
+                }
+                for x in lo_x..=hi_x {
+                    if x < 0 || x >= self.cols as isize {
+                        continue;
+                    }
+                    // the ring's border cells only
+                    if y != lo_y && y != hi_y && x != lo_x && x != hi_x {
+                        continue;
+                    }
+                    let c = y as usize * self.cols + x as usize;
+                    for &i in &self.items[self.start[c]..self.start[c + 1]] {
+                        let d = cost(i, (self.points[i] - centre).norm_squared());
+                        if best.is_none_or(|(bi, b)| d < b || (d == b && i < bi)) {
+                            best = Some((i, d));
+                        }
+                    }
+                }
+            }
+        }
+        best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{RngStream, stream_rng};
+    use rand::Rng;
+
+    #[test]
+    fn queries_match_a_full_scan() {
+        let area = Area::default();
+        let mut rng = stream_rng(4, RngStream::Study);
+        let points: Vec<Vec2> =
+            (0..2000).map(|_| Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0))).collect();
+        for cell in [1.0, 7.5, 40.0, 500.0] {
+            let g = PointGrid::build(&area, cell, &points);
+            let mut out = Vec::new();
+            for _ in 0..50 {
+                let c = Vec2::new(rng.random_range(-10.0..110.0), rng.random_range(-10.0..110.0));
+                let r = rng.random_range(0.0..30.0);
+                g.within(&c, r, &mut out);
+                let scan: Vec<usize> = (0..points.len()).filter(|&i| (points[i] - c).norm() <= r).collect();
+                assert_eq!(out, scan);
+                let h: Vec<f64> = (0..points.len()).map(|i| (i % 7) as f64).collect();
+                let (bi, bd) = g.nearest_by(&c, |i, d2| d2 + h[i] * h[i]).unwrap();
+                let (si, sd) = (0..points.len())
+                    .map(|i| (i, (points[i] - c).norm_squared() + h[i] * h[i]))
+                    .fold((usize::MAX, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+                assert_eq!((bi, bd), (si, sd));
+            }
+        }
+    }
+}
