@@ -164,11 +164,13 @@ fn split_ring(r: &[Coord<f64>], h: &HalfPlane, eps: f64, weld: f64) -> (Vec<Coor
 
 /// Whether `p` is in the closed convex ring (within `eps`).
 fn ring_contains(r: &[Coord<f64>], p: &Coord<f64>, eps: f64) -> bool {
+    // cross(a, b, p) >= -eps |b - a| for every edge; the square root is only
+    // needed when p lies (slightly) outside an edge's line
     let n = r.len();
     (0..n).all(|i| {
-        let (a, b) = (&r[i], &r[(i + 1) % n]);
-        let len = ((b.x - a.x).powi(2) + (b.y - a.y).powi(2)).sqrt();
-        cross(a, b, p) >= -eps * len
+        let (a, b) = (&r[i], &r[if i + 1 == n { 0 } else { i + 1 }]);
+        let c = cross(a, b, p);
+        c >= 0.0 || c * c <= eps * eps * ((b.x - a.x).powi(2) + (b.y - a.y).powi(2))
     })
 }
 
@@ -369,7 +371,17 @@ const RECOMPOSE_ABOVE: usize = 3;
 #[derive(Debug, Clone, PartialEq)]
 pub struct Region {
     shape: MultiPolygon<f64>,
+    /// Each piece's bounding box `[e_lo, n_lo, e_hi, n_hi]`, so containment
+    /// tests skip far pieces without touching their edges.
+    boxes: Vec<[f64; 4]>,
 }
+
+/// How far beyond a piece's bounding box (in units of `eps`) a point is
+/// still tested against its edges. The edge test accepts points within
+/// `eps` of every edge line, which near a vertex of angle `a` reaches
+/// `eps / sin(a / 2)` beyond it; the box keeps that to this many `eps`
+/// (vertex angles above about 0.1 degree are unaffected).
+const BOX_SLACK: f64 = 1e3;
 
 impl Default for Region {
     fn default() -> Self {
@@ -380,7 +392,7 @@ impl Default for Region {
 impl Region {
     /// The empty region.
     pub fn empty() -> Self {
-        Self { shape: MultiPolygon(Vec::new()) }
+        Self::from_shape(MultiPolygon(Vec::new()))
     }
 
     /// The whole rectangle `Q`.
@@ -391,7 +403,7 @@ impl Region {
             Coord { x: area.e_max, y: area.n_max },
             Coord { x: area.e_min, y: area.n_max },
         ];
-        Self { shape: MultiPolygon(vec![Polygon::new(LineString(pts), vec![])]) }
+        Self::from_shape(MultiPolygon(vec![Polygon::new(LineString(pts), vec![])]))
     }
 
     /// A region from convex pieces (counter-clockwise rings). Pieces that
@@ -406,7 +418,20 @@ impl Region {
                 make_piece(r, 0.0)
             })
             .collect();
-        Self { shape: MultiPolygon(shape) }
+        Self::from_shape(MultiPolygon(shape))
+    }
+
+    fn from_shape(shape: MultiPolygon<f64>) -> Self {
+        let boxes = shape
+            .0
+            .iter()
+            .map(|p| {
+                ring(p).iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |b, c| {
+                    [b[0].min(c.x), b[1].min(c.y), b[2].max(c.x), b[3].max(c.y)]
+                })
+            })
+            .collect();
+        Self { shape, boxes }
     }
 
     /// The multipolygon of convex pieces.
@@ -458,16 +483,17 @@ impl Region {
 
     /// Whether `p` lies in the closed region (within `eps` of a piece).
     pub fn contains(&self, p: &Vec2, eps: f64) -> bool {
-        let c = Coord { x: p.x, y: p.y };
-        self.shape.0.iter().any(|piece| {
-            let r = ring(piece);
-            ring_contains(r, &c, eps)
-        })
+        (0..self.shape.0.len()).any(|j| self.piece_contains(j, p, eps))
     }
 
     /// Whether piece `j` contains `p` (within `eps`).
     pub fn piece_contains(&self, j: usize, p: &Vec2, eps: f64) -> bool {
-        self.shape.0.get(j).is_some_and(|piece| ring_contains(ring(piece), &Coord { x: p.x, y: p.y }, eps))
+        let (Some(piece), Some(b)) = (self.shape.0.get(j), self.boxes.get(j)) else { return false };
+        let slack = BOX_SLACK * eps;
+        if p.x < b[0] - slack || p.y < b[1] - slack || p.x > b[2] + slack || p.y > b[3] + slack {
+            return false;
+        }
+        ring_contains(ring(piece), &Coord { x: p.x, y: p.y }, eps)
     }
 
     /// Axis-aligned bounding box `(min, max)`, `None` when empty.
@@ -487,7 +513,7 @@ impl Region {
     pub fn union_disjoint(&self, other: &Region) -> Region {
         let mut shape = self.shape.clone();
         shape.0.extend(other.shape.0.iter().cloned());
-        Region { shape }
+        Region::from_shape(shape)
     }
 
     /// `(self ∩ h, self ∩ complement(h))`, sharing their border exactly.
@@ -508,13 +534,13 @@ impl Region {
                 outside.push(pb);
             }
         }
-        (Region { shape: MultiPolygon(inside) }, Region { shape: MultiPolygon(outside) })
+        (Region::from_shape(MultiPolygon(inside)), Region::from_shape(MultiPolygon(outside)))
     }
 
     /// `self ∩ h`, with the tolerances of [`Region::split`].
     pub fn clip(&self, h: &HalfPlane, snap: f64, eps: f64) -> Region {
         let pieces = self.shape.0.iter().filter_map(|p| make_piece(split_ring(ring(p), h, eps, snap).0, eps)).collect();
-        Region { shape: MultiPolygon(pieces) }
+        Region::from_shape(MultiPolygon(pieces))
     }
 
     /// Merges pieces so repeated updates do not fragment the region: a
@@ -527,7 +553,7 @@ impl Region {
             return;
         }
         if let Some(hull) = self.convex_hull_if_filled(eps) {
-            self.shape = MultiPolygon(vec![hull]);
+            *self = Region::from_shape(MultiPolygon(vec![hull]));
             return;
         }
         let mut rings: Vec<Vec<Coord<f64>>> = self.shape.0.iter().map(|p| ring(p).to_vec()).collect();
@@ -558,8 +584,9 @@ impl Region {
             merged_any = true;
         }
         if merged_any {
-            self.shape =
-                MultiPolygon(rings.into_iter().filter_map(|r| make_piece(drop_collinear(r, eps), eps)).collect());
+            *self = Region::from_shape(MultiPolygon(
+                rings.into_iter().filter_map(|r| make_piece(drop_collinear(r, eps), eps)).collect(),
+            ));
         }
     }
 
@@ -657,7 +684,7 @@ impl Region {
                 }
             }
         }
-        Region { shape: MultiPolygon(pieces) }
+        Region::from_shape(MultiPolygon(pieces))
     }
 
     /// `self` minus `other`, as convex pieces: each piece of `self` is cut
@@ -689,7 +716,7 @@ impl Region {
             }
             current = next;
         }
-        Region { shape: MultiPolygon(current.into_iter().filter_map(|r| make_piece(r, eps)).collect()) }
+        Region::from_shape(MultiPolygon(current.into_iter().filter_map(|r| make_piece(r, eps)).collect()))
     }
 
     /// Area of the intersection with another region (m^2).

@@ -140,24 +140,29 @@ impl PointGrid {
             }
             let (lo_x, hi_x) = (cx as isize - ring as isize, cx as isize + ring as isize);
             let (lo_y, hi_y) = (cy as isize - ring as isize, cy as isize + ring as isize);
-            for y in lo_y..=hi_y {
-                if y < 0 || y >= self.rows as isize {
-                    continue;
+            let (cols, rows) = (self.cols as isize, self.rows as isize);
+            let mut visit = |x: isize, y: isize| {
+                let c = y as usize * self.cols + x as usize;
+                for &i in &self.items[self.start[c]..self.start[c + 1]] {
+                    let d = cost(i, (self.points[i] - centre).norm_squared());
+                    if best.is_none_or(|(bi, b)| d < b || (d == b && i < bi)) {
+                        best = Some((i, d));
+                    }
                 }
-                for x in lo_x..=hi_x {
-                    if x < 0 || x >= self.cols as isize {
-                        continue;
+            };
+            // the ring's border cells only, clipped to the grid: O(ring)
+            // cells per ring, so a search costs at most O(cells)
+            for y in [lo_y, hi_y] {
+                if (0..rows).contains(&y) && (y == lo_y || lo_y != hi_y) {
+                    for x in lo_x.max(0)..=hi_x.min(cols - 1) {
+                        visit(x, y);
                     }
-                    // the ring's border cells only
-                    if y != lo_y && y != hi_y && x != lo_x && x != hi_x {
-                        continue;
-                    }
-                    let c = y as usize * self.cols + x as usize;
-                    for &i in &self.items[self.start[c]..self.start[c + 1]] {
-                        let d = cost(i, (self.points[i] - centre).norm_squared());
-                        if best.is_none_or(|(bi, b)| d < b || (d == b && i < bi)) {
-                            best = Some((i, d));
-                        }
+                }
+            }
+            for x in [lo_x, hi_x] {
+                if (0..cols).contains(&x) && (x == lo_x || lo_x != hi_x) {
+                    for y in (lo_y + 1).max(0)..=(hi_y - 1).min(rows - 1) {
+                        visit(x, y);
                     }
                 }
             }

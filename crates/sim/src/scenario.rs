@@ -33,6 +33,7 @@
 //! count = 10
 //! # positions = [[10.0, 20.0, 15.0], ...]   # explicit start, else random
 //! # altitude = [10.0, 30.0]                 # random start altitudes
+//! # placement = "grid"                      # random | grid (jittered rows)
 //!
 //! [targets]
 //! count = 100
@@ -67,6 +68,20 @@ pub enum StartCoverage {
     Any,
 }
 
+/// How a random start places the agents.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Placement {
+    /// Uniform in `Q` (the thesis's random starts). A large fleet rarely
+    /// draws a start in which every target lies within range of its owner.
+    #[default]
+    Random,
+    /// Rows of evenly spaced agents, as many rows as keep the cells near
+    /// square, each agent moved by a uniform jitter of `agents.jitter` times
+    /// its cell size: a start that covers `Q` for fleets of any size.
+    Grid,
+}
+
 /// The agents of a scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -82,6 +97,10 @@ pub struct AgentsSpec {
     pub ranges: Option<Vec<f64>>,
     /// Draws of the random start before giving up on covering every target.
     pub placement_attempts: usize,
+    /// Random start rule when `positions` is absent.
+    pub placement: Placement,
+    /// Jitter of a grid start, as a fraction of the cell size, in `[0, 1]`.
+    pub jitter: f64,
     /// A random start is redrawn until every target is within
     /// `R - W_max dt` of this agent: the start velocity is zero, so
     /// `x_1 = x_0` is fixed and a target at the edge of the range could
@@ -98,6 +117,8 @@ impl Default for AgentsSpec {
             altitude: None,
             ranges: None,
             placement_attempts: 100_000,
+            placement: Placement::Random,
+            jitter: 0.25,
             start_coverage: StartCoverage::Owner,
         }
     }
@@ -187,10 +208,26 @@ pub struct Scenario {
     pub gossip: GossipSettings,
     /// Power weights of the regions (Definition 12).
     pub power: PowerSettings,
+    /// What each step record holds.
+    pub record: RecordDetail,
     /// Threads the agents' tracking problems are solved on: 1 (default)
     /// solves them one after another, 0 uses one thread per core. The
     /// results do not depend on it.
     pub threads: usize,
+}
+
+/// How much of the state each [`crate::StepRecord`] carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum RecordDetail {
+    /// Metrics plus agents, centroids, targets, the assignment and the
+    /// regions (what the figures and replays need).
+    #[default]
+    Full,
+    /// Metrics, agents and centroids only: the per-target and per-region
+    /// vectors stay empty, for large studies where they would dominate
+    /// the step's time and the trace's size.
+    Metrics,
 }
 
 /// How region weights follow sensing ranges.
@@ -250,6 +287,7 @@ impl Default for Scenario {
             network: NetworkSettings::default(),
             gossip: GossipSettings::default(),
             power: PowerSettings::default(),
+            record: RecordDetail::Full,
             threads: 1,
         }
     }
@@ -364,6 +402,9 @@ impl Scenario {
         if self.threads > 1024 {
             return Err(ConfigError::new("threads", format!("must be at most 1024, got {}", self.threads)));
         }
+        if !(0.0..=1.0).contains(&self.agents.jitter) {
+            return Err(ConfigError::new("agents.jitter", format!("must be in [0, 1], got {}", self.agents.jitter)));
+        }
         if self.agents.placement_attempts == 0 {
             return Err(ConfigError::new("agents.placement_attempts", "must be at least 1"));
         }
@@ -448,6 +489,10 @@ mod tests {
             ("[area]\ne_max = -5.0", "area.e_max"),
             ("steps = 0", "steps"),
             ("[agents]\nvelocity = 3", "agents.velocity"),
+            ("[agents]\nplacement = \"hex\"", "agents.placement"),
+            ("[agents]\njitter = 1.5", "agents.jitter"),
+            ("[agents]\njitter = nan", "agents.jitter"),
+            ("record = \"everything\"", "record"),
         ];
         for (text, field) in cases {
             let err = Scenario::from_toml(text).unwrap_err();

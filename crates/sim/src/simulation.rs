@@ -11,7 +11,7 @@
 //! 5. each agent applies the first input of its plan; targets move.
 
 use crate::record::StepRecord;
-use crate::scenario::{Scenario, StartCoverage};
+use crate::scenario::{Placement, RecordDetail, Scenario, StartCoverage};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -21,8 +21,8 @@ use swarmtrack_core::cost::{PlannedPath, closest_agent_sum_indexed, horizon_cost
 use swarmtrack_core::coverage::covered_mask_indexed;
 use swarmtrack_core::error::ConfigError;
 use swarmtrack_core::{
-    AgentModel, AgentState, Observation, PointGrid, QuadrotorState, RngStream, TargetSet, Vec2, Vec3, sense_indexed,
-    stream_rng,
+    AgentModel, AgentState, Area, Observation, PointGrid, QuadrotorState, RngStream, TargetSet, Vec2, Vec3,
+    sense_indexed, stream_rng,
 };
 use swarmtrack_track::{LocalProblem, Plan, PlanStatus, TrackingSolver, make_tracker};
 
@@ -45,6 +45,19 @@ pub struct AgentRuntime {
     /// Identities of the targets this agent constrained last step (tracked
     /// or escorted), sorted.
     covered_ids: Vec<usize>,
+}
+
+impl AgentRuntime {
+    /// Targets in this step's tracking problem (observed inside the own
+    /// region), not counting escorted ones.
+    pub fn tracked(&self) -> usize {
+        self.problem.targets.len()
+    }
+
+    /// Targets escorted this step (kept in the coverage constraint only).
+    pub fn escorted(&self) -> usize {
+        self.problem.escort.len()
+    }
 }
 
 /// A closed-loop simulation of one scenario.
@@ -104,16 +117,16 @@ impl Simulation {
                 let [lo, hi] = s.start_altitudes();
                 let mut found = None;
                 for _ in 0..s.agents.placement_attempts {
-                    let draw: Vec<Vec3> = (0..n)
-                        .map(|_| {
-                            Vec3::new(
-                                rng.random_range(area.e_min..=area.e_max),
-                                rng.random_range(area.n_min..=area.n_max),
-                                if hi > lo { rng.random_range(lo..=hi) } else { lo },
-                            )
-                        })
-                        .collect();
-                    if start_covers(&draw, &targets.positions, &ranges, &weights, margin, s.agents.start_coverage) {
+                    let draw = draw_start(n, &area, [lo, hi], s.agents.placement, s.agents.jitter, &mut rng);
+                    if start_covers(
+                        &area,
+                        &draw,
+                        &targets.positions,
+                        &ranges,
+                        &weights,
+                        margin,
+                        s.agents.start_coverage,
+                    ) {
                         found = Some(draw);
                         break;
                     }
@@ -275,6 +288,7 @@ impl Simulation {
         let m = self.targets.len();
         let owners: Vec<Option<usize>> =
             self.targets.positions.iter().map(|t| index.owner_of(&self.partition, t)).collect();
+        let full = s.record == RecordDetail::Full;
         let record = StepRecord {
             k: self.k,
             cost,
@@ -291,7 +305,7 @@ impl Simulation {
             tp_solve_time_total_s: tp_total,
             step_time_s: 0.0,
             agents: positions.iter().map(|p| [p.x, p.y, p.z]).collect(),
-            targets: self.targets.positions.iter().map(|t| [t.x, t.y]).collect(),
+            targets: if full { self.targets.positions.iter().map(|t| [t.x, t.y]).collect() } else { Vec::new() },
             centroids: centroids.iter().map(|c| [c.x, c.y]).collect(),
             targets_unassigned: owners.iter().filter(|o| o.is_none()).count(),
             targets_in_overlap: self
@@ -300,8 +314,8 @@ impl Simulation {
                 .iter()
                 .filter(|t| index.containing_count(&self.partition, t) > 1)
                 .count(),
-            assignment: owners,
-            regions: self.partition.regions.iter().map(|r| r.to_rings()).collect(),
+            assignment: if full { owners } else { Vec::new() },
+            regions: if full { self.partition.regions.iter().map(|r| r.to_rings()).collect() } else { Vec::new() },
         };
 
         // 5. apply the first inputs; targets move
@@ -373,6 +387,46 @@ fn partition_energy(owners: &[Option<usize>], targets: &[Vec2], n: usize) -> f64
     swarmtrack_core::cost::energy(owners, &centres, targets)
 }
 
+/// One random start of `n` agents in `area` at altitudes in `alt`.
+fn draw_start(
+    n: usize,
+    area: &Area,
+    alt: [f64; 2],
+    placement: Placement,
+    jitter: f64,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Vec3> {
+    let [lo, hi] = alt;
+    let altitude = |rng: &mut ChaCha8Rng| if hi > lo { rng.random_range(lo..=hi) } else { lo };
+    match placement {
+        Placement::Random => (0..n)
+            .map(|_| {
+                let e = rng.random_range(area.e_min..=area.e_max);
+                let north = rng.random_range(area.n_min..=area.n_max);
+                Vec3::new(e, north, altitude(rng))
+            })
+            .collect(),
+        Placement::Grid => {
+            let (w, h) = (area.e_max - area.e_min, area.n_max - area.n_min);
+            let rows = ((n as f64 * h / w).sqrt().round() as usize).clamp(1, n);
+            let dy = h / rows as f64;
+            let mut out = Vec::with_capacity(n);
+            for r in 0..rows {
+                let in_row = (r + 1) * n / rows - r * n / rows;
+                let dx = w / in_row.max(1) as f64;
+                for c in 0..in_row {
+                    let je = if jitter > 0.0 { rng.random_range(-0.5..=0.5) * jitter * dx } else { 0.0 };
+                    let jn = if jitter > 0.0 { rng.random_range(-0.5..=0.5) * jitter * dy } else { 0.0 };
+                    let e = area.e_min + (c as f64 + 0.5) * dx + je;
+                    let north = area.n_min + (r as f64 + 0.5) * dy + jn;
+                    out.push(Vec3::new(e, north, altitude(rng)));
+                }
+            }
+            out
+        }
+    }
+}
+
 /// Largest ground speed of a vehicle model.
 fn max_speed(model: &AgentModel) -> f64 {
     match model {
@@ -383,6 +437,7 @@ fn max_speed(model: &AgentModel) -> f64 {
 /// Whether every target is within `R^i - margin` of an agent: its owner
 /// (the agent whose initial (power) Voronoi region holds it) or any agent.
 fn start_covers(
+    area: &Area,
     agents: &[Vec3],
     targets: &[Vec2],
     ranges: &[f64],
@@ -395,15 +450,23 @@ fn start_covers(
         let reach = ranges[i] - margin;
         reach > 0.0 && d2(&agents[i], t) <= reach * reach
     };
+    let ground: Vec<Vec2> = agents.iter().map(|p| Vec2::new(p.x, p.y)).collect();
+    let mut cell = (area.width() * area.height() / agents.len().max(1) as f64).sqrt();
+    if !(cell.is_finite() && cell > 0.0) {
+        cell = area.width().max(area.height());
+    }
+    let grid = PointGrid::build(area, cell, &ground);
+    // the owner minimises the power distance d^2 - w_i; shifted by the
+    // largest weight it is never below d^2, as nearest_by needs
+    let w_top = weights.iter().copied().fold(0.0, f64::max);
+    let mut near = Vec::new();
     targets.iter().all(|t| match rule {
-        StartCoverage::Any => (0..agents.len()).any(|i| sees(i, t)),
-        StartCoverage::Owner => (0..agents.len())
-            .min_by(|&a, &b| {
-                let ga = (agents[a].x - t.x).powi(2) + (agents[a].y - t.y).powi(2) - weights[a];
-                let gb = (agents[b].x - t.x).powi(2) + (agents[b].y - t.y).powi(2) - weights[b];
-                ga.total_cmp(&gb)
-            })
-            .is_some_and(|i| sees(i, t)),
+        StartCoverage::Any => {
+            let r_top = ranges.iter().copied().fold(0.0, f64::max);
+            grid.within(t, r_top, &mut near);
+            near.iter().any(|&i| sees(i, t))
+        }
+        StartCoverage::Owner => grid.nearest_by(t, |i, g2| g2 - weights[i] + w_top).is_some_and(|(i, _)| sees(i, t)),
     })
 }
 
@@ -427,6 +490,36 @@ fn braking_plan(state: &AgentState, model: &AgentModel, params: &swarmtrack_core
                 input_dim: 3,
                 ..Plan::default()
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn grid_start_places_every_agent_in_its_own_cell() {
+        let area = Area { e_min: -50.0, e_max: 250.0, n_min: 0.0, n_max: 100.0 };
+        for n in [1usize, 2, 7, 10, 99, 1000] {
+            let mut rng = ChaCha8Rng::seed_from_u64(3);
+            let even = draw_start(n, &area, [10.0, 30.0], Placement::Grid, 0.0, &mut rng);
+            assert_eq!(even.len(), n);
+            assert!(even.iter().all(|p| area.contains(&Vec2::new(p.x, p.y)) && (10.0..=30.0).contains(&p.z)));
+            // without jitter the agents are spread out: no two closer than
+            // half the side of a cell of the area shared equally
+            let cell = (area.width() * area.height() / n as f64).sqrt();
+            for (i, a) in even.iter().enumerate() {
+                for b in &even[..i] {
+                    let d = ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt();
+                    assert!(d >= 0.5 * cell, "n = {n}: {d} < {cell} / 2");
+                }
+            }
+            let jittered = draw_start(n, &area, [10.0, 30.0], Placement::Grid, 1.0, &mut rng);
+            assert_eq!(jittered.len(), n);
+            assert!(jittered.iter().all(|p| area.contains(&Vec2::new(p.x, p.y))));
+            assert_ne!(jittered, even);
         }
     }
 }

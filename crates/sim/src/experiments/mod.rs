@@ -2,6 +2,7 @@
 //! reproduced by one study that writes a markdown table and SVGs.
 
 mod assignment_convergence;
+pub mod scaling;
 mod solver_comparison;
 
 use crate::runner::RunError;
@@ -50,18 +51,22 @@ pub enum ExperimentKind {
     /// Section 6.5.2: synchronous against gossip assignment with static
     /// targets.
     AssignmentConvergence,
+    /// Time per step and peak memory for n in {10, 100, 1000}, m in {100,
+    /// 10^4, 10^5}.
+    Scaling,
 }
 
 impl ExperimentKind {
     /// Every study.
     pub const ALL: &'static [ExperimentKind] =
-        &[ExperimentKind::SolverComparison, ExperimentKind::AssignmentConvergence];
+        &[ExperimentKind::SolverComparison, ExperimentKind::AssignmentConvergence, ExperimentKind::Scaling];
 
     /// The name on the command line.
     pub fn as_str(&self) -> &'static str {
         match self {
             ExperimentKind::SolverComparison => "solver-comparison",
             ExperimentKind::AssignmentConvergence => "assignment-convergence",
+            ExperimentKind::Scaling => "scaling",
         }
     }
 
@@ -85,6 +90,7 @@ impl ExperimentKind {
         match self {
             ExperimentKind::SolverComparison => solver_comparison::run(dir, options),
             ExperimentKind::AssignmentConvergence => assignment_convergence::run(dir, options),
+            ExperimentKind::Scaling => scaling::run(dir, options),
         }
     }
 }

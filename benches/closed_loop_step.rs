@@ -1,0 +1,45 @@
+//! One full closed-loop step (sensing, assignment, every agent's tracking
+//! problem, metrics, motion) at (n, m) = (10, 100), (100, 10^4) and
+//! (1000, 10^5), synchronous and gossip, on the scaling study's scenarios
+//! (`swarmtrack experiment scaling`), after a few steps of settling.
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+use std::time::Duration;
+use swarmtrack::assign::AssignmentKind;
+use swarmtrack::sim::Simulation;
+use swarmtrack::sim::experiments::scaling::case_scenario;
+
+fn step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("closed_loop_step");
+    for (n, m) in [(10usize, 100usize), (100, 10_000), (1000, 100_000)] {
+        if n >= 100 {
+            group.sample_size(10).measurement_time(Duration::from_secs(if n >= 1000 { 8 } else { 4 }));
+        }
+        for alg in [AssignmentKind::Gossip, AssignmentKind::Sync] {
+            // one thread: the figure the thesis's per-step claim compares to
+            let scenario = case_scenario(n, m, alg, 1, 1_000_000);
+            let mut sim = Simulation::new(&scenario).expect("scaling scenario");
+            for _ in 0..3 {
+                sim.step();
+            }
+            group.bench_function(BenchmarkId::new(format!("{}_t1", alg.as_str()), format!("n{n}_m{m}")), |b| {
+                b.iter(|| black_box(sim.step()))
+            });
+        }
+        if n >= 1000 {
+            let scenario = case_scenario(n, m, AssignmentKind::Gossip, 0, 1_000_000);
+            let mut sim = Simulation::new(&scenario).expect("scaling scenario");
+            for _ in 0..3 {
+                sim.step();
+            }
+            group.bench_function(BenchmarkId::new("gossip_all_cores", format!("n{n}_m{m}")), |b| {
+                b.iter(|| black_box(sim.step()))
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, step);
+criterion_main!(benches);

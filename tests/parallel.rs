@@ -1,0 +1,35 @@
+//! The agents' tracking problems solved on a thread pool give exactly the
+//! trace of the sequential run.
+
+use swarmtrack::assign::AssignmentKind;
+use swarmtrack::sim::{RecordCollector, Scenario, Simulation, StepRecord, run};
+
+fn trace(s: &Scenario) -> Vec<String> {
+    let mut sim = Simulation::new(s).expect("valid scenario");
+    let mut c = RecordCollector::default();
+    run(&mut sim, &mut [&mut c]);
+    c.records
+        .into_iter()
+        .map(|r| StepRecord { step_time_s: 0.0, tp_solve_time_s: 0.0, tp_solve_time_total_s: 0.0, ..r })
+        .map(|r| serde_json::to_string(&r).expect("serialisable"))
+        .collect()
+}
+
+#[test]
+fn parallel_and_sequential_runs_give_identical_traces() {
+    // 30 agents on a jittered grid, moving targets, sensing noise: enough
+    // agents that the pool really splits the work
+    let base = Scenario::from_toml(
+        "steps = 12\nseed = 5\n[area]\ne_max = 173.0\nn_max = 173.0\n[agents]\ncount = 30\nplacement = \"grid\"\n\
+         [targets]\ncount = 300\nw_max = 2.0\n[sensing]\nnoise = 0.3",
+    )
+    .expect("valid scenario");
+    for algorithm in [AssignmentKind::Sync, AssignmentKind::Gossip] {
+        let sequential = trace(&Scenario { algorithm, threads: 1, ..base.clone() });
+        assert_eq!(sequential.len(), 12);
+        for threads in [2, 3, 0] {
+            let parallel = trace(&Scenario { algorithm, threads, ..base.clone() });
+            assert_eq!(parallel, sequential, "{} with threads = {threads}", algorithm.as_str());
+        }
+    }
+}
