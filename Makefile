@@ -15,34 +15,48 @@ PREREQ_CHECK := command -v cc >/dev/null && command -v c++ >/dev/null && command
   command -v gfortran >/dev/null && command -v pkg-config >/dev/null && \
   { ! command -v dpkg-query >/dev/null || dpkg-query -W -f='$${Status}' libopenblas-dev 2>/dev/null | grep -q 'install ok installed'; }
 
-.PHONY: all prereq build run test bench lint doc clean
+# The browser test of the replay page (tests/replay_browser.rs) drives
+# Debian's Chromium through ChromeDriver; only `make test` needs them.
+BROWSER_PACKAGES := chromium chromium-driver
+BROWSER_CHECK := command -v chromium >/dev/null && command -v chromedriver >/dev/null
+
+# $(call ensure,CHECK,PACKAGES): installs PACKAGES with apt-get unless CHECK
+# passes (as root, or through sudo), else prints the command to run.
+define ensure
+	@if ! ( $(1) ); then \
+	  echo "swarmtrack: installing missing system packages: $(2)"; \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends $(2) || \
+	      { apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends $(2); }; \
+	  elif command -v sudo >/dev/null && command -v apt-get >/dev/null; then \
+	    sudo DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends $(2); \
+	  else \
+	    echo "swarmtrack: cannot install packages here; run: sudo apt-get install -y $(2)"; exit 1; \
+	  fi; \
+	  ( $(1) ) || { echo "swarmtrack: prerequisites still missing; run: sudo apt-get install -y $(2)"; exit 1; }; \
+	fi
+endef
+
+.PHONY: all prereq prereq-browser build run test bench lint doc clean
 
 all: build
 
 prereq:
-	@if ! ( $(PREREQ_CHECK) ); then \
-	  echo "swarmtrack: installing missing system packages: $(APT_PACKAGES)"; \
-	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-	    DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends $(APT_PACKAGES) || \
-	      { apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends $(APT_PACKAGES); }; \
-	  elif command -v sudo >/dev/null && command -v apt-get >/dev/null; then \
-	    sudo DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends $(APT_PACKAGES); \
-	  else \
-	    echo "swarmtrack: cannot install packages here; run: sudo apt-get install -y $(APT_PACKAGES)"; exit 1; \
-	  fi; \
-	  ( $(PREREQ_CHECK) ) || { echo "swarmtrack: prerequisites still missing; run: sudo apt-get install -y $(APT_PACKAGES)"; exit 1; }; \
-	fi
+	$(call ensure,$(PREREQ_CHECK),$(APT_PACKAGES))
 	@command -v $(CARGO) >/dev/null || { echo "swarmtrack: cargo not found; install Rust with rustup (https://rustup.rs)"; exit 1; }
+
+prereq-browser:
+	$(call ensure,$(BROWSER_CHECK),$(BROWSER_PACKAGES))
 
 build: prereq
 	$(CARGO) build --release
 
 # The default scenario (Table 9.1, slow targets, quadrotors, synchronous):
-# writes out/table-9-1-slow-quadrotor-sync/{summary.json,trace.jsonl,cost.svg,paths.svg}
+# writes out/table-9-1-slow-quadrotor-sync/{summary.json,trace.jsonl,cost,paths}.{svg,png}
 run: prereq
 	$(CARGO) run --release --quiet -- run
 
-test: prereq
+test: prereq prereq-browser
 	$(CARGO) fmt --all -- --check
 	$(CARGO) test --workspace
 

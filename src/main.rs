@@ -43,9 +43,11 @@ enum Command {
         #[arg(long)]
         steps: Option<usize>,
     },
-    /// Reproduce a thesis table or figure (writes a markdown table and SVGs).
+    /// Reproduce a thesis table or figure (writes a markdown table and
+    /// figures), or `all` of them with a linked report (DIR/README.md).
     ///
-    /// Studies: solver-comparison, assignment-convergence.
+    /// Studies: table-9-1, solver-comparison, assignment-convergence,
+    /// scaling; `all` runs every one.
     Experiment {
         /// The study.
         name: String,
@@ -58,6 +60,12 @@ enum Command {
         /// Number of seeds, for studies that repeat over seeds.
         #[arg(long)]
         seeds: Option<usize>,
+    },
+    /// Write RUN_DIR/replay.html: a self-contained page that animates a
+    /// run from its trace.jsonl (step slider, play/pause, cost curve).
+    View {
+        /// A directory written by `swarmtrack run`.
+        run_dir: PathBuf,
     },
     /// Solve one local tracking problem given as JSON (a file, or - for
     /// standard input) and print the solution as JSON.
@@ -129,7 +137,14 @@ fn main() -> ExitCode {
                         summary.tp_solve_time_median_s * 1e6,
                         summary.step_time_median_s * 1e3
                     );
-                    for f in [&files.summary, &files.trace, &files.cost_plot, &files.paths_plot] {
+                    for f in [
+                        &files.summary,
+                        &files.trace,
+                        &files.cost_plot,
+                        &files.paths_plot,
+                        &files.cost_png,
+                        &files.paths_png,
+                    ] {
                         say!("wrote {}", f.display());
                     }
                     ExitCode::SUCCESS
@@ -141,6 +156,31 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Command::Experiment { name, out, steps, seeds } if name == "all" => {
+            let dir = out.unwrap_or_else(|| PathBuf::from("out").join("report"));
+            let options = swarmtrack::sim::ExperimentOptions { steps, seeds, multi: None };
+            match swarmtrack::sim::run_all(&dir, &options) {
+                Ok(reports) => {
+                    for r in &reports {
+                        say!("{}: {}", r.name, r.summary);
+                    }
+                    say!("wrote {}", dir.join("README.md").display());
+                    ExitCode::SUCCESS
+                }
+                Err(swarmtrack::sim::RunError::Config(e)) => bad_input(e),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                }
+            }
+        }
+        Command::View { run_dir } => match swarmtrack::sim::write_replay(&run_dir) {
+            Ok(path) => {
+                say!("wrote {}", path.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => bad_input(e),
+        },
         Command::Experiment { name, out, steps, seeds } => {
             let Some(kind) = swarmtrack::sim::ExperimentKind::from_name(&name) else {
                 return bad_input(format!(
@@ -149,7 +189,7 @@ fn main() -> ExitCode {
                 ));
             };
             let dir = out.unwrap_or_else(|| PathBuf::from("out").join(kind.as_str()));
-            let options = swarmtrack::sim::ExperimentOptions { steps, seeds };
+            let options = swarmtrack::sim::ExperimentOptions { steps, seeds, multi: None };
             match kind.run(&dir, &options) {
                 Ok(report) => {
                     say!("{}: {}", report.name, report.summary);

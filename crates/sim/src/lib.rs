@@ -16,13 +16,15 @@ pub mod experiments;
 pub mod observer;
 pub mod plot;
 pub mod record;
+pub mod replay;
 pub mod runner;
 pub mod scenario;
 pub mod simulation;
 
-pub use experiments::{ExperimentKind, ExperimentOptions, ExperimentReport};
+pub use experiments::{ExperimentKind, ExperimentOptions, ExperimentReport, run_all};
 pub use observer::{Observer, Progress, RecordCollector, SummaryAccumulator, TraceWriter, run};
 pub use record::{StepRecord, Summary};
+pub use replay::write_replay;
 pub use runner::{RunError, RunFiles, run_to_dir};
 pub use scenario::Scenario;
 pub use simulation::{AgentRuntime, Simulation};

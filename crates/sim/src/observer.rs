@@ -38,6 +38,7 @@ pub fn run(sim: &mut Simulation, observers: &mut [&mut dyn Observer]) -> Summary
     summary.seed = sim.scenario.seed;
     summary.agents = sim.agents.len();
     summary.targets = sim.targets.len();
+    summary.area = sim.scenario.area;
     summary.algorithm = sim.scenario.algorithm.to_string();
     summary.formulation = sim.scenario.solver.formulation.to_string();
     summary.backend = sim.scenario.solver.backend.to_string();
@@ -158,6 +159,7 @@ impl Observer for RecordCollector {
 /// A progress bar on standard error, drawn only on a terminal.
 pub struct Progress {
     bar: ProgressBar,
+    keep: bool,
 }
 
 impl Progress {
@@ -169,12 +171,31 @@ impl Progress {
             bar.set_style(style.progress_chars("=> "));
         }
         bar.set_prefix(label.to_string());
-        Self { bar }
+        Self { bar, keep: false }
+    }
+
+    /// A bar for a study of `len` items: inside `options.multi` (where it
+    /// stays when finished, one line per study) or on its own.
+    pub fn for_study(options: &crate::ExperimentOptions, label: &str, len: u64) -> Self {
+        let p = Self::new(label, len);
+        if let Some(multi) = &options.multi
+            && std::io::stderr().is_terminal()
+        {
+            let bar = multi.add(p.bar.clone());
+            return Self { bar, keep: true };
+        }
+        p
     }
 
     /// The underlying bar.
     pub fn bar(&self) -> &ProgressBar {
         &self.bar
+    }
+
+    /// Ends the bar: left drawn inside a multi-bar display, cleared
+    /// otherwise.
+    pub fn finish(&self) {
+        if self.keep { self.bar.finish() } else { self.bar.finish_and_clear() }
     }
 }
 

@@ -1,6 +1,10 @@
-//! Figures with plotters (SVG): cost against k, agent paths over a
-//! partition.
+//! Figures with plotters, as SVG or PNG (chosen by the file's extension):
+//! line charts (cost or H against k for several runs on one axis, study
+//! curves on linear or logarithmic axes), grouped bar charts, and agent
+//! paths over a partition (regions filled per agent, targets and agents
+//! marked), for the final partition or any chosen step.
 
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
@@ -31,6 +35,41 @@ pub struct PlotError {
 
 fn err(path: &Path, e: impl std::fmt::Display) -> PlotError {
     PlotError { path: path.display().to_string(), message: e.to_string() }
+}
+
+/// The file formats a figure can be written in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// Scalable vector graphics (`.svg`).
+    Svg,
+    /// Portable network graphics (`.png`), rendered at 1x.
+    Png,
+}
+
+impl Format {
+    /// The format named by `path`'s extension.
+    ///
+    /// # Errors
+    /// [`PlotError`] for any other extension.
+    pub fn of(path: &Path) -> Result<Self, PlotError> {
+        match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+            Some("svg") => Ok(Format::Svg),
+            Some("png") => Ok(Format::Png),
+            _ => Err(err(path, "a figure is written as .svg or .png")),
+        }
+    }
+}
+
+/// Draws with `$draw(root, path, args...)` on the backend `path`'s
+/// extension names.
+macro_rules! on_backend {
+    ($path:expr, $size:expr, $draw:ident $(, $arg:expr)*) => {{
+        let path: &Path = $path;
+        match Format::of(path)? {
+            Format::Svg => $draw(SVGBackend::new(path, $size).into_drawing_area(), path $(, $arg)*),
+            Format::Png => $draw(BitMapBackend::new(path, $size).into_drawing_area(), path $(, $arg)*),
+        }
+    }};
 }
 
 /// A qualitative palette (distinct hues, readable on white).
@@ -73,9 +112,10 @@ pub enum Scale {
 
 /// A line chart: one line per series (with point markers), legend, axis
 /// labels, title. Points that a logarithmic axis cannot show are left out.
+/// SVG or PNG by `path`'s extension.
 ///
 /// # Errors
-/// [`PlotError`] if the file cannot be written.
+/// [`PlotError`] if the file cannot be written or its extension is neither.
 pub fn line_chart(
     path: &Path,
     title: &str,
@@ -85,6 +125,18 @@ pub fn line_chart(
     scale: Scale,
 ) -> Result<(), PlotError> {
     ensure_font();
+    on_backend!(path, (900, 560), draw_line_chart, title, x_label, y_label, series, scale)
+}
+
+fn draw_line_chart<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series<'_>],
+    scale: Scale,
+) -> Result<(), PlotError> {
     let (log_x, log_y) = match scale {
         Scale::Linear => (false, false),
         Scale::LogY => (false, true),
@@ -109,7 +161,6 @@ pub fn line_chart(
     }
     let (ylo, yhi) = if log_y { (y0 / 1.3, y1 * 1.3) } else { (y0 - 0.05 * (y1 - y0), y1 + 0.05 * (y1 - y0)) };
     let (xlo, xhi) = if log_x { (x0 / 1.15, x1 * 1.15) } else { (x0, x1) };
-    let root = SVGBackend::new(path, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
     let mut builder = ChartBuilder::on(&root);
     builder.caption(title, ("sans-serif", 22)).margin(12).x_label_area_size(48).y_label_area_size(80);
@@ -127,7 +178,7 @@ pub fn line_chart(
                 let c = colour(i);
                 let line: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| shown(p)).collect();
                 chart
-                    .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))
+                    .draw_series(segments(&line, c.stroke_width(2)))
                     .map_err(|e| err(path, e))?
                     .label(s.label)
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
@@ -172,14 +223,24 @@ pub struct PartitionFigure<'a> {
 
 /// Agent paths over the regions: regions filled in distinct colours with
 /// their outlines, paths as lines (start: circle, end: triangle with the
-/// agent's index), targets as crosses in the colour of their region.
+/// agent's index), targets as crosses in the colour of their region. SVG or
+/// PNG by `path`'s extension.
 ///
 /// # Errors
-/// [`PlotError`] if the file cannot be written.
+/// [`PlotError`] if the file cannot be written or its extension is neither.
 pub fn partition_figure(path: &Path, fig: &PartitionFigure<'_>) -> Result<(), PlotError> {
     ensure_font();
+    on_backend!(path, (820, 820), draw_partition, fig)
+}
+
+fn draw_partition<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    path: &Path,
+    fig: &PartitionFigure<'_>,
+) -> Result<(), PlotError> {
     let q = fig.area;
-    let root = SVGBackend::new(path, (820, 820)).into_drawing_area();
+    // about two pixels of the 820 x 820 figure, in metres
+    let px = 2.5 * q.width().max(q.height()) / 760.0;
     root.fill(&WHITE).map_err(|e| err(path, e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(fig.title, ("sans-serif", 20))
@@ -209,10 +270,8 @@ pub fn partition_figure(path: &Path, fig: &PartitionFigure<'_>) -> Result<(), Pl
         let outline = swarmtrack_assign::Region::from_rings(region).dissolved();
         for poly in &outline.0 {
             for ring in std::iter::once(poly.exterior()).chain(poly.interiors()) {
-                let pts: Vec<(f64, f64)> = ring.0.iter().map(|p| (p.x, p.y)).collect();
-                chart
-                    .draw_series(std::iter::once(PathElement::new(pts, c.mix(0.9).stroke_width(2))))
-                    .map_err(|e| err(path, e))?;
+                let pts = thin(ring.0.iter().map(|p| (p.x, p.y)), px);
+                chart.draw_series(segments(&pts, c.mix(0.9).stroke_width(2))).map_err(|e| err(path, e))?;
             }
         }
     }
@@ -222,16 +281,18 @@ pub fn partition_figure(path: &Path, fig: &PartitionFigure<'_>) -> Result<(), Pl
     }
     for (i, p) in fig.paths.iter().enumerate() {
         let c = colour(i);
-        let pts: Vec<(f64, f64)> = p.iter().map(|x| (x[0], x[1])).collect();
-        chart.draw_series(LineSeries::new(pts.clone(), c.stroke_width(2))).map_err(|e| err(path, e))?;
+        let pts = thin(p.iter().map(|x| (x[0], x[1])), px);
+        chart.draw_series(segments(&pts, c.stroke_width(2))).map_err(|e| err(path, e))?;
         if let Some(s) = pts.first() {
             chart.draw_series(std::iter::once(Circle::new(*s, 5, c.stroke_width(2)))).map_err(|e| err(path, e))?;
         }
         if let Some(e) = pts.last() {
-            chart.draw_series(std::iter::once(TriangleMarker::new(*e, 9, c.filled()))).map_err(|e| err(path, e))?;
+            // a black triangle under a smaller coloured one: an outline that
+            // both backends draw alike
             chart
-                .draw_series(std::iter::once(TriangleMarker::new(*e, 9, BLACK.stroke_width(1))))
+                .draw_series(std::iter::once(TriangleMarker::new(*e, 11, BLACK.filled())))
                 .map_err(|e| err(path, e))?;
+            chart.draw_series(std::iter::once(TriangleMarker::new(*e, 8, c.filled()))).map_err(|e| err(path, e))?;
             chart
                 .draw_series(std::iter::once(Text::new(
                     format!("{i}"),
@@ -243,4 +304,147 @@ pub fn partition_figure(path: &Path, fig: &PartitionFigure<'_>) -> Result<(), Pl
     }
     root.present().map_err(|e| err(path, e))?;
     Ok(())
+}
+
+/// One group of bars: a value per category.
+pub struct BarGroup<'a> {
+    /// Legend label.
+    pub label: &'a str,
+    /// One value per category (NaN: no bar).
+    pub values: &'a [f64],
+}
+
+/// A grouped bar chart: one cluster per category, one bar per group in
+/// the group's colour, with a legend. SVG or PNG by `path`'s extension.
+///
+/// # Errors
+/// [`PlotError`] if the file cannot be written or its extension is neither.
+pub fn bar_chart(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    categories: &[&str],
+    groups: &[BarGroup<'_>],
+) -> Result<(), PlotError> {
+    ensure_font();
+    on_backend!(path, (900, 560), draw_bar_chart, title, y_label, categories, groups)
+}
+
+fn draw_bar_chart<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    categories: &[&str],
+    groups: &[BarGroup<'_>],
+) -> Result<(), PlotError> {
+    let top = groups.iter().flat_map(|g| g.values.iter()).copied().filter(|v| v.is_finite()).fold(0.0, f64::max);
+    let bottom = groups.iter().flat_map(|g| g.values.iter()).copied().filter(|v| v.is_finite()).fold(0.0, f64::min);
+    let (y0, y1) = if top > bottom { (bottom, top * 1.1 - bottom * 0.1) } else { (0.0, 1.0) };
+    let n = categories.len().max(1);
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(48)
+        .y_label_area_size(80)
+        .build_cartesian_2d(-0.5..(n as f64 - 0.5), y0..y1)
+        .map_err(|e| err(path, e))?;
+    let names: Vec<String> = categories.iter().map(|c| c.to_string()).collect();
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n)
+        .x_label_formatter(&|x| {
+            let i = x.round();
+            if (x - i).abs() < 1e-6 && i >= 0.0 {
+                names.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc(y_label)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| err(path, e))?;
+    let width = 0.8 / groups.len().max(1) as f64;
+    for (g, group) in groups.iter().enumerate() {
+        let c = colour(g);
+        let bars = group.values.iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(i, &v)| {
+            let x0 = i as f64 - 0.4 + g as f64 * width;
+            Rectangle::new([(x0, 0.0_f64.max(y0)), (x0 + 0.9 * width, v)], c.filled())
+        });
+        chart
+            .draw_series(bars)
+            .map_err(|e| err(path, e))?
+            .label(group.label)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 16, y + 6)], c.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(|e| err(path, e))?;
+    root.present().map_err(|e| err(path, e))?;
+    Ok(())
+}
+
+/// A polyline as separate two-point segments. plotters' wide-line
+/// rasteriser joins consecutive segments by intersecting their offset
+/// edges, which at a near-reversal lands far from the line and draws a
+/// spike across a bitmap; single segments have no joins.
+fn segments(pts: &[(f64, f64)], style: ShapeStyle) -> impl Iterator<Item = PathElement<(f64, f64)>> + '_ {
+    pts.windows(2).map(move |w| PathElement::new(vec![w[0], w[1]], style))
+}
+
+/// Drops points closer than `min_step` to the last kept one (the last point
+/// is always kept): plotters' wide-line rasteriser divides by the length of
+/// each segment in pixels, so a segment shorter than a pixel draws a stray
+/// line across a bitmap.
+fn thin(points: impl Iterator<Item = (f64, f64)>, min_step: f64) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    let mut last_dropped = None;
+    for p in points.filter(|p| p.0.is_finite() && p.1.is_finite()) {
+        match out.last() {
+            Some(q) if (p.0 - q.0).hypot(p.1 - q.1) < min_step => last_dropped = Some(p),
+            _ => {
+                out.push(p);
+                last_dropped = None;
+            }
+        }
+    }
+    if let Some(p) = last_dropped {
+        // keep the end: replace the last kept point when they are too close
+        if out.len() > 1 {
+            out.pop();
+        }
+        out.push(p);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thinning_keeps_ends_and_drops_sub_pixel_steps() {
+        let pts = [(0.0, 0.0), (0.1, 0.0), (1.0, 0.0), (1.05, 0.0), (2.0, 0.0), (2.01, 0.0)];
+        let t = thin(pts.into_iter(), 0.5);
+        assert_eq!(t, vec![(0.0, 0.0), (1.0, 0.0), (2.01, 0.0)]);
+        for w in t.windows(2) {
+            assert!((w[1].0 - w[0].0).hypot(w[1].1 - w[0].1) >= 0.5);
+        }
+        assert_eq!(thin([(3.0, 3.0)].into_iter(), 1.0), vec![(3.0, 3.0)]);
+    }
+
+    #[test]
+    fn format_follows_the_extension() {
+        assert_eq!(Format::of(Path::new("a/b.svg")).unwrap(), Format::Svg);
+        assert_eq!(Format::of(Path::new("b.PNG")).unwrap(), Format::Png);
+        let e = Format::of(Path::new("b.jpg")).unwrap_err();
+        assert!(e.to_string().contains("b.jpg"), "{e}");
+    }
 }

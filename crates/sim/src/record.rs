@@ -2,6 +2,7 @@
 //! and a [`Summary`] (`summary.json`).
 
 use serde::{Deserialize, Serialize};
+use swarmtrack_core::Area;
 
 /// Metrics and state of one closed-loop step `k`.
 ///
@@ -70,6 +71,10 @@ pub struct Summary {
     pub agents: usize,
     /// Number of targets.
     pub targets: usize,
+    /// The rectangle `Q` (m); older summaries without it read as the
+    /// default area.
+    #[serde(default)]
+    pub area: Area,
     /// Assignment algorithm.
     pub algorithm: String,
     /// Tracking formulation.

@@ -42,6 +42,10 @@ pub struct RunFiles {
     pub cost_plot: PathBuf,
     /// `paths.svg`: agent paths over the final partition.
     pub paths_plot: PathBuf,
+    /// `cost.png`: the same as `cost.svg`.
+    pub cost_png: PathBuf,
+    /// `paths.png`: the same as `paths.svg`.
+    pub paths_png: PathBuf,
 }
 
 impl RunFiles {
@@ -52,6 +56,8 @@ impl RunFiles {
             trace: dir.join("trace.jsonl"),
             cost_plot: dir.join("cost.svg"),
             paths_plot: dir.join("paths.svg"),
+            cost_png: dir.join("cost.png"),
+            paths_png: dir.join("paths.png"),
         }
     }
 }
@@ -77,8 +83,8 @@ impl Observer for FigureData {
     }
 }
 
-/// Runs `scenario` and writes `summary.json`, `trace.jsonl`, `cost.svg` and
-/// `paths.svg` into `dir` (created if needed). A progress bar is drawn on
+/// Runs `scenario` and writes `summary.json`, `trace.jsonl`, `cost.svg`,
+/// `paths.svg` and their PNG twins into `dir` (created if needed). A progress bar is drawn on
 /// standard error when it is a terminal.
 ///
 /// # Errors
@@ -95,14 +101,11 @@ pub fn run_to_dir(scenario: &Scenario, dir: &Path) -> Result<(Summary, RunFiles)
     let json = serde_json::to_string_pretty(&summary).map_err(|e| io(&files.summary, e))?;
     std::fs::write(&files.summary, json + "\n").map_err(|e| io(&files.summary, e))?;
 
-    line_chart(
-        &files.cost_plot,
-        &format!("{}: cost J-bar (2.8) against k", scenario.name),
-        "time step k",
-        "cost J-bar (m^2)",
-        &[Series { label: scenario.algorithm.as_str(), points: &figures.cost }],
-        Scale::Linear,
-    )?;
+    let title = format!("{}: cost J-bar (2.8) against k", scenario.name);
+    let series = [Series { label: scenario.algorithm.as_str(), points: &figures.cost }];
+    for path in [&files.cost_plot, &files.cost_png] {
+        line_chart(path, &title, "time step k", "cost J-bar (m^2)", &series, Scale::Linear)?;
+    }
     // the partition after the last step's assignment, and every path up to
     // the final state (the last record holds the state before the last
     // inputs; add where the agents ended)
@@ -112,16 +115,17 @@ pub fn run_to_dir(scenario: &Scenario, dir: &Path) -> Result<(Summary, RunFiles)
         p.push([x.x, x.y, x.z]);
     }
     let last = figures.last.unwrap_or_default();
-    partition_figure(
-        &files.paths_plot,
-        &PartitionFigure {
-            title: &format!("{}: agent paths over the final partition (k = {})", scenario.name, last.k),
-            area: scenario.area,
-            regions: &last.regions,
-            paths: &paths,
-            targets: &last.targets,
-            assignment: Some(&last.assignment),
-        },
-    )?;
+    let title = format!("{}: agent paths over the final partition (k = {})", scenario.name, last.k);
+    let figure = PartitionFigure {
+        title: &title,
+        area: scenario.area,
+        regions: &last.regions,
+        paths: &paths,
+        targets: &last.targets,
+        assignment: Some(&last.assignment),
+    };
+    for path in [&files.paths_plot, &files.paths_png] {
+        partition_figure(path, &figure)?;
+    }
     Ok((summary, files))
 }

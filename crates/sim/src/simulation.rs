@@ -205,6 +205,19 @@ impl Simulation {
         self.k >= self.scenario.steps
     }
 
+    /// Replaces the assignment algorithm with one of the caller's own (see
+    /// `examples/custom_assignment.rs`); everything else, the partition
+    /// included, stays as set up. Call it before the first step for a run
+    /// that is the new algorithm's from the start.
+    pub fn set_assignment(&mut self, algorithm: Box<dyn AssignmentAlgorithm>) {
+        self.assignment = algorithm;
+    }
+
+    /// The name of the assignment algorithm in use.
+    pub fn assignment_name(&self) -> &'static str {
+        self.assignment.name()
+    }
+
     /// Runs step `k` and returns its record.
     pub fn step(&mut self) -> StepRecord {
         let start = Instant::now();

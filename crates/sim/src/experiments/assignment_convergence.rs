@@ -143,7 +143,7 @@ pub(super) fn run(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentR
     let targets = draw(TARGETS, &mut rng);
     let starts: Vec<Vec<Vec2>> = (0..runs).map(|_| draw(AGENTS, &mut rng)).collect();
 
-    let progress = Progress::new("assignment-convergence", (ALGORITHMS.len() * runs) as u64);
+    let progress = Progress::for_study(options, "assignment-convergence", (ALGORITHMS.len() * runs) as u64);
     let mut all: Vec<(Algorithm, Vec<Run>)> = Vec::new();
     for alg in ALGORITHMS {
         let runs: Vec<Run> = starts
@@ -157,7 +157,7 @@ pub(super) fn run(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentR
             .collect();
         all.push((alg, runs));
     }
-    progress.bar().finish_and_clear();
+    progress.finish();
 
     let rows: Vec<Row> = all
         .iter()

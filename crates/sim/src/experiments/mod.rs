@@ -4,6 +4,7 @@
 mod assignment_convergence;
 pub mod scaling;
 mod solver_comparison;
+mod table_9_1;
 
 use crate::runner::RunError;
 use serde::{Deserialize, Serialize};
@@ -17,6 +18,9 @@ pub struct ExperimentOptions {
     pub steps: Option<usize>,
     /// Number of seeds, where the study repeats over seeds.
     pub seeds: Option<usize>,
+    /// Where the studies' progress bars go when several run together
+    /// (`experiment all`); each study draws its own bar otherwise.
+    pub multi: Option<indicatif::MultiProgress>,
 }
 
 /// One file a study wrote, with what it shows.
@@ -54,12 +58,20 @@ pub enum ExperimentKind {
     /// Time per step and peak memory for n in {10, 100, 1000}, m in {100,
     /// 10^4, 10^5}.
     Scaling,
+    /// Table 9.1's quadrotor runs: three target speeds x Lloyd, synchronous
+    /// and gossip assignment (Figures 9.1-9.20, quadrotor panels).
+    #[serde(rename = "table-9-1")]
+    Table91,
 }
 
 impl ExperimentKind {
     /// Every study.
-    pub const ALL: &'static [ExperimentKind] =
-        &[ExperimentKind::SolverComparison, ExperimentKind::AssignmentConvergence, ExperimentKind::Scaling];
+    pub const ALL: &'static [ExperimentKind] = &[
+        ExperimentKind::Table91,
+        ExperimentKind::SolverComparison,
+        ExperimentKind::AssignmentConvergence,
+        ExperimentKind::Scaling,
+    ];
 
     /// The name on the command line.
     pub fn as_str(&self) -> &'static str {
@@ -67,6 +79,7 @@ impl ExperimentKind {
             ExperimentKind::SolverComparison => "solver-comparison",
             ExperimentKind::AssignmentConvergence => "assignment-convergence",
             ExperimentKind::Scaling => "scaling",
+            ExperimentKind::Table91 => "table-9-1",
         }
     }
 
@@ -91,6 +104,7 @@ impl ExperimentKind {
             ExperimentKind::SolverComparison => solver_comparison::run(dir, options),
             ExperimentKind::AssignmentConvergence => assignment_convergence::run(dir, options),
             ExperimentKind::Scaling => scaling::run(dir, options),
+            ExperimentKind::Table91 => table_9_1::run_study(dir, options),
         }
     }
 }
@@ -99,6 +113,55 @@ impl fmt::Display for ExperimentKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.as_str())
     }
+}
+
+/// Runs every study into `dir/<study>/` and writes `dir/README.md`, which
+/// links every table and figure (only files that exist), each beside the
+/// thesis table or figure it reproduces, with the study's one-paragraph
+/// outcome (what differs from the thesis). One progress bar per study on
+/// a terminal.
+///
+/// # Errors
+/// [`RunError`] from the first study that fails, or when the report cannot
+/// be written.
+pub fn run_all(dir: &Path, options: &ExperimentOptions) -> Result<Vec<ExperimentReport>, RunError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| RunError::Io { path: dir.display().to_string(), message: e.to_string() })?;
+    let mut options = options.clone();
+    if options.multi.is_none() {
+        options.multi = Some(indicatif::MultiProgress::new());
+    }
+    let mut reports = Vec::new();
+    let mut timings = Vec::new();
+    for kind in ExperimentKind::ALL {
+        let start = std::time::Instant::now();
+        let report = kind.run(&dir.join(kind.as_str()), &options)?;
+        timings.push(start.elapsed().as_secs_f64());
+        reports.push(report);
+    }
+    let mut md = String::from(
+        "# swarmtrack report\n\nEvery study of `swarmtrack experiment`, run by `swarmtrack experiment all` on this \
+         machine. Each entry links the files the study wrote, with the thesis table or figure it reproduces; the \
+         paragraph under a study's heading is its outcome, and says where it differs from the thesis.\n\n\
+         | study | run time (s) |\n| --- | ---: |\n",
+    );
+    for (r, t) in reports.iter().zip(&timings) {
+        md.push_str(&format!("| [{}](#{}) | {t:.1} |\n", r.name, r.name));
+    }
+    for r in &reports {
+        md.push_str(&format!("\n## {}\n\n{}\n\n", r.name, r.summary));
+        for a in &r.artifacts {
+            if !a.path.is_file() {
+                continue;
+            }
+            let rel = a.path.strip_prefix(dir).unwrap_or(&a.path);
+            let link = rel.components().map(|c| c.as_os_str().to_string_lossy()).collect::<Vec<_>>().join("/");
+            let thesis = a.reproduces.as_deref().map(|t| format!(" (thesis: {t})")).unwrap_or_default();
+            md.push_str(&format!("* [{link}]({link}): {}{thesis}\n", a.caption));
+        }
+    }
+    write(&dir.join("README.md"), &md)?;
+    Ok(reports)
 }
 
 /// Writes `text` to `path`.

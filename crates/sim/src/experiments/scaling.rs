@@ -136,7 +136,7 @@ pub(super) fn run(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentR
             }
         }
     }
-    let progress = Progress::new("scaling", plan.len() as u64);
+    let progress = Progress::for_study(options, "scaling", plan.len() as u64);
     let mut cases = Vec::new();
     let mut tp_points: Vec<(usize, f64)> = Vec::new();
     for &(n, m, alg, threads) in &plan {
@@ -149,7 +149,7 @@ pub(super) fn run(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentR
         cases.push(case);
         progress.bar().inc(1);
     }
-    progress.bar().finish_and_clear();
+    progress.finish();
 
     // per-agent TP time against tracked targets, in logarithmic bins
     let edges: [usize; 9] = [0, 1, 4, 10, 32, 100, 316, 1000, 3162];

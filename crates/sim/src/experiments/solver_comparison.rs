@@ -50,13 +50,13 @@ fn measure(
     Some((median(&times) * 1e6, plan.objective, plan.iterations, plan.status.as_str(), plan.coverage_constraints))
 }
 
-pub(super) fn run(dir: &Path, _options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
+pub(super) fn run(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
     let pairs: Vec<(FormulationKind, BackendKind)> = FormulationKind::ALL
         .iter()
         .flat_map(|f| BackendKind::ALL.iter().map(move |b| (*f, *b)))
         .filter(|(f, b)| f.works_with(*b))
         .collect();
-    let progress = Progress::new("solver-comparison", (pairs.len() * SIZES.len() * 2) as u64);
+    let progress = Progress::for_study(options, "solver-comparison", (pairs.len() * SIZES.len() * 2) as u64);
     let mut rows = Vec::new();
     for &(f, b) in &pairs {
         for (instance, make) in [
@@ -85,7 +85,7 @@ pub(super) fn run(dir: &Path, _options: &ExperimentOptions) -> Result<Experiment
             }
         }
     }
-    progress.bar().finish_and_clear();
+    progress.finish();
 
     // growth exponent d log t / d log m from m = 10 to 1000, per pair
     let exponent = |f: FormulationKind, b: BackendKind, instance: &str| -> f64 {
