@@ -121,3 +121,40 @@ fn gossip_static_and_slow_runs_keep_coverage() {
     check_table_9_1("table-9-1-static-quadrotor-gossip.toml");
     check_table_9_1("table-9-1-slow-quadrotor-gossip.toml");
 }
+
+#[test]
+fn fixed_wing_slow_runs_keep_coverage_and_lower_energy() {
+    for name in ["table-9-1-slow-fixedwing-sync.toml", "table-9-1-slow-fixedwing-gossip.toml"] {
+        check_table_9_1(name);
+        // every agent stays at h-bar and every applied turn rate within u_max
+        let (scenario, records) = run_file(name);
+        for r in &records {
+            assert!(r.agents.iter().all(|a| a[2] == scenario.fixed_wing.altitude), "{name}: altitude at k = {}", r.k);
+        }
+        for w in records.windows(2) {
+            for (a, b) in w[0].agents.iter().zip(&w[1].agents) {
+                let d = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+                assert!((d - scenario.fixed_wing.speed * scenario.tracking.dt).abs() < 1e-9, "{name}: ground step {d}");
+            }
+        }
+    }
+}
+
+#[test]
+fn mixed_team_runs_to_the_end_with_coverage() {
+    let (scenario, records) = run_file("mixed-team-slow-gossip.toml");
+    assert_eq!(records.len(), scenario.steps);
+    for r in &records {
+        assert_eq!(r.coverage_violations, 0, "violation at k = {}", r.k);
+        assert_eq!(r.targets_unassigned, 0);
+    }
+    // the fixed-wings (odd indices) fly at h-bar, the quadrotors descend
+    let last = records.last().unwrap();
+    for (i, a) in last.agents.iter().enumerate() {
+        if i % 2 == 1 {
+            assert_eq!(a[2], scenario.fixed_wing.altitude);
+        } else {
+            assert!(a[2] >= scenario.quadrotor.h_min - 1e-9);
+        }
+    }
+}

@@ -35,12 +35,18 @@ fn scenario_text() -> impl Strategy<Value = String> {
         (count(), count(), prop_oneof![6 => Just("3".to_string()), 1 => (0u64..5).prop_map(|v| v.to_string())]),
         (number(), number(), number(), number()),
         (number(), number(), number(), number()),
-        (prop_oneof![6 => Just("100.0".to_string()), 1 => number()], number(), prop::sample::select(vec!["lloyd", "sync", "sync", "lloyd", "x"])),
+        (
+            prop_oneof![6 => Just("100.0".to_string()), 1 => number()],
+            number(),
+            prop::sample::select(vec!["lloyd", "sync", "sync", "lloyd", "x"]),
+            prop::sample::select(vec!["quadrotor", "quadrotor", "fixed_wing", "jet"]),
+        ),
     )
-        .prop_map(|((n, m, horizon), (range, h_min, v_max, f_max), (rho, phi, dt, w_max), (e_max, noise, algo))| {
+        .prop_map(|((n, m, horizon), (range, h_min, v_max, f_max), (rho, phi, dt, w_max), (e_max, noise, algo, model))| {
             format!(
-                "steps = 3\nalgorithm = \"{algo}\"\n[agents]\ncount = {n}\nplacement_attempts = 50\n[targets]\ncount = {m}\nw_max = {w_max}\n\
+                "steps = 3\nalgorithm = \"{algo}\"\n[agents]\ncount = {n}\nmodel = \"{model}\"\nplacement_attempts = 50\n[targets]\ncount = {m}\nw_max = {w_max}\n\
                  [sensing]\nrange = {range}\nnoise = {noise}\n[quadrotor]\nh_min = {h_min}\nv_max = {v_max}\nf_max = {f_max}\n\
+                 [fixed_wing]\naltitude = {h_min}\nspeed = {v_max}\nu_max = {f_max}\n\
                  [tracking]\nhorizon = {horizon}\nrho = {rho}\nphi = {phi}\ndt = {dt}\n[area]\ne_max = {e_max}\n"
             )
         })

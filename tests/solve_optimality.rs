@@ -30,10 +30,20 @@ fn rollout(p0: [f64; 3], v0: [f64; 3], u: &[f64], n: usize, dt: f64) -> (Vec<[f6
     (ps, vs)
 }
 
+/// The quadrotor's start position of a request.
+fn pos(req: &SolveRequest) -> [f64; 3] {
+    [req.state.position[0], req.state.position[1], req.state.position[2]]
+}
+
+/// The quadrotor's start velocity of a request (zero when absent).
+fn vel(req: &SolveRequest) -> [f64; 3] {
+    req.state.velocity.unwrap_or_default()
+}
+
 /// (7.2) with its constants, written out.
 fn objective(req: &SolveRequest, u: &[f64]) -> f64 {
     let n = req.horizon;
-    let (ps, _) = rollout(req.state.position, req.state.velocity, u, n, req.dt);
+    let (ps, _) = rollout(pos(req), vel(req), u, n, req.dt);
     let mut j = 0.0;
     for (t, p) in ps.iter().enumerate() {
         let s: f64 = req.targets.iter().map(|q| (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + p[2] * p[2]).sum();
@@ -44,7 +54,7 @@ fn objective(req: &SolveRequest, u: &[f64]) -> f64 {
 
 /// Worst-case next target positions (7.8), ground direction.
 fn worst_case(req: &SolveRequest) -> Vec<[f64; 2]> {
-    let x = req.state.position;
+    let x = pos(req);
     req.targets
         .iter()
         .map(|t| {
@@ -63,7 +73,7 @@ fn worst_case(req: &SolveRequest) -> Vec<[f64; 2]> {
 fn constraints(req: &SolveRequest, u: &[f64]) -> Vec<f64> {
     let n = req.horizon;
     let q = &req.quadrotor;
-    let (ps, vs) = rollout(req.state.position, req.state.velocity, u, n, req.dt);
+    let (ps, vs) = rollout(pos(req), vel(req), u, n, req.dt);
     let mut g = Vec::new();
     for x in u {
         g.push(x - q.f_max);
@@ -187,8 +197,8 @@ fn closed_form_optimum_when_no_constraint_binds() {
             aeq[(rv, idx_v(t, a))] = 1.0;
             aeq[(rv, idx_u(t, a))] = -dt;
             if t == 0 {
-                beq[rp] = req.state.position[a] + dt * req.state.velocity[a];
-                beq[rv] = req.state.velocity[a];
+                beq[rp] = pos(&req)[a] + dt * vel(&req)[a];
+                beq[rv] = vel(&req)[a];
             } else {
                 aeq[(rp, idx_p(t - 1, a))] = -1.0;
                 aeq[(rp, idx_v(t - 1, a))] = -dt;

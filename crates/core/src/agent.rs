@@ -3,6 +3,7 @@
 //! The model only changes an agent's own tracking problem (Section 8.3); the
 //! assignment layer sees nothing but ground positions.
 
+use crate::fixedwing::{FixedWingModel, FixedWingParams, FixedWingState};
 use crate::geometry::Vec3;
 use crate::params::QuadrotorParams;
 use crate::quadrotor::{QuadrotorModel, QuadrotorState};
@@ -14,6 +15,8 @@ use serde::{Deserialize, Serialize};
 pub enum AgentModel {
     /// Point-mass double integrator (2.9)-(2.10).
     Quadrotor(QuadrotorParams),
+    /// Dubins vehicle at constant speed and altitude (2.11)-(2.12).
+    FixedWing(FixedWingParams),
 }
 
 impl AgentModel {
@@ -21,6 +24,7 @@ impl AgentModel {
     pub fn name(&self) -> &'static str {
         match self {
             AgentModel::Quadrotor(_) => "quadrotor",
+            AgentModel::FixedWing(_) => "fixed_wing",
         }
     }
 
@@ -28,6 +32,7 @@ impl AgentModel {
     pub fn input_dim(&self) -> usize {
         match self {
             AgentModel::Quadrotor(_) => 3,
+            AgentModel::FixedWing(_) => 1,
         }
     }
 }
@@ -38,6 +43,13 @@ impl AgentModel {
 pub enum AgentState {
     /// Position and velocity of a quadrotor.
     Quadrotor(QuadrotorState),
+    /// Ground position and heading of a fixed-wing, at `altitude`.
+    FixedWing {
+        /// Ground position and heading.
+        state: FixedWingState,
+        /// The fixed altitude `h-bar` (m).
+        altitude: f64,
+    },
 }
 
 impl AgentState {
@@ -45,6 +57,7 @@ impl AgentState {
     pub fn position(&self) -> Vec3 {
         match self {
             AgentState::Quadrotor(s) => s.position,
+            AgentState::FixedWing { state, altitude } => Vec3::new(state.position.x, state.position.y, *altitude),
         }
     }
 
@@ -62,6 +75,12 @@ impl AgentState {
                 ));
                 Some(AgentState::Quadrotor(m.step(s, &u)))
             }
+            (AgentState::FixedWing { state, .. }, AgentModel::FixedWing(p)) => {
+                let m = FixedWingModel { params: *p, dt };
+                let u = m.clamp_input(input.first().copied().unwrap_or(0.0));
+                Some(AgentState::FixedWing { state: m.step(state, u), altitude: p.altitude })
+            }
+            _ => None,
         }
     }
 }

@@ -28,6 +28,8 @@ pub enum RngStream {
     Events = 8,
     /// Anything a study needs beyond the above (multi-start, ...).
     Study = 9,
+    /// Initial headings of fixed-wings.
+    Headings = 10,
 }
 
 /// The generator for `stream` of `seed`.

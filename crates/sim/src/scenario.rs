@@ -82,6 +82,17 @@ pub enum Placement {
     Grid,
 }
 
+/// The vehicle an agent flies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Vehicle {
+    /// Quadrotor (2.9)-(2.10), limits from `[quadrotor]`.
+    #[default]
+    Quadrotor,
+    /// Fixed-wing (2.11)-(2.12), specifications from `[fixed_wing]`.
+    FixedWing,
+}
+
 /// The agents of a scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -95,6 +106,13 @@ pub struct AgentsSpec {
     pub altitude: Option<[f64; 2]>,
     /// Sensing range `R^i` of each agent; default `sensing.range` for all.
     pub ranges: Option<Vec<f64>>,
+    /// The vehicle of every agent (unless `models` is given).
+    pub model: Vehicle,
+    /// The vehicle of each agent (a mixed team, Section 8.3).
+    pub models: Option<Vec<Vehicle>>,
+    /// Start headings of the fixed-wings (rad, one per agent, ignored for
+    /// quadrotors); random when absent.
+    pub headings: Option<Vec<f64>>,
     /// Draws of the random start before giving up on covering every target.
     pub placement_attempts: usize,
     /// Random start rule when `positions` is absent.
@@ -116,6 +134,9 @@ impl Default for AgentsSpec {
             positions: None,
             altitude: None,
             ranges: None,
+            model: Vehicle::Quadrotor,
+            models: None,
+            headings: None,
             placement_attempts: 100_000,
             placement: Placement::Random,
             jitter: 0.25,
@@ -187,6 +208,8 @@ pub struct Scenario {
     pub tracking: TrackingParams,
     /// Quadrotor limits.
     pub quadrotor: QuadrotorParams,
+    /// Fixed-wing specifications (2.11)-(2.12).
+    pub fixed_wing: swarmtrack_core::FixedWingParams,
     /// Sensing range and noise.
     pub sensing: SensingParams,
     /// Agents.
@@ -279,6 +302,7 @@ impl Default for Scenario {
             area: Area::default(),
             tracking: TrackingParams::default(),
             quadrotor: QuadrotorParams::default(),
+            fixed_wing: swarmtrack_core::FixedWingParams::default(),
             sensing: SensingParams::default(),
             agents: AgentsSpec::default(),
             targets: TargetsSpec::default(),
@@ -345,6 +369,7 @@ impl Scenario {
         self.area.validate().map_err(|e| e.within("area"))?;
         self.tracking.validate().map_err(|e| e.within("tracking"))?;
         self.quadrotor.validate().map_err(|e| e.within("quadrotor"))?;
+        self.fixed_wing.validate().map_err(|e| e.within("fixed_wing"))?;
         self.sensing.validate().map_err(|e| e.within("sensing"))?;
         self.solver.validate().map_err(|e| e.within("solver"))?;
         self.targets.params().validate().map_err(|e| e.within("targets"))?;
@@ -367,7 +392,7 @@ impl Scenario {
                 if !self.area.contains(&swarmtrack_core::Vec2::new(p[0], p[1])) {
                     return Err(ConfigError::new(format!("agents.positions[{i}]"), "lies outside the area Q"));
                 }
-                if p[2] < self.quadrotor.h_min {
+                if self.vehicle_of(i) == Vehicle::Quadrotor && p[2] < self.quadrotor.h_min {
                     return Err(ConfigError::new(
                         format!("agents.positions[{i}][2]"),
                         format!("altitude {} is below quadrotor.h_min = {}", p[2], self.quadrotor.h_min),
@@ -394,6 +419,37 @@ impl Scenario {
             }
             for (i, v) in r.iter().enumerate() {
                 positive(&format!("agents.ranges[{i}]"), *v)?;
+            }
+        }
+        if let Some(models) = &self.agents.models
+            && models.len() != n
+        {
+            return Err(ConfigError::new(
+                "agents.models",
+                format!("has {} models but agents.count is {n}", models.len()),
+            ));
+        }
+        if let Some(h) = &self.agents.headings {
+            if h.len() != n {
+                return Err(ConfigError::new(
+                    "agents.headings",
+                    format!("has {} headings but agents.count is {n}", h.len()),
+                ));
+            }
+            for (i, v) in h.iter().enumerate() {
+                finite_lazy(|| format!("agents.headings[{i}]"), *v)?;
+            }
+        }
+        for i in 0..n {
+            if self.vehicle_of(i) == Vehicle::FixedWing && self.range_of(i) <= self.fixed_wing.altitude {
+                return Err(ConfigError::new(
+                    if self.agents.ranges.is_some() { format!("agents.ranges[{i}]") } else { "sensing.range".into() },
+                    format!(
+                        "{} does not reach the ground from fixed_wing.altitude = {}",
+                        self.range_of(i),
+                        self.fixed_wing.altitude
+                    ),
+                ));
             }
         }
         self.network.validate().map_err(|e| e.within("network"))?;
@@ -433,6 +489,19 @@ impl Scenario {
         }
         positive("sensing.range", self.sensing.range)?;
         Ok(())
+    }
+
+    /// The vehicle agent `i` flies.
+    pub fn vehicle_of(&self, i: usize) -> Vehicle {
+        self.agents.models.as_ref().and_then(|m| m.get(i).copied()).unwrap_or(self.agents.model)
+    }
+
+    /// The model (with its limits) agent `i` flies.
+    pub fn model_of(&self, i: usize) -> swarmtrack_core::AgentModel {
+        match self.vehicle_of(i) {
+            Vehicle::Quadrotor => swarmtrack_core::AgentModel::Quadrotor(self.quadrotor),
+            Vehicle::FixedWing => swarmtrack_core::AgentModel::FixedWing(self.fixed_wing),
+        }
     }
 
     /// The sensing range of agent `i`.
@@ -481,6 +550,15 @@ mod tests {
             ("[targets]\nw_max = -1.0", "targets.w_max"),
             ("algorithm = \"magic\"", "algorithm"),
             ("[agents]\npositions = [[1.0, 2.0]]", "agents.positions[0]"),
+            ("[fixed_wing]\nu_max = 0.0", "fixed_wing.u_max"),
+            ("[fixed_wing]\nspeed = nan", "fixed_wing.speed"),
+            ("[agents]\ncount = 2\nmodels = [\"quadrotor\"]", "agents.models"),
+            ("[agents]\ncount = 2\nmodels = [\"quadrotor\", \"glider\"]", "agents.models[1]"),
+            ("[agents]\ncount = 1\nheadings = [inf]", "agents.headings[0]"),
+            ("[agents]\nmodel = \"fixed_wing\"\n[sensing]\nrange = 9.0", "sensing.range"),
+            ("[solver.scp]\ni_max = 0", "solver.scp.i_max"),
+            ("[solver.scp]\nalpha = 1.5", "solver.scp.alpha"),
+            ("[solver.scp]\nmethod = \"newton\"", "solver.scp.method"),
             ("[solver]\nbackend = \"cplex\"", "solver.backend"),
             ("[network]\np_loss = 2.0", "network.p_loss"),
             ("[gossip]\np_gossip = -0.5", "gossip.p_gossip"),

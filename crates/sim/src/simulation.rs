@@ -21,10 +21,10 @@ use swarmtrack_core::cost::{PlannedPath, closest_agent_sum_indexed, horizon_cost
 use swarmtrack_core::coverage::covered_mask_indexed;
 use swarmtrack_core::error::ConfigError;
 use swarmtrack_core::{
-    AgentModel, AgentState, Area, Observation, PointGrid, QuadrotorState, RngStream, TargetSet, Vec2, Vec3,
-    sense_indexed, stream_rng,
+    AgentModel, AgentState, Area, FixedWingState, Observation, PointGrid, QuadrotorState, RngStream, TargetSet, Vec2,
+    Vec3, sense_indexed, stream_rng,
 };
-use swarmtrack_track::{LocalProblem, Plan, PlanStatus, TrackingSolver, make_tracker};
+use swarmtrack_track::{LocalProblem, Plan, PlanStatus, TrackingSolver, make_tracker_for};
 
 /// One agent in the simulator: its state, its tracking workspace and what
 /// it saw and planned this step.
@@ -109,22 +109,46 @@ impl Simulation {
         let range = s.sensing.range;
         let ranges: Vec<f64> = (0..n).map(|i| s.range_of(i)).collect();
         let weights: Vec<f64> = ranges.iter().map(|r| s.power.weight(*r)).collect();
-        let margin = tparams.worst_case_speed() * s.tracking.dt;
+        let models: Vec<AgentModel> = (0..n).map(|i| s.model_of(i)).collect();
+        // a start must keep every target covered at k = 0 and k = 1, which
+        // no plan can change: the target may move W_max dt, a fixed-wing
+        // flies V_M dt straight on (a quadrotor starts at rest)
+        let margins: Vec<f64> = models
+            .iter()
+            .map(|m| {
+                let own = match m {
+                    AgentModel::Quadrotor(_) => 0.0,
+                    AgentModel::FixedWing(p) => p.speed,
+                };
+                (tparams.worst_case_speed() + own) * s.tracking.dt
+            })
+            .collect();
+        let fixed_altitude = |i: usize| match models[i] {
+            AgentModel::FixedWing(p) => Some(p.altitude),
+            AgentModel::Quadrotor(_) => None,
+        };
         let positions: Vec<Vec3> = match &s.agents.positions {
-            Some(p) => p.iter().map(|x| Vec3::new(x[0], x[1], x[2])).collect(),
+            Some(p) => {
+                p.iter().enumerate().map(|(i, x)| Vec3::new(x[0], x[1], fixed_altitude(i).unwrap_or(x[2]))).collect()
+            }
             None => {
                 let mut rng = stream_rng(s.seed, RngStream::Placement);
                 let [lo, hi] = s.start_altitudes();
                 let mut found = None;
                 for _ in 0..s.agents.placement_attempts {
-                    let draw = draw_start(n, &area, [lo, hi], s.agents.placement, s.agents.jitter, &mut rng);
+                    let mut draw = draw_start(n, &area, [lo, hi], s.agents.placement, s.agents.jitter, &mut rng);
+                    for (i, p) in draw.iter_mut().enumerate() {
+                        if let Some(h) = fixed_altitude(i) {
+                            p.z = h;
+                        }
+                    }
                     if start_covers(
                         &area,
                         &draw,
                         &targets.positions,
                         &ranges,
                         &weights,
-                        margin,
+                        &margins,
                         s.agents.start_coverage,
                     ) {
                         found = Some(draw);
@@ -136,25 +160,43 @@ impl Simulation {
                         "agents",
                         format!(
                             "no random start of {n} agents covers all {} targets within range {range} \
-                             (less the margin W_max dt = {margin}) after {} draws; give agents.positions, \
+                             (less the margin (W_max + V_M) dt, up to {:.3}) after {} draws; give agents.positions, \
                              more agents or a larger sensing.range",
                             targets.len(),
+                            margins.iter().copied().fold(0.0, f64::max),
                             s.agents.placement_attempts
                         ),
                     )
                 })?
             }
         };
-        let model = AgentModel::Quadrotor(s.quadrotor);
+        let mut heading_rng = stream_rng(s.seed, RngStream::Headings);
+        let headings: Vec<f64> = (0..n)
+            .map(|i| match &s.agents.headings {
+                Some(h) => h[i],
+                None => heading_rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
+            })
+            .collect();
         let ground: Vec<Vec2> = positions.iter().map(|p| Vec2::new(p.x, p.y)).collect();
         let partition = Partition::power(&area, &ground, &weights);
         let agents = positions
             .iter()
             .zip(&ranges)
             .zip(&weights)
-            .map(|((p, &range), &weight)| {
-                let state = AgentState::Quadrotor(QuadrotorState { position: *p, velocity: Vec3::zeros() });
-                let tracker = make_tracker(&s.solver).map_err(|e| ConfigError::new("solver", e.to_string()))?;
+            .enumerate()
+            .map(|(i, ((p, &range), &weight))| {
+                let model = models[i];
+                let state = match model {
+                    AgentModel::Quadrotor(_) => {
+                        AgentState::Quadrotor(QuadrotorState { position: *p, velocity: Vec3::zeros() })
+                    }
+                    AgentModel::FixedWing(f) => AgentState::FixedWing {
+                        state: FixedWingState { position: Vec2::new(p.x, p.y), heading: headings[i] },
+                        altitude: f.altitude,
+                    },
+                };
+                let tracker =
+                    make_tracker_for(&model, &s.solver).map_err(|e| ConfigError::new("solver", e.to_string()))?;
                 Ok(AgentRuntime {
                     state,
                     model,
@@ -444,6 +486,7 @@ fn draw_start(
 fn max_speed(model: &AgentModel) -> f64 {
     match model {
         AgentModel::Quadrotor(p) => p.v_max * std::f64::consts::SQRT_2,
+        AgentModel::FixedWing(p) => p.speed,
     }
 }
 
@@ -455,12 +498,12 @@ fn start_covers(
     targets: &[Vec2],
     ranges: &[f64],
     weights: &[f64],
-    margin: f64,
+    margins: &[f64],
     rule: StartCoverage,
 ) -> bool {
     let d2 = |x: &Vec3, t: &Vec2| (x.x - t.x).powi(2) + (x.y - t.y).powi(2) + x.z * x.z;
     let sees = |i: usize, t: &Vec2| {
-        let reach = ranges[i] - margin;
+        let reach = ranges[i] - margins[i];
         reach > 0.0 && d2(&agents[i], t) <= reach * reach
     };
     let ground: Vec<Vec2> = agents.iter().map(|p| Vec2::new(p.x, p.y)).collect();
@@ -504,6 +547,19 @@ fn braking_plan(state: &AgentState, model: &AgentModel, params: &swarmtrack_core
                 ..Plan::default()
             }
         }
+        (AgentState::FixedWing { state: s, .. }, AgentModel::FixedWing(p)) => {
+            // a fixed-wing cannot stop: it flies straight on
+            let m = swarmtrack_core::FixedWingModel { params: *p, dt: params.dt };
+            let us = vec![0.0; params.horizon];
+            Plan {
+                status: PlanStatus::Failed,
+                positions: m.rollout(s, &us).iter().map(|x| m.position3(x)).collect(),
+                inputs: us,
+                input_dim: 1,
+                ..Plan::default()
+            }
+        }
+        _ => Plan { status: PlanStatus::Failed, ..Plan::default() },
     }
 }
 

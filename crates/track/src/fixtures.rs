@@ -46,3 +46,27 @@ pub fn binding_coverage_quadrotor(m: usize, seed: u64) -> LocalProblem {
     p.w_max = 3.0;
     p
 }
+
+/// A fixed-wing in the middle of `m` targets spread over a 40 m square
+/// (Table 7.2: `W_max = 3`, `R = 50`), flying heading `heading`.
+pub fn fixed_wing(m: usize, seed: u64, heading: f64) -> LocalProblem {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let centre = Vec2::new(50.0, 50.0);
+    let targets =
+        (0..m).map(|_| centre + Vec2::new(rng.random_range(-20.0..20.0), rng.random_range(-20.0..20.0))).collect();
+    let offset = Vec2::new(rng.random_range(-10.0..10.0), rng.random_range(-10.0..10.0));
+    let params = swarmtrack_core::FixedWingParams::default();
+    LocalProblem {
+        params: TrackingParams::default(),
+        model: AgentModel::FixedWing(params),
+        state: AgentState::FixedWing {
+            state: swarmtrack_core::FixedWingState { position: centre + offset, heading },
+            altitude: params.altitude,
+        },
+        targets,
+        escort: Vec::new(),
+        w_max: 3.0,
+        range: 50.0,
+        home: None,
+    }
+}

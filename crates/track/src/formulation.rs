@@ -1,6 +1,7 @@
 //! The formulation trait and the enum that names formulations in scenarios
 //! and requests.
 
+use crate::fixedwing::{FixedWingTracker, ScpSettings};
 use crate::plan::Plan;
 use crate::problem::{LocalProblem, TrackError};
 use crate::qp::QuadrotorQp;
@@ -9,6 +10,7 @@ use crate::sdp::QuadrotorSdp;
 use crate::socp::QuadrotorSocp;
 use serde::{Deserialize, Serialize};
 use std::fmt;
+use swarmtrack_core::AgentModel;
 use swarmtrack_core::error::{ConfigError, positive};
 use swarmtrack_solvers::{BackendKind, Cone, SolverSettings};
 
@@ -111,6 +113,9 @@ pub struct TrackerSettings {
     pub soft_penalty: f64,
     /// Back-end settings.
     pub solver: SolverSettings,
+    /// How fixed-wing agents solve their TP (Algorithm 3); their convex
+    /// subproblems go to `qp_backend` (else `backend`).
+    pub scp: ScpSettings,
 }
 
 impl Default for TrackerSettings {
@@ -123,6 +128,7 @@ impl Default for TrackerSettings {
             qp_backend: Some(BackendKind::DenseQp),
             soft_penalty: 1e6,
             solver: SolverSettings::default(),
+            scp: ScpSettings::default(),
         }
     }
 }
@@ -132,6 +138,7 @@ impl TrackerSettings {
     /// A [`ConfigError`] naming the bad field, or the impossible pair.
     pub fn validate(&self) -> Result<(), ConfigError> {
         positive("soft_penalty", self.soft_penalty)?;
+        self.scp.validate()?;
         if !(3..=4096).contains(&self.qp_facets) {
             return Err(ConfigError::new("qp_facets", format!("must be in 3..=4096, got {}", self.qp_facets)));
         }
@@ -163,11 +170,28 @@ impl TrackerSettings {
     }
 }
 
-/// A tracker for `settings`.
+/// The tracker an agent flying `model` uses under `settings`: the
+/// quadrotor formulation for a quadrotor, Algorithm 3 (or the non-convex
+/// reference) for a fixed-wing.
 ///
 /// # Errors
 /// [`TrackError::Invalid`] when the settings are invalid or the formulation
 /// and back-end do not fit.
+pub fn make_tracker_for(model: &AgentModel, settings: &TrackerSettings) -> Result<Box<dyn TrackingSolver>, TrackError> {
+    match model {
+        AgentModel::Quadrotor(_) => make_tracker(settings),
+        AgentModel::FixedWing(_) => {
+            settings.validate()?;
+            let backend = settings.qp_backend.unwrap_or(settings.backend).create(settings.solver);
+            Ok(Box::new(FixedWingTracker::new(settings.scp, backend)))
+        }
+    }
+}
+
+/// The quadrotor tracker `settings` describe.
+///
+/// # Errors
+/// [`TrackError`] when the settings are invalid or the pair cannot work.
 pub fn make_tracker(settings: &TrackerSettings) -> Result<Box<dyn TrackingSolver>, TrackError> {
     settings.validate()?;
     let backend = settings.backend.create(settings.solver);

@@ -36,6 +36,7 @@
 //! reductions leave the feasible set unchanged.
 #![deny(missing_docs)]
 
+pub mod fixedwing;
 pub mod fixtures;
 mod formulation;
 mod plan;
@@ -47,7 +48,8 @@ pub mod request;
 pub mod sdp;
 pub mod socp;
 
-pub use formulation::{FormulationKind, TrackerSettings, TrackingSolver, make_tracker};
+pub use fixedwing::{FixedWingTracker, ScpIterate, ScpMethod, ScpSettings};
+pub use formulation::{FormulationKind, TrackerSettings, TrackingSolver, make_tracker, make_tracker_for};
 pub use plan::{Plan, PlanStatus};
 pub use problem::{LocalProblem, TrackError};
 pub use qp::QuadrotorQp;

@@ -70,6 +70,15 @@ impl LocalProblem {
                     finite_lazy(|| format!("state.velocity[{i}]"), *v)?;
                 }
             }
+            (AgentModel::FixedWing(p), AgentState::FixedWing { state, .. }) => {
+                p.validate().map_err(|e| e.within("fixed_wing"))?;
+                finite("state.position[0]", state.position.x)?;
+                finite("state.position[1]", state.position.y)?;
+                finite("state.heading", state.heading)?;
+            }
+            (m, _) => {
+                return Err(ConfigError::new("state", format!("the state is not a {} state", m.name())));
+            }
         }
         for (q, t) in self.targets.iter().enumerate() {
             finite_lazy(|| format!("targets[{q}][0]"), t.x)?;

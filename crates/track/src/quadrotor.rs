@@ -277,6 +277,13 @@ impl<F: ConicFormulation> TrackingSolver for ConicTracker<F> {
         problem.validate()?;
         let (params, state) = match (&problem.model, &problem.state) {
             (AgentModel::Quadrotor(p), AgentState::Quadrotor(s)) => (*p, *s),
+            (model, _) => {
+                return Err(TrackError::UnsupportedModel {
+                    formulation: self.formulation.name(),
+                    model: model.name(),
+                    supported: "scp-trust-region, scp-line-search, nonlinear",
+                });
+            }
         };
         self.tp.prepare(problem, params, state.position, state.velocity);
         self.formulation.select(&self.tp, self.prune);

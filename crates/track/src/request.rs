@@ -17,12 +17,16 @@
 //! "solve_time_s", "iterations"}` where `objective` is (7.2) with its
 //! constant terms.
 
-use crate::formulation::{FormulationKind, TrackerSettings, make_tracker};
+use crate::fixedwing::{ScpMethod, ScpSettings};
+use crate::formulation::{FormulationKind, TrackerSettings, make_tracker_for};
 use crate::plan::Plan;
 use crate::problem::{LocalProblem, TrackError};
 use serde::{Deserialize, Serialize};
 use swarmtrack_core::error::ConfigError;
-use swarmtrack_core::{AgentModel, AgentState, QuadrotorParams, QuadrotorState, TrackingParams, Vec2, Vec3};
+use swarmtrack_core::{
+    AgentModel, AgentState, FixedWingParams, FixedWingState, QuadrotorParams, QuadrotorState, TrackingParams, Vec2,
+    Vec3,
+};
 use swarmtrack_solvers::{BackendKind, SolverSettings};
 
 /// Vehicle model named in a request.
@@ -32,17 +36,39 @@ pub enum ModelName {
     /// Quadrotor (2.9)-(2.10).
     #[default]
     Quadrotor,
+    /// Fixed-wing (2.11)-(2.12).
+    FixedWing,
+}
+
+/// The formulation named in a request: a quadrotor formulation, or how a
+/// fixed-wing TP is solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum FormulationName {
+    /// `socp`, `sdp` or `qp` (quadrotors).
+    Quadrotor(FormulationKind),
+    /// `scp-trust-region`, `scp-line-search` or `nonlinear` (fixed-wings).
+    FixedWing(ScpMethod),
+}
+
+impl Default for FormulationName {
+    fn default() -> Self {
+        FormulationName::Quadrotor(FormulationKind::default())
+    }
 }
 
 /// The agent's state in a request.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StateSpec {
-    /// `[E, N, h]` (m).
-    pub position: [f64; 3],
-    /// `[v_E, v_N, v_h]` (m/s); zero when absent.
+    /// `[E, N, h]` (m) for a quadrotor, `[E, N]` for a fixed-wing.
+    pub position: Vec<f64>,
+    /// `[v_E, v_N, v_h]` (m/s) of a quadrotor; zero when absent.
     #[serde(default)]
-    pub velocity: [f64; 3],
+    pub velocity: Option<[f64; 3]>,
+    /// Heading `theta` (rad) of a fixed-wing.
+    #[serde(default)]
+    pub heading: Option<f64>,
 }
 
 /// A `swarmtrack solve` request.
@@ -67,6 +93,12 @@ pub struct SolveRequest {
     /// Quadrotor limits.
     #[serde(default)]
     pub quadrotor: QuadrotorParams,
+    /// Fixed-wing specifications.
+    #[serde(default)]
+    pub fixed_wing: FixedWingParams,
+    /// Settings of Algorithm 3 (fixed-wings); `formulation` sets the method.
+    #[serde(default)]
+    pub scp: ScpSettings,
     /// Target speed bound of the worst case (7.8).
     #[serde(default = "default_w_max")]
     pub w_max: f64,
@@ -77,9 +109,9 @@ pub struct SolveRequest {
     pub state: StateSpec,
     /// Target positions `[E, N]`.
     pub targets: Vec<[f64; 2]>,
-    /// Formulation.
+    /// Formulation (quadrotors) or method (fixed-wings).
     #[serde(default)]
-    pub formulation: FormulationKind,
+    pub formulation: Option<FormulationName>,
     /// Back-end.
     #[serde(default)]
     pub backend: BackendKind,
@@ -136,7 +168,13 @@ pub fn parse_request(json: &str) -> Result<SolveRequest, ConfigError> {
     let req: SolveRequest = serde_path_to_error::deserialize(de).map_err(|e| {
         let path = e.path().to_string();
         let path = if path == "." || path == "?" { String::new() } else { path };
-        ConfigError::new(if path.is_empty() { "request".to_string() } else { path }, e.into_inner().to_string())
+        let mut message = e.into_inner().to_string();
+        if message.contains("untagged enum FormulationName") {
+            message = "unknown formulation; quadrotors take socp, sdp or qp, fixed-wings scp-trust-region, \
+                       scp-line-search or nonlinear"
+                .into();
+        }
+        ConfigError::new(if path.is_empty() { "request".to_string() } else { path }, message)
     })?;
     req.problem()?;
     req.settings().validate()?;
@@ -149,15 +187,72 @@ impl SolveRequest {
     /// # Errors
     /// A [`ConfigError`] naming the invalid field.
     pub fn problem(&self) -> Result<LocalProblem, ConfigError> {
+        let st = &self.state;
+        let (model, state) = match self.model {
+            ModelName::Quadrotor => {
+                let [e, n, h] = st.position[..] else {
+                    return Err(ConfigError::new(
+                        "state.position",
+                        format!("a quadrotor needs [E, N, h], got {} numbers", st.position.len()),
+                    ));
+                };
+                if st.heading.is_some() {
+                    return Err(ConfigError::new("state.heading", "a quadrotor has no heading (it has a velocity)"));
+                }
+                (
+                    AgentModel::Quadrotor(self.quadrotor),
+                    AgentState::Quadrotor(QuadrotorState {
+                        position: Vec3::new(e, n, h),
+                        velocity: Vec3::from(st.velocity.unwrap_or_default()),
+                    }),
+                )
+            }
+            ModelName::FixedWing => {
+                let [e, n] = st.position[..] else {
+                    return Err(ConfigError::new(
+                        "state.position",
+                        format!(
+                            "a fixed-wing needs [E, N] (it flies at fixed_wing.altitude), got {} numbers",
+                            st.position.len()
+                        ),
+                    ));
+                };
+                let Some(heading) = st.heading else {
+                    return Err(ConfigError::new("state.heading", "a fixed-wing needs its heading (rad)"));
+                };
+                if st.velocity.is_some() {
+                    return Err(ConfigError::new("state.velocity", "a fixed-wing flies at fixed_wing.speed"));
+                }
+                (
+                    AgentModel::FixedWing(self.fixed_wing),
+                    AgentState::FixedWing {
+                        state: FixedWingState { position: Vec2::new(e, n), heading },
+                        altitude: self.fixed_wing.altitude,
+                    },
+                )
+            }
+        };
+        match (self.model, self.formulation) {
+            (ModelName::Quadrotor, Some(FormulationName::FixedWing(m))) => {
+                return Err(ConfigError::new(
+                    "formulation",
+                    format!("`{}` is for fixed-wings; a quadrotor takes socp, sdp or qp", m.as_str()),
+                ));
+            }
+            (ModelName::FixedWing, Some(FormulationName::Quadrotor(f))) => {
+                return Err(ConfigError::new(
+                    "formulation",
+                    format!(
+                        "`{f}` is for quadrotors; a fixed-wing takes scp-trust-region, scp-line-search or nonlinear"
+                    ),
+                ));
+            }
+            _ => {}
+        }
         let problem = LocalProblem {
             params: TrackingParams { horizon: self.horizon, dt: self.dt, rho: self.rho, phi: self.phi },
-            model: match self.model {
-                ModelName::Quadrotor => AgentModel::Quadrotor(self.quadrotor),
-            },
-            state: AgentState::Quadrotor(QuadrotorState {
-                position: Vec3::from(self.state.position),
-                velocity: Vec3::from(self.state.velocity),
-            }),
+            model,
+            state,
             targets: self.targets.iter().map(|t| Vec2::new(t[0], t[1])).collect(),
             escort: Vec::new(),
             w_max: self.w_max,
@@ -170,11 +265,19 @@ impl SolveRequest {
 
     /// The tracker settings it names.
     pub fn settings(&self) -> TrackerSettings {
+        let mut scp = self.scp;
+        let mut formulation = FormulationKind::default();
+        match self.formulation {
+            Some(FormulationName::Quadrotor(f)) => formulation = f,
+            Some(FormulationName::FixedWing(m)) => scp.method = m,
+            None => {}
+        }
         TrackerSettings {
-            formulation: self.formulation,
+            formulation,
             backend: self.backend,
             prune: self.prune,
             solver: SolverSettings::default(),
+            scp,
             ..TrackerSettings::default()
         }
     }
@@ -185,7 +288,7 @@ impl SolveRequest {
     /// [`TrackError`] for an invalid request.
     pub fn solve(&self) -> Result<(Plan, SolveResponse), TrackError> {
         let problem = self.problem()?;
-        let mut tracker = make_tracker(&self.settings())?;
+        let mut tracker = make_tracker_for(&problem.model, &self.settings())?;
         let plan = tracker.solve(&problem)?;
         let response = SolveResponse {
             status: plan.status.as_str().to_string(),
@@ -210,6 +313,34 @@ mod tests {
  "state": {"position": [50.0, 50.0, 15.0], "velocity": [0.5, -0.3, 0.0]},
  "targets": [[40.1, 52.3], [61.0, 47.5]],
  "formulation": "socp", "backend": "clarabel"}"#;
+
+    #[test]
+    fn fixed_wing_requests_solve_with_every_method() {
+        for method in ["scp-trust-region", "scp-line-search", "nonlinear"] {
+            let json = format!(
+                r#"{{"model": "fixed_wing", "fixed_wing": {{"speed": 2.0, "u_max": 0.8, "altitude": 10.0}},
+                  "state": {{"position": [50.0, 50.0], "heading": 0.3}}, "w_max": 3.0, "range": 50.0,
+                  "targets": [[40.0, 52.0], [61.0, 47.0], [55.0, 60.0]], "formulation": "{method}"}}"#
+            );
+            let req = parse_request(&json).unwrap();
+            let (plan, resp) = req.solve().unwrap();
+            assert_eq!(resp.status, "solved", "{method}");
+            assert!(resp.coverage_ok && plan.inputs.iter().all(|u| u.abs() <= 0.8), "{method}");
+            assert!(resp.positions.iter().all(|p| p[2] == 10.0));
+        }
+        for (json, field) in [
+            (
+                r#"{"model": "fixed_wing", "state": {"position": [1.0, 2.0, 3.0], "heading": 0.0}, "targets": []}"#,
+                "state.position",
+            ),
+            (r#"{"model": "fixed_wing", "state": {"position": [1.0, 2.0]}, "targets": []}"#, "state.heading"),
+            (r#"{"state": {"position": [1.0, 2.0, 20.0]}, "targets": [], "formulation": "nonlinear"}"#, "formulation"),
+            (r#"{"state": {"position": [1.0, 2.0, 20.0]}, "targets": [], "formulation": "bogus"}"#, "formulation"),
+        ] {
+            let e = parse_request(json).unwrap_err();
+            assert_eq!(e.field, field, "{json}: {e}");
+        }
+    }
 
     #[test]
     fn example_request_solves() {

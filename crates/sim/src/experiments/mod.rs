@@ -3,6 +3,7 @@
 
 mod assignment_convergence;
 pub mod scaling;
+pub mod scp_grid;
 mod solver_comparison;
 mod table_9_1;
 
@@ -62,6 +63,9 @@ pub enum ExperimentKind {
     /// and gossip assignment (Figures 9.1-9.20, quadrotor panels).
     #[serde(rename = "table-9-1")]
     Table91,
+    /// Table 7.3: SCP settings for one fixed-wing, trust region and line
+    /// search, beside the non-convex reference.
+    ScpGrid,
 }
 
 impl ExperimentKind {
@@ -70,6 +74,7 @@ impl ExperimentKind {
         ExperimentKind::Table91,
         ExperimentKind::SolverComparison,
         ExperimentKind::AssignmentConvergence,
+        ExperimentKind::ScpGrid,
         ExperimentKind::Scaling,
     ];
 
@@ -80,6 +85,7 @@ impl ExperimentKind {
             ExperimentKind::AssignmentConvergence => "assignment-convergence",
             ExperimentKind::Scaling => "scaling",
             ExperimentKind::Table91 => "table-9-1",
+            ExperimentKind::ScpGrid => "scp-grid",
         }
     }
 
@@ -105,6 +111,7 @@ impl ExperimentKind {
             ExperimentKind::AssignmentConvergence => assignment_convergence::run(dir, options),
             ExperimentKind::Scaling => scaling::run(dir, options),
             ExperimentKind::Table91 => table_9_1::run_study(dir, options),
+            ExperimentKind::ScpGrid => scp_grid::run_study(dir, options),
         }
     }
 }
