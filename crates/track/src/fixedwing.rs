@@ -85,6 +85,20 @@ impl ScpMethod {
     }
 }
 
+/// How the convex subproblem of Algorithm 3 is written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Subproblem {
+    /// A quadratic program (any back-end taking non-negative cones).
+    #[default]
+    Qp,
+    /// The cost as a second-order-cone epigraph (Clarabel).
+    Socp,
+    /// The cost as a linear matrix inequality, Problem 7's epigraph form
+    /// (Clarabel with PSD cones).
+    Sdp,
+}
+
 /// Settings of Algorithm 3; defaults are Table 9.1's fixed-wing values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -103,11 +117,22 @@ pub struct ScpSettings {
     pub s_max: f64,
     /// Starting points of the non-convex reference.
     pub starts: usize,
+    /// How each convex subproblem is written (the same optimum).
+    pub subproblem: Subproblem,
 }
 
 impl Default for ScpSettings {
     fn default() -> Self {
-        Self { method: ScpMethod::ScpTrustRegion, i_max: 2, tau: 0.7, alpha: 0.2, epsilon: 0.01, s_max: 0.9, starts: 8 }
+        Self {
+            method: ScpMethod::ScpTrustRegion,
+            i_max: 2,
+            tau: 0.7,
+            alpha: 0.2,
+            epsilon: 0.01,
+            s_max: 0.9,
+            starts: 8,
+            subproblem: Subproblem::Qp,
+        }
     }
 }
 
@@ -295,6 +320,99 @@ pub fn coverage_intervals(x1: Vec2, r: f64, worst: &[Vec2], reach: f64, window: 
         }
     }
     set
+}
+
+/// Rewrites the QP `1/2 u'Pu + q'u` in `pr` as its epigraph (minimise `s`
+/// over `(u, s)`) for the SOCP and SDP writings, keeping the linear rows:
+/// with `P = L L'` and `y = (L'u + L^-1 q) / sqrt 2`, the cost is
+/// `||y||^2 - ||L^-1 q||^2 / 2`, and `||y||^2 <= s` is the second-order cone
+/// `||(2y, s - 1)|| <= s + 1`, or the LMI `[I y; y' s] >= 0`. Returns false
+/// when `P` is not positive definite (it always is: `rho > 0`).
+fn epigraph(pr: &mut ConicProblem, kind: Subproblem) -> bool {
+    if kind == Subproblem::Qp {
+        return true;
+    }
+    let n = pr.q.len();
+    let mut p = nalgebra::DMatrix::<f64>::zeros(n, n);
+    for c in 0..n {
+        for k in pr.p.colptr[c]..pr.p.colptr[c + 1] {
+            let r = pr.p.rowval[k];
+            p[(r, c)] = pr.p.nzval[k];
+            p[(c, r)] = pr.p.nzval[k];
+        }
+    }
+    let Some(chol) = p.cholesky() else { return false };
+    let l = chol.l();
+    let Some(linv_q) = l.solve_lower_triangular(&nalgebra::DVector::from_column_slice(&pr.q)) else {
+        return false;
+    };
+    // the new variable s is column n; old rows keep a zero there
+    let lt = l.transpose();
+    let rows_old = pr.b.len();
+    let mut extra: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
+    match kind {
+        Subproblem::Socp => {
+            let r2 = std::f64::consts::SQRT_2;
+            extra.push((vec![(n, -1.0)], 1.0));
+            for i in 0..n {
+                extra.push(((0..n).map(|j| (j, -r2 * lt[(i, j)])).collect(), r2 * linv_q[i]));
+            }
+            extra.push((vec![(n, -1.0)], -1.0));
+        }
+        Subproblem::Sdp => {
+            // svec of [I y; y' s] by columns of the upper triangle; the
+            // off-diagonal y entries are scaled by sqrt 2: sqrt 2 y_i =
+            // (L'u + L^-1 q)_i
+            for c in 0..n {
+                for r in 0..=c {
+                    extra.push((Vec::new(), if r == c { 1.0 } else { 0.0 }));
+                }
+            }
+            for i in 0..n {
+                extra.push(((0..n).map(|j| (j, -lt[(i, j)])).collect(), linv_q[i]));
+            }
+            extra.push((vec![(n, -1.0)], 0.0));
+        }
+        Subproblem::Qp => {}
+    }
+    // rebuild A column by column with the extra rows below the old ones
+    let old = pr.a.clone();
+    pr.a.nrows = rows_old + extra.len();
+    pr.a.ncols = n + 1;
+    pr.a.colptr.clear();
+    pr.a.rowval.clear();
+    pr.a.nzval.clear();
+    pr.a.colptr.push(0);
+    for c in 0..=n {
+        if c < n {
+            for k in old.colptr[c]..old.colptr[c + 1] {
+                pr.a.rowval.push(old.rowval[k]);
+                pr.a.nzval.push(old.nzval[k]);
+            }
+        }
+        for (r, (entries, _)) in extra.iter().enumerate() {
+            if let Some(&(_, v)) = entries.iter().find(|(j, _)| *j == c) {
+                pr.a.rowval.push(rows_old + r);
+                pr.a.nzval.push(v);
+            }
+        }
+        pr.a.colptr.push(pr.a.rowval.len());
+    }
+    pr.b.extend(extra.iter().map(|(_, b)| *b));
+    pr.cones.push(match kind {
+        Subproblem::Socp => Cone::Soc(n + 2),
+        _ => Cone::PsdTriangle(n + 1),
+    });
+    pr.p.nrows = n + 1;
+    pr.p.ncols = n + 1;
+    pr.p.colptr.clear();
+    pr.p.colptr.resize(n + 2, 0);
+    pr.p.rowval.clear();
+    pr.p.nzval.clear();
+    pr.q.clear();
+    pr.q.resize(n, 0.0);
+    pr.q.push(1.0);
+    true
 }
 
 /// The interval of `set` holding `target`, else the nearest one.
@@ -523,13 +641,16 @@ impl FixedWingTracker {
                 }
             }
             self.build(&theta0, u0, trust);
+            if !epigraph(&mut self.program, self.settings.subproblem) {
+                break;
+            }
             let sol = self.backend.solve(&self.program)?;
             *iterations += sol.iterations;
             *status = sol.status;
             if !sol.status.is_solved() || sol.x.iter().any(|v| !v.is_finite()) {
                 break;
             }
-            let u: Vec<f64> = sol.x.clone();
+            let u: Vec<f64> = sol.x[..n].to_vec();
             let theta_star = self.tp.headings(&u);
             let alpha = match self.settings.method {
                 ScpMethod::ScpLineSearch => self.line_search(&theta0, &theta_star, &u),

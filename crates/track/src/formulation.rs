@@ -1,7 +1,7 @@
 //! The formulation trait and the enum that names formulations in scenarios
 //! and requests.
 
-use crate::fixedwing::{FixedWingTracker, ScpSettings};
+use crate::fixedwing::{FixedWingTracker, ScpSettings, Subproblem};
 use crate::plan::Plan;
 use crate::problem::{LocalProblem, TrackError};
 use crate::qp::QuadrotorQp;
@@ -182,7 +182,22 @@ pub fn make_tracker_for(model: &AgentModel, settings: &TrackerSettings) -> Resul
         AgentModel::Quadrotor(_) => make_tracker(settings),
         AgentModel::FixedWing(_) => {
             settings.validate()?;
-            let backend = settings.qp_backend.unwrap_or(settings.backend).create(settings.solver);
+            let kind = match settings.scp.subproblem {
+                Subproblem::Qp => settings.qp_backend.unwrap_or(settings.backend),
+                Subproblem::Socp | Subproblem::Sdp => settings.backend,
+            };
+            let cones: &[Cone] = match settings.scp.subproblem {
+                Subproblem::Qp => &[Cone::Nonneg(1)],
+                Subproblem::Socp => &[Cone::Soc(3)],
+                Subproblem::Sdp => &[Cone::PsdTriangle(2)],
+            };
+            let backend = kind.create(settings.solver);
+            if let Some(c) = cones.iter().find(|c| !backend.supports(c)) {
+                return Err(TrackError::Invalid(ConfigError::new(
+                    "scp.subproblem",
+                    format!("back-end `{kind}` cannot take the {} cones of this subproblem", c.kind()),
+                )));
+            }
             Ok(Box::new(FixedWingTracker::new(settings.scp, backend)))
         }
     }

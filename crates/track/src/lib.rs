@@ -48,7 +48,7 @@ pub mod request;
 pub mod sdp;
 pub mod socp;
 
-pub use fixedwing::{FixedWingTracker, ScpIterate, ScpMethod, ScpSettings};
+pub use fixedwing::{FixedWingTracker, ScpIterate, ScpMethod, ScpSettings, Subproblem};
 pub use formulation::{FormulationKind, TrackerSettings, TrackingSolver, make_tracker, make_tracker_for};
 pub use plan::{Plan, PlanStatus};
 pub use problem::{LocalProblem, TrackError};

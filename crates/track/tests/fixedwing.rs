@@ -102,3 +102,42 @@ fn scp_objective_against_the_non_convex_reference() {
     // measured here: 28 of 40 (a regression guard, not a goal)
     assert!(within >= 25, "only {within} of 40 instances within 2 %");
 }
+
+#[test]
+fn socp_and_sdp_subproblems_give_the_qp_plans() {
+    use swarmtrack_track::{Subproblem, TrackerSettings, make_tracker_for};
+    for seed in 0..20 {
+        let problem = fixtures::fixed_wing(10, 2000 + seed, 0.3 * seed as f64);
+        let mut objectives = Vec::new();
+        for (subproblem, backend) in [
+            (Subproblem::Qp, BackendKind::DenseQp),
+            (Subproblem::Socp, BackendKind::Clarabel),
+            (Subproblem::Sdp, BackendKind::Clarabel),
+        ] {
+            // the QP goes to the dense solver through qp_backend (the
+            // default), the cone writings to Clarabel
+            let qp_backend = (subproblem == Subproblem::Qp).then_some(backend);
+            let settings = TrackerSettings {
+                backend: BackendKind::Clarabel,
+                qp_backend,
+                scp: ScpSettings { subproblem, ..ScpSettings::default() },
+                ..TrackerSettings::default()
+            };
+            let plan = make_tracker_for(&problem.model, &settings).unwrap().solve(&problem).unwrap();
+            assert_eq!(plan.status, PlanStatus::Solved, "seed {seed}, {subproblem:?}");
+            objectives.push(plan.objective);
+        }
+        for o in &objectives[1..] {
+            assert!((o - objectives[0]).abs() <= 1e-5 * objectives[0], "seed {seed}: {objectives:?}");
+        }
+    }
+    // a QP-only back-end cannot take the SOCP writing
+    let settings = TrackerSettings {
+        formulation: swarmtrack_track::FormulationKind::Qp,
+        backend: BackendKind::DenseQp,
+        scp: ScpSettings { subproblem: Subproblem::Socp, ..ScpSettings::default() },
+        ..TrackerSettings::default()
+    };
+    let model = fixtures::fixed_wing(1, 1, 0.0).model;
+    assert!(make_tracker_for(&model, &settings).is_err());
+}
