@@ -1,7 +1,8 @@
 //! One full closed-loop step (sensing, assignment, every agent's tracking
 //! problem, metrics, motion) at (n, m) = (10, 100), (100, 10^4) and
 //! (1000, 10^5), synchronous and gossip, on the scaling study's scenarios
-//! (`swarmtrack experiment scaling`), after a few steps of settling.
+//! (`swarmtrack experiment scaling`), after a few steps of settling; and
+//! the centralised baseline's step for n = 10, m = 100, both models.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -9,6 +10,7 @@ use std::time::Duration;
 use swarmtrack::assign::AssignmentKind;
 use swarmtrack::sim::Simulation;
 use swarmtrack::sim::experiments::scaling::case_scenario;
+use swarmtrack::sim::scenario::Vehicle;
 
 fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("closed_loop_step");
@@ -37,6 +39,20 @@ fn step(c: &mut Criterion) {
                 b.iter(|| black_box(sim.step()))
             });
         }
+    }
+    group.finish();
+
+    // the centralised baseline (Problem 2) for n = 10 quadrotors, m = 100:
+    // the whole closed-loop step, its joint solve included
+    let mut group = c.benchmark_group("centralised_step");
+    for (label, vehicle) in [("quadrotor", Vehicle::Quadrotor), ("fixedwing", Vehicle::FixedWing)] {
+        let mut scenario = case_scenario(10, 100, AssignmentKind::Centralised, 1, 1_000_000);
+        scenario.agents.model = vehicle;
+        let mut sim = Simulation::new(&scenario).expect("centralised scenario");
+        for _ in 0..3 {
+            sim.step();
+        }
+        group.bench_function(BenchmarkId::new(label, "n10_m100"), |b| b.iter(|| black_box(sim.step())));
     }
     group.finish();
 }

@@ -38,7 +38,7 @@ fn scenario_text() -> impl Strategy<Value = String> {
         (
             prop_oneof![6 => Just("100.0".to_string()), 1 => number()],
             number(),
-            prop::sample::select(vec!["lloyd", "sync", "sync", "lloyd", "x"]),
+            prop::sample::select(vec!["lloyd", "sync", "sync", "lloyd", "centralised", "gossip", "x"]),
             prop::sample::select(vec!["quadrotor", "quadrotor", "fixed_wing", "jet"]),
         ),
     )

@@ -130,6 +130,10 @@ pub enum AssignmentKind {
     /// Algorithms 2 and 5: gossip over a network, with loss-tolerant
     /// exchanges.
     Gossip,
+    /// No assignment layer: the centralised baseline (Problems 2 and 3)
+    /// plans every agent jointly, each target charged to its closest agent;
+    /// the partition is left as it started (it is only recorded).
+    Centralised,
 }
 
 impl AssignmentKind {
@@ -139,6 +143,7 @@ impl AssignmentKind {
             AssignmentKind::Lloyd => "lloyd",
             AssignmentKind::Sync => "sync",
             AssignmentKind::Gossip => "gossip",
+            AssignmentKind::Centralised => "centralised",
         }
     }
 
@@ -153,7 +158,22 @@ impl AssignmentKind {
             AssignmentKind::Lloyd => Box::new(LloydAssignment),
             AssignmentKind::Sync => Box::new(SyncAssignment),
             AssignmentKind::Gossip => Box::new(GossipAssignment::new(gossip, network, rounds_per_step)),
+            AssignmentKind::Centralised => Box::new(NoAssignment),
         }
+    }
+}
+
+/// The assignment step of the centralised baseline: nothing (the joint
+/// problem charges each target to its closest agent by itself).
+struct NoAssignment;
+
+impl AssignmentAlgorithm for NoAssignment {
+    fn name(&self) -> &'static str {
+        "centralised"
+    }
+
+    fn step(&mut self, _partition: &mut Partition, _ctx: &mut AssignContext<'_>) -> ExchangeStats {
+        ExchangeStats::default()
     }
 }
 

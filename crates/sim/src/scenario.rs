@@ -210,6 +210,8 @@ pub struct Scenario {
     pub quadrotor: QuadrotorParams,
     /// Fixed-wing specifications (2.11)-(2.12).
     pub fixed_wing: swarmtrack_core::FixedWingParams,
+    /// The centralised baseline (`algorithm = "centralised"`).
+    pub centralised: swarmtrack_track::CentralisedSettings,
     /// Sensing range and noise.
     pub sensing: SensingParams,
     /// Agents.
@@ -303,6 +305,7 @@ impl Default for Scenario {
             tracking: TrackingParams::default(),
             quadrotor: QuadrotorParams::default(),
             fixed_wing: swarmtrack_core::FixedWingParams::default(),
+            centralised: swarmtrack_track::CentralisedSettings::default(),
             sensing: SensingParams::default(),
             agents: AgentsSpec::default(),
             targets: TargetsSpec::default(),
@@ -370,6 +373,7 @@ impl Scenario {
         self.tracking.validate().map_err(|e| e.within("tracking"))?;
         self.quadrotor.validate().map_err(|e| e.within("quadrotor"))?;
         self.fixed_wing.validate().map_err(|e| e.within("fixed_wing"))?;
+        self.centralised.validate()?;
         self.sensing.validate().map_err(|e| e.within("sensing"))?;
         self.solver.validate().map_err(|e| e.within("solver"))?;
         self.targets.params().validate().map_err(|e| e.within("targets"))?;

@@ -24,7 +24,9 @@ use swarmtrack_core::{
     AgentModel, AgentState, Area, FixedWingState, Observation, PointGrid, QuadrotorState, RngStream, TargetSet, Vec2,
     Vec3, sense_indexed, stream_rng,
 };
-use swarmtrack_track::{LocalProblem, Plan, PlanStatus, TrackingSolver, make_tracker_for};
+use swarmtrack_track::{
+    CentralisedSolver, JointAgent, LocalProblem, Plan, PlanStatus, TrackingSolver, make_tracker_for,
+};
 
 /// One agent in the simulator: its state, its tracking workspace and what
 /// it saw and planned this step.
@@ -81,6 +83,7 @@ pub struct Simulation {
     target_grid: PointGrid,
     candidates: Vec<usize>,
     pool: Option<rayon::ThreadPool>,
+    centralised: Option<CentralisedSolver>,
 }
 
 impl Simulation {
@@ -239,6 +242,8 @@ impl Simulation {
                 1 => None,
                 t => rayon::ThreadPoolBuilder::new().num_threads(t).build().ok(),
             },
+            centralised: (s.algorithm == swarmtrack_assign::AssignmentKind::Centralised)
+                .then(|| CentralisedSolver::new(s.centralised, stream_rng(s.seed, RngStream::Study))),
         })
     }
 
@@ -307,11 +312,31 @@ impl Simulation {
             escort: s.escort,
             params: &s.tracking,
         };
-        match &self.pool {
-            Some(pool) => pool.install(|| {
-                self.agents.par_iter_mut().enumerate().for_each(|(i, a)| track_one(i, a, &shared));
-            }),
-            None => self.agents.iter_mut().enumerate().for_each(|(i, a)| track_one(i, a, &shared)),
+        if let Some(solver) = &mut self.centralised {
+            // the baseline plans every agent jointly with every target's
+            // true position (Chapter 4), no assignment, no coverage
+            let joint: Vec<JointAgent> =
+                self.agents.iter().map(|a| JointAgent { model: a.model, state: a.state }).collect();
+            match solver.solve(&joint, &s.tracking, &self.targets.positions) {
+                Ok(plan) => {
+                    let share = plan.solve_time_s;
+                    for (a, p) in self.agents.iter_mut().zip(plan.plans) {
+                        a.plan = Plan { solve_time_s: share, ..p };
+                    }
+                }
+                Err(_) => {
+                    for a in self.agents.iter_mut() {
+                        a.plan = braking_plan(&a.state, &a.model, &s.tracking);
+                    }
+                }
+            }
+        } else {
+            match &self.pool {
+                Some(pool) => pool.install(|| {
+                    self.agents.par_iter_mut().enumerate().for_each(|(i, a)| track_one(i, a, &shared));
+                }),
+                None => self.agents.iter_mut().enumerate().for_each(|(i, a)| track_one(i, a, &shared)),
+            }
         }
         let mut softened = 0;
         let mut failed = 0;
@@ -325,6 +350,10 @@ impl Simulation {
             }
             tp_max = tp_max.max(a.plan.solve_time_s);
             tp_total += a.plan.solve_time_s;
+        }
+        if self.centralised.is_some() {
+            // one joint solve: its time is the step's, not a sum over agents
+            tp_total = tp_max;
         }
 
         // 4. metrics against the true targets at k

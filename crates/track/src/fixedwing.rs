@@ -184,11 +184,11 @@ struct Tp {
     u_max: f64,
     theta_k: f64,
     x1: Vec2,
-    /// `m` and the mean of the targets in the cost (or the home point).
-    m: f64,
-    mean: Vec2,
-    /// Weights of positions `x_{k+1..k+N}` in (7.2).
+    /// Per position `x_{k+1..k+N}`: its weight in (7.2) times the number
+    /// of targets charged to it, and their mean (or the home point):
+    /// `sum_q ||x - t_q||^2 = m ||x - mean||^2 + const`.
     w: Vec<f64>,
+    means: Vec<Vec2>,
     worst: Vec<Vec2>,
     reach: f64,
     /// Feasible intervals of `theta_{k+1}` (absolute headings).
@@ -205,7 +205,7 @@ impl Tp {
         self.u_max = p.u_max;
         self.theta_k = s.heading;
         self.x1 = s.position + Vec2::new(s.heading.cos(), s.heading.sin()) * self.r;
-        (self.m, self.mean) = if problem.targets.is_empty() {
+        let (m, mean) = if problem.targets.is_empty() {
             match problem.home {
                 Some(h) => (1.0, h),
                 None => (0.0, Vec2::zeros()),
@@ -214,7 +214,8 @@ impl Tp {
             let sum: Vec2 = problem.targets.iter().sum();
             (problem.targets.len() as f64, sum / problem.targets.len() as f64)
         };
-        self.w = (1..=self.n).map(|t| if t == self.n { 1.0 + tp.phi } else { 1.0 }).collect();
+        self.w = (1..=self.n).map(|t| m * if t == self.n { 1.0 + tp.phi } else { 1.0 }).collect();
+        self.means = vec![mean; self.n];
         let x3 = Vec3::new(s.position.x, s.position.y, p.altitude);
         worst_case_targets(&x3, &problem.targets, problem.w_max, tp.dt, &mut self.worst);
         extend_worst_case_targets(&x3, &problem.escort, problem.w_max, tp.dt, &mut self.worst);
@@ -257,7 +258,7 @@ impl Tp {
 
     /// The cost (7.2) without constants, of positions `x` and inputs `u`.
     fn cost(&self, x: &[Vec2], u: &[f64]) -> f64 {
-        let pos: f64 = x.iter().zip(&self.w).map(|(x, w)| w * self.m * (x - self.mean).norm_squared()).sum();
+        let pos: f64 = (0..self.n).map(|t| self.w[t] * (x[t] - self.means[t]).norm_squared()).sum();
         pos + self.rho * u.iter().map(|v| v * v).sum::<f64>()
     }
 
@@ -503,7 +504,7 @@ impl FixedWingTracker {
         pr.p.colptr.push(0);
         for c in 0..n {
             for r in 0..=c {
-                let mut v: f64 = (0..n).map(|t| tp.w[t] * tp.m * g[t][r].dot(&g[t][c])).sum();
+                let mut v: f64 = (0..n).map(|t| tp.w[t] * g[t][r].dot(&g[t][c])).sum();
                 if r == c {
                     v += tp.rho;
                 }
@@ -513,7 +514,7 @@ impl FixedWingTracker {
             pr.p.colptr.push(pr.p.rowval.len());
         }
         pr.q.clear();
-        pr.q.extend((0..n).map(|s| (0..n).map(|t| 2.0 * tp.w[t] * tp.m * g[t][s].dot(&(a[t] - tp.mean))).sum::<f64>()));
+        pr.q.extend((0..n).map(|s| (0..n).map(|t| 2.0 * tp.w[t] * g[t][s].dot(&(a[t] - tp.means[t]))).sum::<f64>()));
         // rows: u_s <= hi_s, -u_s <= -lo_s, then the trust region on
         // theta_{k+t}, t = 2..N-1 (t = 1 is folded into the bounds of u_k)
         let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
@@ -566,9 +567,9 @@ impl FixedWingTracker {
         let mut lambda = vec![Vec2::zeros(); n];
         // row t (1..N-1) links x_{k+t} and x_{k+t+1}; lambda[t] for row t
         if n >= 2 {
-            lambda[n - 1] = -(xs[n - 1] - tp.mean) * (2.0 * tp.w[n - 1] * tp.m);
+            lambda[n - 1] = -(xs[n - 1] - tp.means[n - 1]) * (2.0 * tp.w[n - 1]);
             for t in (1..n - 1).rev() {
-                lambda[t] = lambda[t + 1] - (xs[t] - tp.mean) * (2.0 * tp.w[t] * tp.m);
+                lambda[t] = lambda[t + 1] - (xs[t] - tp.means[t]) * (2.0 * tp.w[t]);
             }
         }
         let merit = |alpha: f64| -> f64 {
@@ -747,6 +748,66 @@ impl FixedWingTracker {
             }
         }
         best.map(|(u, _)| (u, iterations))
+    }
+}
+
+impl FixedWingTracker {
+    /// One majorisation step of the centralised solver (no coverage
+    /// constraint): the turn rates minimising `sum_t w_t ||x_t - means_t||^2
+    /// + rho ||u||^2` for the model linearised at `theta0` (headings
+    /// `theta_{k+1..k+N-1}`), within the turn-rate bound and the trust
+    /// region `tau`. Returns the candidate and its cost on the exact
+    /// rollout; `None` when the subproblem was not solved.
+    pub(crate) fn majorised_step(
+        &mut self,
+        problem: &LocalProblem,
+        w: &[f64],
+        means: &[Vec2],
+        theta0: &[f64],
+    ) -> Result<Option<(Vec<f64>, f64)>, TrackError> {
+        let (AgentModel::FixedWing(p), AgentState::FixedWing { state, .. }) = (&problem.model, &problem.state) else {
+            return Ok(None);
+        };
+        self.tp.prepare(problem, p, state);
+        self.tp.w = w.to_vec();
+        self.tp.means = means.to_vec();
+        let u_max = self.tp.u_max;
+        let mut u0 = (-u_max, u_max);
+        let lo = (theta0[0] - self.settings.tau - self.tp.theta_k) / self.tp.dt;
+        let hi = (theta0[0] + self.settings.tau - self.tp.theta_k) / self.tp.dt;
+        if lo.max(u0.0) <= hi.min(u0.1) {
+            u0 = (lo.max(u0.0), hi.min(u0.1));
+        }
+        self.build(theta0, u0, true);
+        if !epigraph(&mut self.program, self.settings.subproblem) {
+            return Ok(None);
+        }
+        let sol = self.backend.solve(&self.program)?;
+        if !sol.status.is_solved() || sol.x.iter().any(|v| !v.is_finite()) {
+            return Ok(None);
+        }
+        let u: Vec<f64> = sol.x[..self.tp.n].iter().map(|v| v.clamp(-u_max, u_max)).collect();
+        let cost = self.majorised_cost(&u);
+        Ok(Some((u, cost)))
+    }
+
+    /// The cost the last [`Self::majorised_step`] minimised, of turn rates
+    /// `u` on the exact rollout.
+    pub(crate) fn majorised_cost(&self, u: &[f64]) -> f64 {
+        self.tp.cost(&self.tp.exact(u), u)
+    }
+
+    /// Headings `theta_{k+1..k+N-1}` of turn rates `u` from `problem`'s
+    /// state.
+    pub(crate) fn headings_of(problem: &LocalProblem, u: &[f64]) -> Vec<f64> {
+        let AgentState::FixedWing { state, .. } = problem.state else { return Vec::new() };
+        let mut th = state.heading;
+        (0..problem.params.horizon - 1)
+            .map(|t| {
+                th += problem.params.dt * u.get(t).copied().unwrap_or(0.0);
+                th
+            })
+            .collect()
     }
 }
 

@@ -36,6 +36,7 @@
 //! reductions leave the feasible set unchanged.
 #![deny(missing_docs)]
 
+pub mod centralised;
 pub mod fixedwing;
 pub mod fixtures;
 mod formulation;
@@ -48,6 +49,7 @@ pub mod request;
 pub mod sdp;
 pub mod socp;
 
+pub use centralised::{CentralisedSettings, CentralisedSolver, JointAgent, JointPlan};
 pub use fixedwing::{FixedWingTracker, ScpIterate, ScpMethod, ScpSettings, Subproblem};
 pub use formulation::{FormulationKind, TrackerSettings, TrackingSolver, make_tracker, make_tracker_for};
 pub use plan::{Plan, PlanStatus};

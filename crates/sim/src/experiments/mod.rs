@@ -2,6 +2,8 @@
 //! reproduced by one study that writes a markdown table and SVGs.
 
 mod assignment_convergence;
+mod centralised_scaling;
+mod chapter_9;
 pub mod scaling;
 pub mod scp_grid;
 mod solver_comparison;
@@ -66,6 +68,12 @@ pub enum ExperimentKind {
     /// Table 7.3: SCP settings for one fixed-wing, trust region and line
     /// search, beside the non-convex reference.
     ScpGrid,
+    /// Chapter 9: centralised, synchronous and gossip, two models, three
+    /// target speeds.
+    #[serde(rename = "chapter-9")]
+    Chapter9,
+    /// Figure 4.8: the centralised solver's time per step against n.
+    CentralisedScaling,
 }
 
 impl ExperimentKind {
@@ -75,6 +83,8 @@ impl ExperimentKind {
         ExperimentKind::SolverComparison,
         ExperimentKind::AssignmentConvergence,
         ExperimentKind::ScpGrid,
+        ExperimentKind::Chapter9,
+        ExperimentKind::CentralisedScaling,
         ExperimentKind::Scaling,
     ];
 
@@ -86,6 +96,8 @@ impl ExperimentKind {
             ExperimentKind::Scaling => "scaling",
             ExperimentKind::Table91 => "table-9-1",
             ExperimentKind::ScpGrid => "scp-grid",
+            ExperimentKind::Chapter9 => "chapter-9",
+            ExperimentKind::CentralisedScaling => "centralised-scaling",
         }
     }
 
@@ -112,6 +124,8 @@ impl ExperimentKind {
             ExperimentKind::Scaling => scaling::run(dir, options),
             ExperimentKind::Table91 => table_9_1::run_study(dir, options),
             ExperimentKind::ScpGrid => scp_grid::run_study(dir, options),
+            ExperimentKind::Chapter9 => chapter_9::run_study(dir, options),
+            ExperimentKind::CentralisedScaling => centralised_scaling::run_study(dir, options),
         }
     }
 }
