@@ -20,7 +20,8 @@ fn a_converged_two_layer_state_is_stationary_for_the_centralised_problem() {
     while !sim.finished() {
         sim.step();
     }
-    let agents: Vec<JointAgent> = sim.agents.iter().map(|a| JointAgent { model: a.model, state: a.state }).collect();
+    let agents: Vec<JointAgent> =
+        sim.agents.iter().map(|a| JointAgent { model: a.model, state: a.state, range: a.range }).collect();
     let mut solver = CentralisedSolver::new(CentralisedSettings::default(), ChaCha8Rng::seed_from_u64(1));
     let plan = solver.solve(&agents, &scenario.tracking, &sim.targets.positions).unwrap();
     let (start, end) = (plan.history[0], plan.cost);

@@ -316,8 +316,9 @@ impl Simulation {
             // the baseline plans every agent jointly with every target's
             // true position (Chapter 4), no assignment, no coverage
             let joint: Vec<JointAgent> =
-                self.agents.iter().map(|a| JointAgent { model: a.model, state: a.state }).collect();
-            match solver.solve(&joint, &s.tracking, &self.targets.positions) {
+                self.agents.iter().map(|a| JointAgent { model: a.model, state: a.state, range: a.range }).collect();
+            let w_max = s.targets.params().worst_case_speed();
+            match solver.solve_covering(&joint, &s.tracking, &self.targets.positions, w_max) {
                 Ok(plan) => {
                     let share = plan.solve_time_s;
                     for (a, p) in self.agents.iter_mut().zip(plan.plans) {

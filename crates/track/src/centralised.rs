@@ -1,6 +1,7 @@
 //! The centralised baseline (Chapter 4): Problems 2 (quadrotors) and 3
 //! (fixed-wings) for all `n` agents jointly, without the coverage
-//! constraint, every target charged to its closest agent:
+//! constraint (as in Chapter 4; optionally with it), every target charged
+//! to its closest agent:
 //!
 //! ```text
 //! J-bar(u) = sum_{t=k}^{k+N-1} [ sum_q min_i ||x^i_{t+1} - t^q||^2 + rho sum_i ||u^i_t||^2 ]
@@ -20,9 +21,16 @@
 //! stops changing or `max_iter`. Optional multi-start: `starts - 1` more
 //! runs from random inputs (the scenario's seed), the best kept. The first
 //! run starts from the previous step's plan, shifted by one step. A start
-//! that breaks a quadrotor's limits (2.10) is replaced by that agent's first
-//! minimiser whatever its cost, and the non-increasing record of J-bar
-//! begins at the first plan within the limits.
+//! that breaks a quadrotor's limits (2.10), or the coverage constraint when
+//! it is on, is replaced by that agent's first minimiser whatever its cost,
+//! and the non-increasing record of J-bar begins at the first plan within
+//! the constraints.
+//!
+//! **Optional coverage** (`coverage = true`): each agent keeps the worst
+//! cases (7.8) of the targets it is closest to at `k+2` within its range at
+//! `x_{k+2}`: second-order cones on the quadrotor's first input (the
+//! subproblem then goes to Clarabel), the exact heading intervals of the
+//! local TP for a fixed-wing.
 //!
 //! The joint problem is solved as `n` independent programs per iteration
 //! because, once the assignment is fixed, no term couples two agents.
@@ -49,11 +57,15 @@ pub struct CentralisedSettings {
     pub starts: usize,
     /// Trust region (rad) of a fixed-wing's linearised step.
     pub tau: f64,
+    /// With the worst-case coverage constraint: each agent keeps the
+    /// targets it is closest to at `k+2` within range there (their worst
+    /// case (7.8)); quadrotor subproblems become SOCPs (Clarabel).
+    pub coverage: bool,
 }
 
 impl Default for CentralisedSettings {
     fn default() -> Self {
-        Self { max_iter: 30, starts: 1, tau: 0.7 }
+        Self { max_iter: 30, starts: 1, tau: 0.7, coverage: false }
     }
 }
 
@@ -79,6 +91,8 @@ pub struct JointAgent {
     pub model: AgentModel,
     /// Current state.
     pub state: AgentState,
+    /// Sensing range `R^i` (used with `coverage`).
+    pub range: f64,
 }
 
 /// What one centralised solve produced.
@@ -105,6 +119,8 @@ type Run = (Vec<Vec<f64>>, f64, Vec<f64>, usize);
 pub struct CentralisedSolver {
     settings: CentralisedSettings,
     qp: Box<dyn ConicBackend>,
+    socp: Box<dyn ConicBackend>,
+    w_max: f64,
     fixed_wing: Option<FixedWingTracker>,
     program: ConicProblem,
     warm: Vec<Vec<f64>>,
@@ -149,6 +165,8 @@ impl CentralisedSolver {
         Self {
             settings,
             qp: BackendKind::DenseQp.create(SolverSettings::default()),
+            socp: BackendKind::Clarabel.create(SolverSettings::default()),
+            w_max: 0.0,
             fixed_wing: None,
             program: ConicProblem::default(),
             warm: Vec::new(),
@@ -160,6 +178,23 @@ impl CentralisedSolver {
     /// The settings.
     pub fn settings(&self) -> &CentralisedSettings {
         &self.settings
+    }
+
+    /// Plans every agent jointly against `targets`, with the coverage
+    /// constraint when the settings ask for it, assuming targets move at
+    /// most `w_max` (7.8).
+    ///
+    /// # Errors
+    /// As [`Self::solve`].
+    pub fn solve_covering(
+        &mut self,
+        agents: &[JointAgent],
+        params: &TrackingParams,
+        targets: &[Vec2],
+        w_max: f64,
+    ) -> Result<JointPlan, TrackError> {
+        self.w_max = w_max;
+        self.solve(agents, params, targets)
     }
 
     /// Plans every agent jointly against `targets`.
@@ -291,7 +326,17 @@ impl CentralisedSolver {
                     w[t] = weight * count;
                     means[t] = if count > 0.0 { sum / count } else { Vec2::zeros() };
                 }
-                if let Some(candidate) = self.agent_step(agent, params, &w, &means, &u[i])? {
+                let covered: Vec<Vec2> = if self.settings.coverage && n_steps >= 2 {
+                    targets
+                        .iter()
+                        .enumerate()
+                        .filter(|(q, _)| assignment[targets.len() + q] == i)
+                        .map(|(_, t)| *t)
+                        .collect()
+                } else {
+                    Vec::new()
+                };
+                if let Some(candidate) = self.agent_step(agent, params, &w, &means, &covered, &u[i])? {
                     u[i] = candidate;
                 }
             }
@@ -315,6 +360,7 @@ impl CentralisedSolver {
         params: &TrackingParams,
         w: &[f64],
         means: &[Vec2],
+        covered: &[Vec2],
         current: &[f64],
     ) -> Result<Option<Vec<f64>>, TrackError> {
         match (&agent.model, &agent.state) {
@@ -401,7 +447,53 @@ impl CentralisedSolver {
                 pr.b.extend(rows.iter().map(|(_, b)| *b));
                 pr.cones.clear();
                 pr.cones.push(Cone::Nonneg(m));
-                let sol = self.qp.solve(&self.program)?;
+                // coverage: ||p_2 - t*|| <= R, p_2 = free(2) + dt^2 u_0
+                let mut worst = Vec::new();
+                swarmtrack_core::coverage::worst_case_targets(&s.position, covered, self.w_max, dt, &mut worst);
+                let p2 = free(2);
+                let cover_ok = |u: &[f64]| {
+                    let x = p2 + Vec3::new(u[0], u[1], u[2]) * (dt * dt);
+                    worst.iter().all(|t| {
+                        ((x.x - t.x).powi(2) + (x.y - t.y).powi(2) + x.z * x.z).sqrt() <= agent.range * (1.0 + 1e-9)
+                    })
+                };
+                if !worst.is_empty() {
+                    let mut extra_rows: Vec<(usize, usize, f64)> = Vec::new(); // (row, col, value)
+                    let base = pr.b.len();
+                    for (j, t) in worst.iter().enumerate() {
+                        let r0 = base + 4 * j;
+                        pr.b.push(agent.range);
+                        pr.b.push(p2.x - t.x);
+                        pr.b.push(p2.y - t.y);
+                        pr.b.push(p2.z);
+                        for a in 0..3 {
+                            extra_rows.push((r0 + 1 + a, a, -dt * dt));
+                        }
+                        pr.cones.push(Cone::Soc(4));
+                    }
+                    // append the cone rows to the columns of u_0
+                    let old = pr.a.clone();
+                    pr.a.nrows = pr.b.len();
+                    pr.a.colptr.clear();
+                    pr.a.rowval.clear();
+                    pr.a.nzval.clear();
+                    pr.a.colptr.push(0);
+                    for c in 0..nv {
+                        for k in old.colptr[c]..old.colptr[c + 1] {
+                            pr.a.rowval.push(old.rowval[k]);
+                            pr.a.nzval.push(old.nzval[k]);
+                        }
+                        for &(r, col, v) in &extra_rows {
+                            if col == c {
+                                pr.a.rowval.push(r);
+                                pr.a.nzval.push(v);
+                            }
+                        }
+                        pr.a.colptr.push(pr.a.rowval.len());
+                    }
+                }
+                let sol =
+                    if worst.is_empty() { self.qp.solve(&self.program)? } else { self.socp.solve(&self.program)? };
                 if !sol.status.is_solved() || sol.x.iter().any(|v| !v.is_finite()) {
                     return Ok(None);
                 }
@@ -409,7 +501,8 @@ impl CentralisedSolver {
                 // a current plan that breaks (2.10) (a shifted warm start
                 // can) is replaced whatever its cost
                 let feasible =
-                    rows.iter().all(|(e, b)| e.iter().map(|&(c, v)| v * current[c]).sum::<f64>() <= b + 1e-9);
+                    rows.iter().all(|(e, b)| e.iter().map(|&(c, v)| v * current[c]).sum::<f64>() <= b + 1e-9)
+                        && cover_ok(current);
                 self.infeasible_start |= !feasible;
                 Ok((!feasible || share(&candidate) <= share(current) * (1.0 + 1e-12)).then_some(candidate))
             }
@@ -423,9 +516,9 @@ impl CentralisedSolver {
                     model: agent.model,
                     state: agent.state,
                     targets: Vec::new(),
-                    escort: Vec::new(),
-                    w_max: 0.0,
-                    range: f64::MAX,
+                    escort: covered.to_vec(),
+                    w_max: self.w_max,
+                    range: if covered.is_empty() { f64::MAX } else { agent.range },
                     home: None,
                 };
                 let theta0 = FixedWingTracker::headings_of(&problem, current);
@@ -433,7 +526,9 @@ impl CentralisedSolver {
                     return Ok(None);
                 };
                 let before = tracker.majorised_cost(current);
-                Ok((cost <= before * (1.0 + 1e-12)).then_some(candidate))
+                let current_ok = tracker.majorised_covers(current);
+                self.infeasible_start |= !current_ok;
+                Ok((!current_ok || cost <= before * (1.0 + 1e-12)).then_some(candidate))
             }
             (model, _) => Err(TrackError::Invalid(ConfigError::new(
                 "state",

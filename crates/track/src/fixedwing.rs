@@ -752,12 +752,14 @@ impl FixedWingTracker {
 }
 
 impl FixedWingTracker {
-    /// One majorisation step of the centralised solver (no coverage
-    /// constraint): the turn rates minimising `sum_t w_t ||x_t - means_t||^2
-    /// + rho ||u||^2` for the model linearised at `theta0` (headings
-    /// `theta_{k+1..k+N-1}`), within the turn-rate bound and the trust
-    /// region `tau`. Returns the candidate and its cost on the exact
-    /// rollout; `None` when the subproblem was not solved.
+    /// One majorisation step of the centralised solver: the turn rates
+    /// minimising `sum_t w_t ||x_t - means_t||^2 + rho ||u||^2` for the
+    /// model linearised at `theta0` (headings `theta_{k+1..k+N-1}`), within
+    /// the turn-rate bound and the trust region `tau`, and, when
+    /// `problem.escort` holds targets, keeping their worst cases (7.8) in
+    /// range at `x_{k+2}` (exactly, as in the local TP). Returns the
+    /// candidate and its cost on the exact rollout; `None` when the
+    /// subproblem was not solved or no heading covers.
     pub(crate) fn majorised_step(
         &mut self,
         problem: &LocalProblem,
@@ -773,6 +775,11 @@ impl FixedWingTracker {
         self.tp.means = means.to_vec();
         let u_max = self.tp.u_max;
         let mut u0 = (-u_max, u_max);
+        if !problem.escort.is_empty() {
+            let (theta_k, dt) = (self.tp.theta_k, self.tp.dt);
+            let Some((lo, hi)) = pick_interval(&self.tp.intervals, theta0[0]) else { return Ok(None) };
+            u0 = (((lo - theta_k) / dt).max(-u_max), ((hi - theta_k) / dt).min(u_max));
+        }
         let lo = (theta0[0] - self.settings.tau - self.tp.theta_k) / self.tp.dt;
         let hi = (theta0[0] + self.settings.tau - self.tp.theta_k) / self.tp.dt;
         if lo.max(u0.0) <= hi.min(u0.1) {
@@ -789,6 +796,13 @@ impl FixedWingTracker {
         let u: Vec<f64> = sol.x[..self.tp.n].iter().map(|v| v.clamp(-u_max, u_max)).collect();
         let cost = self.majorised_cost(&u);
         Ok(Some((u, cost)))
+    }
+
+    /// Whether turn rates `u` keep the coverage of the last
+    /// [`Self::majorised_step`] (always, when it had none).
+    pub(crate) fn majorised_covers(&self, u: &[f64]) -> bool {
+        let th = self.tp.theta_k + self.tp.dt * u.first().copied().unwrap_or(0.0);
+        self.tp.worst.is_empty() || self.tp.intervals.iter().any(|&(lo, hi)| th >= lo - 1e-12 && th <= hi + 1e-12)
     }
 
     /// The cost the last [`Self::majorised_step`] minimised, of turn rates

@@ -14,6 +14,7 @@ fn quad(p: Vec3, v: Vec3) -> JointAgent {
     JointAgent {
         model: AgentModel::Quadrotor(QuadrotorParams::default()),
         state: AgentState::Quadrotor(QuadrotorState { position: p, velocity: v }),
+        range: 40.0,
     }
 }
 
@@ -22,6 +23,7 @@ fn wing(p: Vec2, heading: f64) -> JointAgent {
     JointAgent {
         model: AgentModel::FixedWing(f),
         state: AgentState::FixedWing { state: FixedWingState { position: p, heading }, altitude: f.altitude },
+        range: 40.0,
     }
 }
 
@@ -83,5 +85,39 @@ fn two_squares_end_with_one_quadrotor_over_each_centre() {
         let ground = ((end.x - c.x).powi(2) + (end.y - c.y).powi(2)).sqrt();
         assert!(ground < 0.05, "an agent ended {ground} m from its square's centre: {end:?}");
         assert!((end.z - 10.0).abs() < 0.05, "altitude {}", end.z);
+    }
+}
+
+#[test]
+fn the_coverage_option_keeps_far_targets_in_range() {
+    // one agent, a crowd to the west and one target far east: without the
+    // constraint the agent heads west and loses the far one
+    let params = TrackingParams::default();
+    let mut targets: Vec<Vec2> = (0..20).map(|i| Vec2::new(20.0 + 0.1 * i as f64, 50.0)).collect();
+    targets.push(Vec2::new(84.0, 50.0));
+    for model in ["quadrotor", "fixed_wing"] {
+        let agent = if model == "quadrotor" {
+            quad(Vec3::new(50.0, 50.0, 10.0), Vec3::new(-2.0, 0.0, 0.0))
+        } else {
+            wing(Vec2::new(50.0, 50.0), std::f64::consts::PI)
+        };
+        let w_max = 1.0;
+        let mut far = Vec::new();
+        for coverage in [false, true] {
+            let settings = CentralisedSettings { coverage, ..CentralisedSettings::default() };
+            let mut solver = CentralisedSolver::new(settings, ChaCha8Rng::seed_from_u64(1));
+            let plan = solver.solve_covering(&[agent], &params, &targets, w_max).unwrap();
+            let x2 = plan.plans[0].positions[1];
+            let x0 = agent.state.position();
+            let t = targets[20];
+            let d0 = ((t.x - x0.x).powi(2) + (t.y - x0.y).powi(2)).sqrt();
+            let worst = t + (t - Vec2::new(x0.x, x0.y)) * (w_max * params.dt / d0);
+            far.push(((x2.x - worst.x).powi(2) + (x2.y - worst.y).powi(2) + x2.z * x2.z).sqrt());
+            for w in plan.history.windows(2) {
+                assert!(w[1] <= w[0] * (1.0 + 1e-12));
+            }
+        }
+        assert!(far[0] > 40.0, "{model}: the case does not bind ({far:?})");
+        assert!(far[1] <= 40.0 * (1.0 + 1e-6), "{model}: with coverage the far target is out of range ({far:?})");
     }
 }
