@@ -21,7 +21,7 @@ fn parallel_and_sequential_runs_give_identical_traces() {
     // agents that the pool really splits the work
     let base = Scenario::from_toml(
         "steps = 12\nseed = 5\n[area]\ne_max = 173.0\nn_max = 173.0\n[agents]\ncount = 30\nplacement = \"grid\"\n\
-         [targets]\ncount = 300\nw_max = 2.0\n[sensing]\nnoise = 0.3",
+         [targets]\ncount = 300\nw_max = 2.0\n[sensing]\nnoise = 0.3\n[actuation]\nnoise = 0.05",
     )
     .expect("valid scenario");
     for algorithm in [AssignmentKind::Sync, AssignmentKind::Gossip] {

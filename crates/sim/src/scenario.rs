@@ -82,6 +82,26 @@ pub enum Placement {
     Grid,
 }
 
+/// Actuator noise (Section 9, "Noise simulations"): the applied input is
+/// `u + sigma`, each component of `sigma` a zero-mean Gaussian of standard
+/// deviation `noise`, clipped to `noise_bound * noise`, drawn per step and
+/// agent from the scenario's actuation stream. The actuator's own limit
+/// (`f_max`, `u_max`) still clips the sum.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ActuationParams {
+    /// Standard deviation `mu` (input units: m/s^2 or rad/s).
+    pub noise: f64,
+    /// Clip of each component, in standard deviations.
+    pub noise_bound: f64,
+}
+
+impl Default for ActuationParams {
+    fn default() -> Self {
+        Self { noise: 0.0, noise_bound: 3.0 }
+    }
+}
+
 /// The vehicle an agent flies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -214,6 +234,8 @@ pub struct Scenario {
     pub centralised: swarmtrack_track::CentralisedSettings,
     /// Sensing range and noise.
     pub sensing: SensingParams,
+    /// Actuator noise.
+    pub actuation: ActuationParams,
     /// Agents.
     pub agents: AgentsSpec,
     /// Targets.
@@ -307,6 +329,7 @@ impl Default for Scenario {
             fixed_wing: swarmtrack_core::FixedWingParams::default(),
             centralised: swarmtrack_track::CentralisedSettings::default(),
             sensing: SensingParams::default(),
+            actuation: ActuationParams::default(),
             agents: AgentsSpec::default(),
             targets: TargetsSpec::default(),
             solver: TrackerSettings::default(),
@@ -374,6 +397,8 @@ impl Scenario {
         self.quadrotor.validate().map_err(|e| e.within("quadrotor"))?;
         self.fixed_wing.validate().map_err(|e| e.within("fixed_wing"))?;
         self.centralised.validate()?;
+        swarmtrack_core::error::non_negative("actuation.noise", self.actuation.noise)?;
+        swarmtrack_core::error::non_negative("actuation.noise_bound", self.actuation.noise_bound)?;
         self.sensing.validate().map_err(|e| e.within("sensing"))?;
         self.solver.validate().map_err(|e| e.within("solver"))?;
         self.targets.params().validate().map_err(|e| e.within("targets"))?;
@@ -561,6 +586,9 @@ mod tests {
             ("[agents]\ncount = 1\nheadings = [inf]", "agents.headings[0]"),
             ("[agents]\nmodel = \"fixed_wing\"\n[sensing]\nrange = 9.0", "sensing.range"),
             ("[solver.scp]\ni_max = 0", "solver.scp.i_max"),
+            ("[actuation]\nnoise = -0.1", "actuation.noise"),
+            ("[actuation]\nnoise_bound = nan", "actuation.noise_bound"),
+            ("[centralised]\nstarts = 0", "centralised.starts"),
             ("[solver.scp]\nalpha = 1.5", "solver.scp.alpha"),
             ("[solver.scp]\nmethod = \"newton\"", "solver.scp.method"),
             ("[solver]\nbackend = \"cplex\"", "solver.backend"),

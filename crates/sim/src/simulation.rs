@@ -77,6 +77,7 @@ pub struct Simulation {
     assignment: Box<dyn AssignmentAlgorithm>,
     rng_motion: ChaCha8Rng,
     rng_sensing: ChaCha8Rng,
+    rng_actuation: ChaCha8Rng,
     rng_assign: ChaCha8Rng,
     observed: Vec<Vec<Vec2>>,
     weights: Vec<f64>,
@@ -235,6 +236,7 @@ impl Simulation {
             assignment,
             rng_motion: stream_rng(s.seed, RngStream::TargetMotion),
             rng_sensing: stream_rng(s.seed, RngStream::Sensing),
+            rng_actuation: stream_rng(s.seed, RngStream::Actuation),
             rng_assign: stream_rng(s.seed, RngStream::Assignment),
             target_grid: PointGrid::default(),
             candidates: Vec::new(),
@@ -403,9 +405,19 @@ impl Simulation {
             regions: if full { self.partition.regions.iter().map(|r| r.to_rings()).collect() } else { Vec::new() },
         };
 
-        // 5. apply the first inputs; targets move
+        // 5. apply the first inputs (with actuator noise); targets move
+        let (mu, bound) = (s.actuation.noise, s.actuation.noise_bound * s.actuation.noise);
+        let mut applied = Vec::new();
         for a in self.agents.iter_mut() {
-            if let Some(next) = a.state.step(&a.model, a.plan.first_input(), dt) {
+            applied.clear();
+            applied.extend_from_slice(a.plan.first_input());
+            if mu > 0.0 {
+                for u in applied.iter_mut() {
+                    let z: f64 = self.rng_actuation.sample(rand_distr::StandardNormal);
+                    *u += (mu * z).clamp(-bound, bound);
+                }
+            }
+            if let Some(next) = a.state.step(&a.model, &applied, dt) {
                 a.state = next;
             }
         }

@@ -4,6 +4,7 @@
 mod assignment_convergence;
 mod centralised_scaling;
 mod chapter_9;
+mod noise;
 pub mod scaling;
 pub mod scp_grid;
 mod solver_comparison;
@@ -74,6 +75,10 @@ pub enum ExperimentKind {
     Chapter9,
     /// Figure 4.8: the centralised solver's time per step against n.
     CentralisedScaling,
+    /// Figure 9.22: sensing noise `xi` on Table 9.3's setting.
+    SensingNoise,
+    /// Figure 9.23: actuator noise `mu` on Table 9.3's setting.
+    ActuatorNoise,
 }
 
 impl ExperimentKind {
@@ -85,6 +90,8 @@ impl ExperimentKind {
         ExperimentKind::ScpGrid,
         ExperimentKind::Chapter9,
         ExperimentKind::CentralisedScaling,
+        ExperimentKind::SensingNoise,
+        ExperimentKind::ActuatorNoise,
         ExperimentKind::Scaling,
     ];
 
@@ -98,6 +105,8 @@ impl ExperimentKind {
             ExperimentKind::ScpGrid => "scp-grid",
             ExperimentKind::Chapter9 => "chapter-9",
             ExperimentKind::CentralisedScaling => "centralised-scaling",
+            ExperimentKind::SensingNoise => "sensing-noise",
+            ExperimentKind::ActuatorNoise => "actuator-noise",
         }
     }
 
@@ -126,6 +135,8 @@ impl ExperimentKind {
             ExperimentKind::ScpGrid => scp_grid::run_study(dir, options),
             ExperimentKind::Chapter9 => chapter_9::run_study(dir, options),
             ExperimentKind::CentralisedScaling => centralised_scaling::run_study(dir, options),
+            ExperimentKind::SensingNoise => noise::run_study(dir, options, noise::Noise::Sensing),
+            ExperimentKind::ActuatorNoise => noise::run_study(dir, options, noise::Noise::Actuator),
         }
     }
 }

@@ -1,0 +1,157 @@
+//! Section 9's noise simulations (Table 9.3: gossip, quadrotors, slow
+//! targets, 10 agents, 100 targets, R = 40, 60 steps): the sensing noise
+//! `xi` of (2.15) (Figure 9.22) and the actuator noise `mu` added to the
+//! applied input (Figure 9.23), each level over the same seeds.
+
+use super::{Artifact, ExperimentOptions, ExperimentReport, write};
+use crate::observer::{Progress, RecordCollector, run};
+use crate::plot::{Scale, Series, line_chart};
+use crate::record::mean;
+use crate::runner::RunError;
+use crate::scenario::Scenario;
+use std::path::Path;
+
+const TABLE_9_3: &str = include_str!("../../../../scenarios/table-9-1-slow-quadrotor-gossip.toml");
+
+/// Which noise a study varies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Noise {
+    /// `xi` in (2.15).
+    Sensing,
+    /// `mu` on the applied input.
+    Actuator,
+}
+
+struct Level {
+    value: f64,
+    stationary: Vec<f64>,
+    softened: usize,
+    failed: usize,
+    violations: usize,
+    curve: Vec<(f64, f64)>,
+}
+
+pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -> Result<ExperimentReport, RunError> {
+    let seeds = options.seeds.unwrap_or(5).max(1);
+    let (name, symbol, values, figure): (&str, &str, &[f64], &str) = match noise {
+        Noise::Sensing => ("sensing-noise", "xi", &[0.0, 0.1, 0.5, 1.0, 2.0, 5.0], "Figure 9.22"),
+        Noise::Actuator => ("actuator-noise", "mu", &[0.0, 0.02, 0.1, 0.3], "Figure 9.23"),
+    };
+    let progress = Progress::for_study(options, name, (values.len() * seeds) as u64);
+    let mut levels = Vec::new();
+    for &value in values {
+        let mut level =
+            Level { value, stationary: Vec::new(), softened: 0, failed: 0, violations: 0, curve: Vec::new() };
+        let mut sums: Vec<f64> = Vec::new();
+        for seed in 1..=seeds as u64 {
+            let mut s = Scenario::from_toml(TABLE_9_3)?;
+            s.seed = seed;
+            if let Some(k) = options.steps {
+                s.steps = k;
+            }
+            match noise {
+                Noise::Sensing => s.sensing.noise = value,
+                Noise::Actuator => s.actuation.noise = value,
+            }
+            s.validate()?;
+            let mut sim = crate::simulation::Simulation::new(&s)?;
+            let mut records = RecordCollector::default();
+            let summary = run(&mut sim, &mut [&mut records]);
+            level.stationary.push(summary.stationary_cost);
+            level.softened += summary.softened_total;
+            level.failed += summary.failed_total;
+            level.violations += summary.coverage_violations_total;
+            sums.resize(records.records.len(), 0.0);
+            for (acc, r) in sums.iter_mut().zip(&records.records) {
+                *acc += r.cost / seeds as f64;
+            }
+            progress.bar().inc(1);
+        }
+        level.curve = sums.iter().enumerate().map(|(k, c)| (k as f64, *c)).collect();
+        levels.push(level);
+    }
+    progress.finish();
+    let base = mean(&levels[0].stationary);
+    let mut md = format!(
+        "# {name}: Table 9.3, {seeds} seeds per level\n\n\
+         Gossip (Algorithm 5), 10 quadrotors, 100 slow targets (W_max = 1), R = 40, N = 3, 60 steps \
+         (`scenarios/table-9-1-slow-quadrotor-gossip.toml`), the same seeds at every level. {}\n\n\
+         | {symbol} | mean stationary cost | against {symbol} = 0 | softened TPs | failed TPs | coverage violations |\n\
+         | ---: | ---: | ---: | ---: | ---: | ---: |\n",
+        match noise {
+            Noise::Sensing =>
+                "Sensing (2.15): z = t + zeta ||x - t||, each component of zeta a Gaussian of std xi clipped at 3 xi.",
+            Noise::Actuator =>
+                "Actuation: u + sigma, each component of sigma a Gaussian of std mu clipped at 3 mu, then the actuator's own limit.",
+        }
+    );
+    for l in &levels {
+        let m = mean(&l.stationary);
+        md.push_str(&format!(
+            "| {} | {m:.4e} | {:+.1} % | {} | {} | {} |\n",
+            l.value,
+            100.0 * (m / base - 1.0),
+            l.softened,
+            l.failed,
+            l.violations
+        ));
+    }
+    let mut checks = Vec::new();
+    if noise == Noise::Sensing {
+        if let Some(one) = levels.iter().find(|l| l.value == 1.0) {
+            let rel = mean(&one.stationary) / base - 1.0;
+            checks.push(format!(
+                "xi = 1 against xi = 0: {:+.1} % ({} the 15 % the thesis's 'not compromised up to xi = 1' allows)",
+                100.0 * rel,
+                if rel.abs() <= 0.15 { "within" } else { "outside" }
+            ));
+        }
+        let above: Vec<&Level> = levels.iter().filter(|l| l.value >= 1.0).collect();
+        let increasing = above.windows(2).all(|w| mean(&w[1].stationary) > mean(&w[0].stationary));
+        checks.push(format!("from xi = 1 up, larger xi costs more: {}", if increasing { "yes" } else { "no" }));
+    }
+    if !checks.is_empty() {
+        md.push_str("\n## Against the thesis\n\n");
+        for c in &checks {
+            md.push_str(&format!("- {c}\n"));
+        }
+    }
+    let table = dir.join(format!("{}.md", name.replace('-', "_")));
+    write(&table, &md)?;
+    let labels: Vec<String> = levels.iter().map(|l| format!("{symbol} = {}", l.value)).collect();
+    let series: Vec<Series<'_>> =
+        levels.iter().zip(&labels).map(|(l, s)| Series { label: s, points: &l.curve }).collect();
+    let path = dir.join(format!("{}.svg", name.replace('-', "_")));
+    line_chart(
+        &path,
+        &format!("{name}: mean cost J-bar against k over {seeds} seeds"),
+        "time step k",
+        "cost J-bar (m^2)",
+        &series,
+        Scale::Linear,
+    )?;
+    let summary = if checks.is_empty() {
+        format!(
+            "stationary cost {}",
+            levels
+                .iter()
+                .map(|l| format!("{symbol} = {}: {:+.1} %", l.value, 100.0 * (mean(&l.stationary) / base - 1.0)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    } else {
+        checks.join("; ")
+    };
+    Ok(ExperimentReport {
+        name: name.into(),
+        artifacts: vec![
+            Artifact {
+                path: table,
+                caption: format!("stationary cost and feasibility against {symbol}"),
+                reproduces: Some(figure.into()),
+            },
+            Artifact { path, caption: format!("mean cost against k per {symbol}"), reproduces: Some(figure.into()) },
+        ],
+        summary,
+    })
+}
