@@ -32,6 +32,9 @@ impl Default for TrackingParams {
 impl TrackingParams {
     /// Largest horizon accepted; longer horizons are a typo, not a study.
     pub const MAX_HORIZON: usize = 200;
+    /// Largest time step accepted (s): the condensed programs hold powers
+    /// of `dt` up to the fourth, which overflow for astronomical steps.
+    pub const MAX_DT: f64 = 1e4;
 
     /// # Errors
     /// A [`ConfigError`] naming the bad field.
@@ -49,6 +52,9 @@ impl TrackingParams {
             ));
         }
         positive("dt", self.dt)?;
+        if self.dt > Self::MAX_DT {
+            return Err(ConfigError::new("dt", format!("must be at most {} s, got {}", Self::MAX_DT, self.dt)));
+        }
         non_negative("rho", self.rho)?;
         non_negative("phi", self.phi)?;
         Ok(())

@@ -1,0 +1,231 @@
+//! 10,000 scenarios and 10,000 solve requests, each a valid one with one
+//! field set to a random, often extreme or non-finite value (seeded, so
+//! every run tries the same cases): no panic anywhere, and every refusal
+//! names the field that was changed.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use swarmtrack::sim::{Scenario, Simulation};
+use swarmtrack::track::request::parse_request;
+
+const VALUES: [&str; 16] = [
+    "nan", "inf", "-inf", "-1.0", "0", "0.0", "1e300", "-1e300", "1e-300", "2.5", "3", "-7", "\"text\"", "true",
+    "1e20", "0.5",
+];
+
+/// `(section, key)`: `section` empty for top-level keys.
+const SCENARIO_FIELDS: [(&str, &str); 38] = [
+    ("", "steps"),
+    ("", "seed"),
+    ("", "algorithm"),
+    ("", "threads"),
+    ("area", "e_min"),
+    ("area", "e_max"),
+    ("area", "n_min"),
+    ("area", "n_max"),
+    ("tracking", "horizon"),
+    ("tracking", "dt"),
+    ("tracking", "rho"),
+    ("tracking", "phi"),
+    ("quadrotor", "h_min"),
+    ("quadrotor", "v_max"),
+    ("quadrotor", "f_max"),
+    ("fixed_wing", "speed"),
+    ("fixed_wing", "u_max"),
+    ("fixed_wing", "altitude"),
+    ("sensing", "range"),
+    ("sensing", "noise"),
+    ("sensing", "noise_bound"),
+    ("actuation", "noise"),
+    ("actuation", "noise_bound"),
+    ("agents", "count"),
+    ("agents", "jitter"),
+    ("agents", "placement_attempts"),
+    ("targets", "count"),
+    ("targets", "w_max"),
+    ("targets", "velocity_std"),
+    ("solver", "soft_penalty"),
+    ("solver", "qp_facets"),
+    ("solver.scp", "tau"),
+    ("solver.scp", "alpha"),
+    ("solver.scp", "i_max"),
+    ("centralised", "starts"),
+    ("centralised", "tau"),
+    ("network", "p_loss"),
+    ("network", "rounds_per_step"),
+];
+
+fn scenario_text(section: &str, key: &str, value: &str, model: &str) -> String {
+    let mut sections: Vec<(&str, Vec<(String, String)>)> = vec![
+        ("", vec![("steps".into(), "2".into()), ("algorithm".into(), "\"gossip\"".into())]),
+        (
+            "agents",
+            vec![
+                ("count".into(), "4".into()),
+                ("model".into(), format!("\"{model}\"")),
+                ("placement_attempts".into(), "200".into()),
+            ],
+        ),
+        ("targets", vec![("count".into(), "12".into())]),
+        ("sensing", vec![("range".into(), "60.0".into())]),
+    ];
+    match sections.iter_mut().find(|(s, _)| *s == section) {
+        Some((_, keys)) => match keys.iter_mut().find(|(k, _)| k == key) {
+            Some(kv) => kv.1 = value.into(),
+            None => keys.push((key.into(), value.into())),
+        },
+        None => sections.push((section, vec![(key.into(), value.into())])),
+    }
+    let mut text = String::new();
+    for (s, keys) in &sections {
+        if !s.is_empty() {
+            text.push_str(&format!("[{s}]\n"));
+        }
+        for (k, v) in keys {
+            text.push_str(&format!("{k} = {v}\n"));
+        }
+    }
+    text
+}
+
+#[test]
+fn ten_thousand_scenarios_never_panic_and_refusals_name_the_field() {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let (mut accepted, mut refused) = (0, 0);
+    for case in 0..10_000 {
+        let (section, key) = SCENARIO_FIELDS[rng.random_range(0..SCENARIO_FIELDS.len())];
+        let value = VALUES[rng.random_range(0..VALUES.len())];
+        let model = if case % 3 == 0 { "fixed_wing" } else { "quadrotor" };
+        let text = scenario_text(section, key, value, model);
+        let path = if section.is_empty() { key.to_string() } else { format!("{section}.{key}") };
+        match Scenario::from_toml(&text) {
+            Ok(s) => {
+                accepted += 1;
+                // accepted: the world sets up (or no start covers the
+                // targets, the one set-up refusal) and steps
+                if case % 10 == 0 {
+                    match Simulation::new(&s) {
+                        Ok(mut sim) => {
+                            sim.step();
+                        }
+                        Err(e) => assert_eq!(e.field, "agents", "case {case}, {path} = {value}: {e}"),
+                    }
+                }
+            }
+            Err(e) => {
+                refused += 1;
+                // a value that breaks a rule across fields (a range that
+                // does not reach the ground from the fixed-wing altitude)
+                // may be reported at the other field of the rule
+                let groups: [&[&str]; 3] = [
+                    &["area.e_min", "area.e_max"],
+                    &["area.n_min", "area.n_max"],
+                    &["sensing.range", "fixed_wing.altitude"],
+                ];
+                let across =
+                    groups.iter().any(|g| g.contains(&path.as_str()) && g.iter().any(|f| e.field.starts_with(f)));
+                assert!(
+                    e.field.starts_with(&path) || across,
+                    "case {case}: {path} = {value} was refused naming `{}`: {}",
+                    e.field,
+                    e.message
+                );
+            }
+        }
+    }
+    println!("{accepted} accepted, {refused} refused");
+    assert!(accepted > 1000 && refused > 1000);
+}
+
+const REQUEST_FIELDS: [&str; 14] = [
+    "horizon",
+    "dt",
+    "rho",
+    "phi",
+    "w_max",
+    "range",
+    "quadrotor.h_min",
+    "quadrotor.v_max",
+    "quadrotor.f_max",
+    "state.position",
+    "state.velocity",
+    "targets",
+    "formulation",
+    "prune",
+];
+
+#[test]
+fn ten_thousand_solve_requests_never_panic_and_refusals_name_the_field() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (mut accepted, mut refused) = (0, 0);
+    for case in 0..10_000 {
+        let field = REQUEST_FIELDS[rng.random_range(0..REQUEST_FIELDS.len())];
+        let value = VALUES[rng.random_range(0..VALUES.len())];
+        // JSON has no nan or inf: written as numbers they are syntax
+        // errors of the field; as strings, type errors of the field
+        let value = match value {
+            "nan" | "inf" | "-inf" if case % 2 == 0 => format!("\"{value}\""),
+            v => v.to_string(),
+        };
+        let mut obj = serde_json::json!({
+            "w_max": 1.0, "range": 50.0,
+            "state": {"position": [50.0, 50.0, 15.0], "velocity": [0.5, -0.3, 0.0]},
+            "targets": [[40.0, 52.0], [61.0, 47.0], [55.0, 58.0]]
+        });
+        let mut text = obj.to_string();
+        let parsed: Result<serde_json::Value, _> = serde_json::from_str(&value);
+        match parsed {
+            Ok(v) => {
+                let mut slot = &mut obj;
+                let parts: Vec<&str> = field.split('.').collect();
+                for p in &parts[..parts.len() - 1] {
+                    slot = &mut slot[*p];
+                }
+                let last = parts[parts.len() - 1];
+                // arrays get the value as one of their entries
+                let v = match (field, &v) {
+                    ("state.position" | "state.velocity", serde_json::Value::Number(_)) => {
+                        serde_json::json!([50.0, v, 15.0])
+                    }
+                    ("targets", serde_json::Value::Number(_)) => serde_json::json!([[40.0, 52.0], [v, 47.0]]),
+                    _ => v,
+                };
+                slot[last] = v;
+                text = obj.to_string();
+            }
+            Err(_) => {
+                // not JSON (nan, inf): splice the bare token in place of the field's value
+                let key = field.split('.').next_back().unwrap_or(field);
+                text = text.replacen(&format!("\"{key}\":"), &format!("\"{key}\":{value},\"_{key}\":"), 1);
+            }
+        }
+        match parse_request(&text) {
+            Ok(req) => {
+                accepted += 1;
+                let (_, resp) = req.solve().unwrap_or_else(|e| {
+                    panic!("case {case}: {field} = {value}: a parsed request failed to solve: {e}")
+                });
+                assert!(["solved", "softened", "failed"].contains(&resp.status.as_str()));
+            }
+            Err(e) => {
+                refused += 1;
+                let top = field.split('.').next().unwrap_or(field);
+                // a bare nan/inf token is a JSON syntax error where it
+                // stands: the parser names the position, not the field
+                let syntax = e.field == "request" || e.message.contains("line 1");
+                assert!(
+                    e.field.starts_with(top) || (syntax && parsed_is_token(&value)),
+                    "case {case}: {field} = {value} was refused naming `{}`: {}",
+                    e.field,
+                    e.message
+                );
+            }
+        }
+    }
+    println!("{accepted} accepted, {refused} refused");
+    assert!(accepted > 1000 && refused > 1000);
+}
+
+fn parsed_is_token(v: &str) -> bool {
+    matches!(v, "nan" | "inf" | "-inf")
+}
