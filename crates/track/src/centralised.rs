@@ -35,7 +35,7 @@
 //! The joint problem is solved as `n` independent programs per iteration
 //! because, once the assignment is fixed, no term couples two agents.
 
-use crate::fixedwing::{FixedWingTracker, ScpSettings};
+use crate::fixedwing::{FixedWingTracker, ScpSettings, append_rows, write_rows};
 use crate::plan::{Plan, PlanStatus};
 use crate::problem::{LocalProblem, TrackError};
 use rand::Rng;
@@ -428,23 +428,7 @@ impl CentralisedSolver {
                     rows.push((e, free(t).z - p.h_min));
                 }
                 let m = rows.len();
-                pr.a.nrows = m;
-                pr.a.ncols = nv;
-                pr.a.colptr.clear();
-                pr.a.rowval.clear();
-                pr.a.nzval.clear();
-                pr.a.colptr.push(0);
-                for c in 0..nv {
-                    for (r, (e, _)) in rows.iter().enumerate() {
-                        if let Some(&(_, v)) = e.iter().find(|(j, _)| *j == c) {
-                            pr.a.rowval.push(r);
-                            pr.a.nzval.push(v);
-                        }
-                    }
-                    pr.a.colptr.push(pr.a.rowval.len());
-                }
-                pr.b.clear();
-                pr.b.extend(rows.iter().map(|(_, b)| *b));
+                write_rows(&rows, nv, &mut pr.a, &mut pr.b);
                 pr.cones.clear();
                 pr.cones.push(Cone::Nonneg(m));
                 // coverage: ||p_2 - t*|| <= R, p_2 = free(2) + dt^2 u_0
@@ -457,41 +441,16 @@ impl CentralisedSolver {
                         ((x.x - t.x).powi(2) + (x.y - t.y).powi(2) + x.z * x.z).sqrt() <= agent.range * (1.0 + 1e-9)
                     })
                 };
-                if !worst.is_empty() {
-                    let mut extra_rows: Vec<(usize, usize, f64)> = Vec::new(); // (row, col, value)
-                    let base = pr.b.len();
-                    for (j, t) in worst.iter().enumerate() {
-                        let r0 = base + 4 * j;
-                        pr.b.push(agent.range);
-                        pr.b.push(p2.x - t.x);
-                        pr.b.push(p2.y - t.y);
-                        pr.b.push(p2.z);
-                        for a in 0..3 {
-                            extra_rows.push((r0 + 1 + a, a, -dt * dt));
-                        }
-                        pr.cones.push(Cone::Soc(4));
+                // one cone per worst case: (R, p_2 - t*), p_2 - t* = free(2) - t* + dt^2 u_0
+                let mut cone_rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
+                for t in &worst {
+                    cone_rows.push((Vec::new(), agent.range));
+                    for (a, offset) in [p2.x - t.x, p2.y - t.y, p2.z].into_iter().enumerate() {
+                        cone_rows.push((vec![(a, -dt * dt)], offset));
                     }
-                    // append the cone rows to the columns of u_0
-                    let old = pr.a.clone();
-                    pr.a.nrows = pr.b.len();
-                    pr.a.colptr.clear();
-                    pr.a.rowval.clear();
-                    pr.a.nzval.clear();
-                    pr.a.colptr.push(0);
-                    for c in 0..nv {
-                        for k in old.colptr[c]..old.colptr[c + 1] {
-                            pr.a.rowval.push(old.rowval[k]);
-                            pr.a.nzval.push(old.nzval[k]);
-                        }
-                        for &(r, col, v) in &extra_rows {
-                            if col == c {
-                                pr.a.rowval.push(r);
-                                pr.a.nzval.push(v);
-                            }
-                        }
-                        pr.a.colptr.push(pr.a.rowval.len());
-                    }
+                    pr.cones.push(Cone::Soc(4));
                 }
+                append_rows(&mut pr.a, &mut pr.b, &cone_rows, nv);
                 let sol =
                     if worst.is_empty() { self.qp.solve(&self.program)? } else { self.socp.solve(&self.program)? };
                 if !sol.status.is_solved() || sol.x.iter().any(|v| !v.is_finite()) {

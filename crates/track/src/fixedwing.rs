@@ -59,7 +59,7 @@ use swarmtrack_core::cost::local_objective;
 use swarmtrack_core::coverage::{extend_worst_case_targets, worst_case_targets};
 use swarmtrack_core::error::{ConfigError, positive};
 use swarmtrack_core::{AgentModel, AgentState, FixedWingModel, FixedWingParams, FixedWingState, Vec2, Vec3};
-use swarmtrack_solvers::{Cone, ConicBackend, ConicProblem, SolveStatus};
+use swarmtrack_solvers::{Cone, ConicBackend, ConicProblem, CscMatrix, SolveStatus, TripletMatrix};
 
 /// How the fixed-wing TP is solved.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
@@ -323,6 +323,41 @@ pub fn coverage_intervals(x1: Vec2, r: f64, worst: &[Vec2], reach: f64, window: 
     set
 }
 
+/// Sparse rows `(entries (column, value), right-hand side)`.
+pub(crate) type Rows = [(Vec<(usize, f64)>, f64)];
+
+/// Writes `rows` as the constraint matrix `a` (`ncols` columns) and `b`.
+pub(crate) fn write_rows(rows: &Rows, ncols: usize, a: &mut CscMatrix, b: &mut Vec<f64>) {
+    let mut t = TripletMatrix::new(rows.len(), ncols);
+    for (r, (entries, _)) in rows.iter().enumerate() {
+        for &(c, v) in entries {
+            t.push(r, c, v);
+        }
+    }
+    t.compress_into(a);
+    b.clear();
+    b.extend(rows.iter().map(|(_, v)| *v));
+}
+
+/// Appends `rows` below the rows of `a` and `b`, widening `a` to `ncols`
+/// columns (the new columns are zero in the old rows).
+pub(crate) fn append_rows(a: &mut CscMatrix, b: &mut Vec<f64>, rows: &Rows, ncols: usize) {
+    let old = a.nrows;
+    let mut t = TripletMatrix::new(old + rows.len(), ncols);
+    for c in 0..a.ncols {
+        for k in a.colptr[c]..a.colptr[c + 1] {
+            t.push(a.rowval[k], c, a.nzval[k]);
+        }
+    }
+    for (r, (entries, _)) in rows.iter().enumerate() {
+        for &(c, v) in entries {
+            t.push(old + r, c, v);
+        }
+    }
+    t.compress_into(a);
+    b.extend(rows.iter().map(|(_, v)| *v));
+}
+
 /// Rewrites the QP `1/2 u'Pu + q'u` in `pr` as its epigraph (minimise `s`
 /// over `(u, s)`) for the SOCP and SDP writings, keeping the linear rows:
 /// with `P = L L'` and `y = (L'u + L^-1 q) / sqrt 2`, the cost is
@@ -349,7 +384,6 @@ fn epigraph(pr: &mut ConicProblem, kind: Subproblem) -> bool {
     };
     // the new variable s is column n; old rows keep a zero there
     let lt = l.transpose();
-    let rows_old = pr.b.len();
     let mut extra: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
     match kind {
         Subproblem::Socp => {
@@ -376,30 +410,7 @@ fn epigraph(pr: &mut ConicProblem, kind: Subproblem) -> bool {
         }
         Subproblem::Qp => {}
     }
-    // rebuild A column by column with the extra rows below the old ones
-    let old = pr.a.clone();
-    pr.a.nrows = rows_old + extra.len();
-    pr.a.ncols = n + 1;
-    pr.a.colptr.clear();
-    pr.a.rowval.clear();
-    pr.a.nzval.clear();
-    pr.a.colptr.push(0);
-    for c in 0..=n {
-        if c < n {
-            for k in old.colptr[c]..old.colptr[c + 1] {
-                pr.a.rowval.push(old.rowval[k]);
-                pr.a.nzval.push(old.nzval[k]);
-            }
-        }
-        for (r, (entries, _)) in extra.iter().enumerate() {
-            if let Some(&(_, v)) = entries.iter().find(|(j, _)| *j == c) {
-                pr.a.rowval.push(rows_old + r);
-                pr.a.nzval.push(v);
-            }
-        }
-        pr.a.colptr.push(pr.a.rowval.len());
-    }
-    pr.b.extend(extra.iter().map(|(_, b)| *b));
+    append_rows(&mut pr.a, &mut pr.b, &extra, n + 1);
     pr.cones.push(match kind {
         Subproblem::Socp => Cone::Soc(n + 2),
         _ => Cone::PsdTriangle(n + 1),
@@ -533,23 +544,7 @@ impl FixedWingTracker {
             }
         }
         let m = rows.len();
-        pr.a.nrows = m;
-        pr.a.ncols = n;
-        pr.a.colptr.clear();
-        pr.a.rowval.clear();
-        pr.a.nzval.clear();
-        pr.a.colptr.push(0);
-        for c in 0..n {
-            for (r, (entries, _)) in rows.iter().enumerate() {
-                if let Some(&(_, v)) = entries.iter().find(|(s, _)| *s == c) {
-                    pr.a.rowval.push(r);
-                    pr.a.nzval.push(v);
-                }
-            }
-            pr.a.colptr.push(pr.a.rowval.len());
-        }
-        pr.b.clear();
-        pr.b.extend(rows.iter().map(|(_, b)| *b));
+        write_rows(&rows, n, &mut pr.a, &mut pr.b);
         pr.cones.clear();
         pr.cones.push(Cone::Nonneg(m));
     }
