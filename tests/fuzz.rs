@@ -14,7 +14,7 @@ const VALUES: [&str; 16] = [
 ];
 
 /// `(section, key)`: `section` empty for top-level keys.
-const SCENARIO_FIELDS: [(&str, &str); 38] = [
+const SCENARIO_FIELDS: [(&str, &str); 42] = [
     ("", "steps"),
     ("", "seed"),
     ("", "algorithm"),
@@ -53,6 +53,10 @@ const SCENARIO_FIELDS: [(&str, &str); 38] = [
     ("centralised", "tau"),
     ("network", "p_loss"),
     ("network", "rounds_per_step"),
+    ("collision", "enabled"),
+    ("collision", "range"),
+    ("collision", "climb_rate"),
+    ("collision", "alert"),
 ];
 
 fn scenario_text(section: &str, key: &str, value: &str, model: &str) -> String {
@@ -228,4 +232,91 @@ fn ten_thousand_solve_requests_never_panic_and_refusals_name_the_field() {
 
 fn parsed_is_token(v: &str) -> bool {
     matches!(v, "nan" | "inf" | "-inf")
+}
+
+/// Random event lists (departures, arrivals, swaps at random steps, some
+/// naming unknown agents, some emptying the team) on a 3-agent team: each
+/// is refused naming the event's field, or runs with the partition valid at
+/// every step and departed agents holding nothing.
+#[test]
+fn random_event_lists_are_refused_at_load_or_keep_the_partition_valid() {
+    let mut rng = ChaCha8Rng::seed_from_u64(13);
+    let kinds = ["depart", "arrive", "swap_regions", "vanish"];
+    let algorithms = ["sync", "gossip", "lloyd"];
+    let (mut accepted, mut refused) = (0, 0);
+    for case in 0..2_000 {
+        let mut text = format!(
+            "steps = 4\nalgorithm = \"{}\"\n[agents]\ncount = 3\nmodel = \"{}\"\n[targets]\ncount = 15\n\
+             [sensing]\nrange = 120.0\n[collision]\nenabled = {}\n",
+            algorithms[case % 3],
+            if case % 4 == 0 { "fixed_wing" } else { "quadrotor" },
+            case % 2 == 0
+        );
+        // mostly events valid for the team as replayed so far, some junk
+        let mut team = [true; 3];
+        let mut step = 0;
+        for _ in 0..rng.random_range(1..=4) {
+            step += rng.random_range(0..2);
+            let junk = rng.random_bool(0.25);
+            let away: Vec<usize> = (0..3).filter(|&i| !team[i]).collect();
+            let here: Vec<usize> = (0..3).filter(|&i| team[i]).collect();
+            let (kind, agent, with) = if junk {
+                (
+                    kinds[rng.random_range(0..kinds.len())],
+                    rng.random_range(0..4),
+                    rng.random_bool(0.5).then(|| rng.random_range(0..4)),
+                )
+            } else if !away.is_empty() && rng.random_bool(0.5) {
+                let a = away[rng.random_range(0..away.len())];
+                team[a] = true;
+                ("arrive", a, None)
+            } else if here.len() > 1 && rng.random_bool(0.7) {
+                let a = here[rng.random_range(0..here.len())];
+                team[a] = false;
+                ("depart", a, None)
+            } else {
+                ("swap_regions", here[0], here.get(1).copied().or(Some(here[0])))
+            };
+            text.push_str(&format!("[[events]]\nstep = {}\nkind = \"{kind}\"\nagent = {agent}\n", step.min(4)));
+            if let Some(w) = with {
+                text.push_str(&format!("with = {w}\n"));
+            }
+            if kind == "arrive" && rng.random_bool(0.3) {
+                let v = VALUES[rng.random_range(0..VALUES.len())];
+                text.push_str(&format!("position = [{v}, 50.0, 12.0]\n"));
+            }
+        }
+        match Scenario::from_toml(&text) {
+            Err(e) => {
+                refused += 1;
+                assert!(e.field.starts_with("events"), "case {case}: refused naming `{}`: {e}\n{text}", e.field);
+            }
+            Ok(s) => {
+                accepted += 1;
+                let mut sim = match Simulation::new(&s) {
+                    Ok(sim) => sim,
+                    Err(e) => {
+                        assert_eq!(e.field, "agents", "case {case}: {e}");
+                        continue;
+                    }
+                };
+                while !sim.finished() {
+                    let r = sim.step();
+                    assert_eq!(r.targets_unassigned, 0, "case {case}, k = {}:\n{text}", r.k);
+                    let c = sim.partition.cover_check();
+                    assert!(c.gap <= 1e-9, "case {case}, k = {}: gap {}\n{text}", r.k, c.gap);
+                    for (i, on) in sim.active.iter().enumerate() {
+                        assert!(
+                            *on || sim.partition.regions[i].is_empty(),
+                            "case {case}: agent {i} away but holds area"
+                        );
+                        assert!(!*on || !sim.partition.regions[i].is_empty(), "case {case}: agent {i} holds nothing");
+                    }
+                    assert!(sim.team_size() >= 1);
+                }
+            }
+        }
+    }
+    println!("{accepted} accepted, {refused} refused");
+    assert!(accepted > 100 && refused > 100, "{accepted} accepted, {refused} refused");
 }

@@ -229,6 +229,14 @@ impl ExchangeAgent {
         !matches!(self.state, State::Idle)
     }
 
+    /// The peer of the exchange in progress, if any.
+    pub fn peer(&self) -> Option<AgentId> {
+        match &self.state {
+            State::Idle => None,
+            State::Offering { peer, .. } | State::Answering { peer, .. } => Some(*peer),
+        }
+    }
+
     /// Whether the agent holds pieces it may still give up (an overlap).
     pub fn holds_overlap(&self) -> bool {
         matches!(self.state, State::Answering { .. })

@@ -59,6 +59,8 @@ pub struct GossipAssignment {
     network: Box<dyn Network>,
     rounds_per_step: usize,
     agents: Vec<ExchangeAgent>,
+    /// Who is in the team (all, until a departure says otherwise).
+    active: Vec<bool>,
     step: u64,
     inbox: Vec<Envelope>,
 }
@@ -72,6 +74,7 @@ impl GossipAssignment {
             network,
             rounds_per_step: rounds_per_step.max(1),
             agents: Vec::new(),
+            active: Vec::new(),
             step: 0,
             inbox: Vec::new(),
         }
@@ -114,6 +117,7 @@ impl GossipAssignment {
                 })
                 .collect();
         }
+        self.active.resize(self.agents.len(), true);
     }
 }
 
@@ -148,7 +152,8 @@ impl AssignmentAlgorithm for GossipAssignment {
             }
             GossipVariant::PerAgent => {
                 let n = self.agents.len();
-                let p = self.settings.p_gossip.unwrap_or(1.0 / n.max(1) as f64);
+                let members = self.active.iter().filter(|a| **a).count();
+                let p = self.settings.p_gossip.unwrap_or(1.0 / members.max(1) as f64);
                 let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); n];
                 for &(i, j) in &pairs {
                     neighbours[i].push(j);
@@ -159,7 +164,7 @@ impl AssignmentAlgorithm for GossipAssignment {
                     // stream does not depend on the protocol's timing
                     let go = ctx.rng.random::<f64>() < p;
                     let pick = ctx.rng.random::<f64>();
-                    if go && !self.agents[i].busy() && !neighbours[i].is_empty() {
+                    if go && self.active[i] && !self.agents[i].busy() && !neighbours[i].is_empty() {
                         let j =
                             neighbours[i][((pick * neighbours[i].len() as f64) as usize).min(neighbours[i].len() - 1)];
                         self.agents[i].start(j, &ctx.observations[i], step, net);
@@ -172,6 +177,9 @@ impl AssignmentAlgorithm for GossipAssignment {
             for i in 0..self.agents.len() {
                 self.inbox.clear();
                 net.receive(i, &mut self.inbox);
+                if !self.active[i] {
+                    continue; // out of the team: its radio is off
+                }
                 for env in &self.inbox {
                     self.agents[i].handle(env, &ctx.observations[i], step, net);
                 }
@@ -187,6 +195,25 @@ impl AssignmentAlgorithm for GossipAssignment {
             exchanges: (completed - completed_before) as usize,
             messages: (after.sent - before.sent) as usize,
             bytes: (after.bytes_sent - before.bytes_sent) as usize,
+        }
+    }
+
+    /// Agents whose region was replaced, and every agent in an exchange
+    /// with one of them, drop their exchange and start again from the
+    /// partition's region (what they held, overlaps included, so no gap
+    /// opens; an overlap left behind goes at the pair's next exchange).
+    /// Agents out of the team stop answering.
+    fn membership_changed(&mut self, partition: &Partition, changed: &[usize], active: &[bool]) {
+        self.active.clear();
+        self.active.extend((0..partition.len()).map(|i| active.get(i).copied().unwrap_or(true)));
+        if self.agents.len() != partition.len() {
+            return; // not started: the first step reads the partition
+        }
+        for i in 0..self.agents.len() {
+            let touched = changed.contains(&i) || self.agents[i].peer().is_some_and(|p| changed.contains(&p));
+            if touched || !self.active[i] {
+                self.agents[i].reset_region(partition.regions[i].clone());
+            }
         }
     }
 }

@@ -24,6 +24,7 @@
 pub mod exchange;
 pub mod gossip;
 mod lloyd;
+pub mod membership;
 pub mod partition;
 mod recompose;
 pub mod region;
@@ -115,6 +116,16 @@ pub trait AssignmentAlgorithm: Send {
 
     /// Runs one time step.
     fn step(&mut self, partition: &mut Partition, ctx: &mut AssignContext<'_>) -> ExchangeStats;
+
+    /// The partition was edited between steps (an agent departed or
+    /// arrived, regions were swapped, [`membership`]): `changed` lists the
+    /// agents whose regions were replaced, `active[i]` whether agent `i` is
+    /// in the team. An algorithm that keeps state of its own (gossip's
+    /// exchanges in flight) brings it in line; the default does nothing,
+    /// for algorithms whose only state is the partition.
+    fn membership_changed(&mut self, partition: &Partition, changed: &[usize], active: &[bool]) {
+        let _ = (partition, changed, active);
+    }
 }
 
 /// The assignment algorithms, as named in scenarios.

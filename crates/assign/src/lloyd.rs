@@ -16,19 +16,26 @@ impl AssignmentAlgorithm for LloydAssignment {
     }
 
     fn step(&mut self, partition: &mut Partition, ctx: &mut AssignContext<'_>) -> ExchangeStats {
+        // the team: agents holding a region (one out of the team, after a
+        // departure, holds none and gets none)
+        let members: Vec<usize> = (0..partition.len()).filter(|&i| !partition.regions[i].is_empty()).collect();
         let centroids = ctx.centroids(partition);
-        let next = Partition::power(&partition.area, &centroids, ctx.weights);
-        let n = partition.len();
-        let mut stats = ExchangeStats { exchanges: 0, messages: 2 * n, bytes: 0 };
-        for (i, c) in centroids.iter().enumerate() {
+        let generators: Vec<_> = members.iter().map(|&i| centroids[i]).collect();
+        let weights: Vec<f64> = members.iter().map(|&i| ctx.weights[i]).collect();
+        let cells = Partition::power(&partition.area, &generators, &weights);
+        let mut stats = ExchangeStats { exchanges: 0, messages: 2 * members.len(), bytes: 0 };
+        for (&i, cell) in members.iter().zip(&cells.regions) {
             // up: the centroid alone; down: the new region
+            let c = &centroids[i];
             stats.bytes += RegionMessage::new(i, usize::MAX, c, &crate::Region::empty()).encoded_len();
-            stats.bytes += RegionMessage::new(usize::MAX, i, c, &next.regions[i]).encoded_len();
+            stats.bytes += RegionMessage::new(usize::MAX, i, c, cell).encoded_len();
         }
-        // keep the old region where the new one would be empty (centroids
+        // keep the old regions where a new one would be empty (centroids
         // nudged apart cannot produce one, but stay a partition regardless)
-        if next.regions.iter().all(|r| !r.is_empty()) {
-            *partition = next;
+        if cells.regions.iter().all(|r| !r.is_empty()) {
+            for (&i, cell) in members.iter().zip(cells.regions) {
+                partition.regions[i] = cell;
+            }
         }
         stats
     }

@@ -47,7 +47,9 @@ pub enum AgentState {
     FixedWing {
         /// Ground position and heading.
         state: FixedWingState,
-        /// The fixed altitude `h-bar` (m).
+        /// Its altitude (m): `h-bar`, except while a collision-avoidance
+        /// manoeuvre (Algorithm 6) moves it by a vertical command outside
+        /// the Dubins model.
         altitude: f64,
     },
 }
@@ -62,8 +64,9 @@ impl AgentState {
     }
 
     /// Applies one input of `model` for `dt` seconds. The input is clipped
-    /// to the model's bounds first. Returns `None` when the state and model
-    /// are of different vehicle types.
+    /// to the model's bounds first; a fixed-wing keeps its altitude (only a
+    /// manoeuvre's vertical command changes it). Returns `None` when the
+    /// state and model are of different vehicle types.
     pub fn step(&self, model: &AgentModel, input: &[f64], dt: f64) -> Option<AgentState> {
         match (self, model) {
             (AgentState::Quadrotor(s), AgentModel::Quadrotor(p)) => {
@@ -75,10 +78,10 @@ impl AgentState {
                 ));
                 Some(AgentState::Quadrotor(m.step(s, &u)))
             }
-            (AgentState::FixedWing { state, .. }, AgentModel::FixedWing(p)) => {
+            (AgentState::FixedWing { state, altitude }, AgentModel::FixedWing(p)) => {
                 let m = FixedWingModel { params: *p, dt };
                 let u = m.clamp_input(input.first().copied().unwrap_or(0.0));
-                Some(AgentState::FixedWing { state: m.step(state, u), altitude: p.altitude })
+                Some(AgentState::FixedWing { state: m.step(state, u), altitude: *altitude })
             }
             _ => None,
         }

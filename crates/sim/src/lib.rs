@@ -12,7 +12,9 @@
 //! `tp_solve_time_s` (max over agents) and `step_time_s`.
 #![deny(missing_docs)]
 
+pub mod events;
 pub mod experiments;
+pub mod manoeuvre;
 pub mod observer;
 pub mod plot;
 pub mod record;

@@ -56,6 +56,30 @@ pub struct StepRecord {
     pub assignment: Vec<Option<usize>>,
     /// Each agent's region as convex rings `[[E, N], ...]`.
     pub regions: Vec<Vec<Vec<[f64; 2]>>>,
+    /// Whether each agent is in the team at `k` (a departed agent keeps its
+    /// slot, its last position and an empty region). Empty in traces from
+    /// before events existed: everyone.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub active: Vec<bool>,
+    /// Events applied at the start of step `k` (departures, arrivals,
+    /// swaps), in words.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub events: Vec<String>,
+    /// Collision-avoidance manoeuvres in progress at `k`, as
+    /// `[climber, holder]` (Algorithm 6).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub avoiding: Vec<[usize; 2]>,
+    /// Smallest 3-D distance between two agents in the team at `k` (m);
+    /// `null` with fewer than two.
+    #[serde(default)]
+    pub min_separation: Option<f64>,
+}
+
+impl StepRecord {
+    /// Whether agent `i` is in the team at this step.
+    pub fn is_active(&self, i: usize) -> bool {
+        self.active.get(i).copied().unwrap_or(true)
+    }
 }
 
 /// The summary of a run.

@@ -261,6 +261,10 @@ pub struct Scenario {
     /// solves them one after another, 0 uses one thread per core. The
     /// results do not depend on it.
     pub threads: usize,
+    /// Collision avoidance (Algorithm 6).
+    pub collision: crate::events::CollisionSettings,
+    /// Departures, arrivals and region swaps ([`crate::events`]).
+    pub events: Vec<crate::events::Event>,
 }
 
 /// How much of the state each [`crate::StepRecord`] carries.
@@ -339,6 +343,8 @@ impl Default for Scenario {
             power: PowerSettings::default(),
             record: RecordDetail::Full,
             threads: 1,
+            collision: crate::events::CollisionSettings::default(),
+            events: Vec::new(),
         }
     }
 }
@@ -517,6 +523,23 @@ impl Scenario {
             }
         }
         positive("sensing.range", self.sensing.range)?;
+        self.collision.validate().map_err(|e| e.within("collision"))?;
+        crate::events::validate_events(&self.events, n, self.steps, &self.area)?;
+        if self.algorithm == AssignmentKind::Centralised {
+            if !self.events.is_empty() {
+                return Err(ConfigError::new(
+                    "events",
+                    "the centralised baseline plans a fixed team; departures and arrivals need an assignment layer",
+                ));
+            }
+            if self.collision.enabled {
+                return Err(ConfigError::new(
+                    "collision.enabled",
+                    "collision avoidance acts through the agents' own tracking problems, which the centralised \
+                     baseline does not have",
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -603,6 +626,14 @@ mod tests {
             ("[agents]\njitter = 1.5", "agents.jitter"),
             ("[agents]\njitter = nan", "agents.jitter"),
             ("record = \"everything\"", "record"),
+            ("[collision]\nrange = 0.0", "collision.range"),
+            ("[collision]\nclimb_rate = nan", "collision.climb_rate"),
+            ("[collision]\nalert = 5.0", "collision.alert"),
+            ("[[events]]\nstep = 3\nkind = \"depart\"\nagent = 10", "events[0].agent"),
+            ("[[events]]\nstep = 3\nkind = \"leave\"\nagent = 1", "events[0].kind"),
+            ("[[events]]\nstep = 3\nkind = \"depart\"", "events[0]"),
+            ("[agents]\ncount = 1\n[[events]]\nstep = 3\nkind = \"depart\"\nagent = 0", "events[0].agent"),
+            ("algorithm = \"centralised\"\n[[events]]\nstep = 3\nkind = \"depart\"\nagent = 0", "events"),
         ];
         for (text, field) in cases {
             let err = Scenario::from_toml(text).unwrap_err();

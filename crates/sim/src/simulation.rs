@@ -1,15 +1,25 @@
 //! The closed loop of Algorithms 4 and 5 (DESIGN.md, "Data flow").
 //!
 //! One step `k`:
+//! 0. events due at `k` (departures, arrivals, swaps; [`crate::events`]);
 //! 1. sensing (2.15): each agent observes the targets within its range;
 //! 2. assignment: the regions are updated from the agents' centroids (6.13)
 //!    by the scenario's algorithm;
 //! 3. tracking: each agent solves its own problem for the targets it
 //!    observes inside its region (the region's centroid steers an agent with
 //!    none);
+//!    collision avoidance (Algorithm 6) first sets each agent's vertical
+//!    command;
 //! 4. metrics and the trace record of step `k`;
-//! 5. each agent applies the first input of its plan; targets move.
+//! 5. each agent applies the first input of its plan (and a fixed-wing its
+//!    vertical command); targets move.
+//!
+//! An agent out of the team (departed) keeps its slot: an empty region, no
+//! sensing, no plan, no part in the metrics; its position stays where it
+//! left.
 
+use crate::events::EventKind;
+use crate::manoeuvre::{Manoeuvre, Vertical};
 use crate::record::StepRecord;
 use crate::scenario::{Placement, RecordDetail, Scenario, StartCoverage};
 use rand::Rng;
@@ -47,6 +57,8 @@ pub struct AgentRuntime {
     /// Identities of the targets this agent constrained last step (tracked
     /// or escorted), sorted.
     covered_ids: Vec<usize>,
+    /// This step's collision-avoidance command.
+    vertical: Vertical,
 }
 
 impl AgentRuntime {
@@ -85,6 +97,14 @@ pub struct Simulation {
     candidates: Vec<usize>,
     pool: Option<rayon::ThreadPool>,
     centralised: Option<CentralisedSolver>,
+    /// Whether each agent is in the team.
+    pub active: Vec<bool>,
+    /// Each departed agent's state when it left.
+    departed: Vec<Option<AgentState>>,
+    /// Collision-avoidance manoeuvres in progress.
+    pub manoeuvres: Vec<Manoeuvre>,
+    rng_events: ChaCha8Rng,
+    verticals: Vec<Vertical>,
 }
 
 impl Simulation {
@@ -217,9 +237,11 @@ impl Simulation {
                         w_max: tparams.worst_case_speed(),
                         range,
                         home: None,
+                        altitude_floor: None,
                     },
                     observations: Vec::new(),
                     covered_ids: Vec::new(),
+                    vertical: Vertical::default(),
                 })
             })
             .collect::<Result<Vec<_>, ConfigError>>()?;
@@ -246,6 +268,11 @@ impl Simulation {
             },
             centralised: (s.algorithm == swarmtrack_assign::AssignmentKind::Centralised)
                 .then(|| CentralisedSolver::new(s.centralised, stream_rng(s.seed, RngStream::Study))),
+            active: vec![true; n],
+            departed: vec![None; n],
+            manoeuvres: Vec::new(),
+            rng_events: stream_rng(s.seed, RngStream::Events),
+            verticals: Vec::new(),
         })
     }
 
@@ -267,16 +294,137 @@ impl Simulation {
         self.assignment.name()
     }
 
+    /// Number of agents in the team now.
+    pub fn team_size(&self) -> usize {
+        self.active.iter().filter(|a| **a).count()
+    }
+
+    /// Applies the scenario's events due at step `k`, in file order, and
+    /// tells the assignment algorithm which regions changed. Returns what
+    /// happened, in words, for the trace.
+    fn apply_events(&mut self) -> Vec<String> {
+        let k = self.k;
+        let due: Vec<crate::events::Event> = self.scenario.events.iter().filter(|e| e.step == k).cloned().collect();
+        if due.is_empty() {
+            return Vec::new();
+        }
+        let mut notes = Vec::new();
+        let mut changed = Vec::new();
+        for e in due {
+            let j = e.agent;
+            match e.kind {
+                EventKind::Depart if self.active[j] => {
+                    // Algorithm 7: a random neighbour takes the region
+                    let neighbours = self.partition.neighbours_of(j);
+                    let receiver = if neighbours.is_empty() {
+                        swarmtrack_assign::membership::fallback_receiver(&self.partition, j)
+                    } else {
+                        Some(neighbours[self.rng_events.random_range(0..neighbours.len())])
+                    };
+                    let Some(i) = receiver.filter(|&i| self.active[i]) else {
+                        notes.push(format!("agent {j} cannot depart: no agent can take its region"));
+                        continue;
+                    };
+                    swarmtrack_assign::membership::depart(&mut self.partition, j, i);
+                    self.active[j] = false;
+                    self.departed[j] = Some(self.agents[j].state);
+                    let a = &mut self.agents[j];
+                    a.plan = Plan::default();
+                    a.covered_ids.clear();
+                    a.observations.clear();
+                    self.observed[j].clear();
+                    self.manoeuvres.retain(|m| m.climber != j && m.holder != j);
+                    changed.extend([i, j]);
+                    notes.push(format!("agent {j} departs; agent {i} takes its region"));
+                }
+                EventKind::Arrive if !self.active[j] => {
+                    // Algorithm 8: a random member's region is split in two
+                    let members: Vec<usize> = (0..self.agents.len()).filter(|&i| self.active[i]).collect();
+                    let i = members[self.rng_events.random_range(0..members.len())];
+                    let before = self.departed[j].unwrap_or(self.agents[j].state);
+                    let entry = match e.position {
+                        Some(p) => Vec3::new(p[0], p[1], p[2]),
+                        None => before.position(),
+                    };
+                    let ground_i = self.agents[i].state.position();
+                    let ok = swarmtrack_assign::membership::arrive(
+                        &mut self.partition,
+                        i,
+                        j,
+                        &self.observed[i],
+                        Vec2::new(ground_i.x, ground_i.y),
+                        Vec2::new(entry.x, entry.y),
+                    );
+                    if !ok {
+                        notes.push(format!("agent {j} cannot arrive: agent {i}'s region is too small to split"));
+                        continue;
+                    }
+                    let a = &mut self.agents[j];
+                    a.state = match (a.model, before) {
+                        (AgentModel::Quadrotor(p), _) => AgentState::Quadrotor(QuadrotorState {
+                            position: Vec3::new(entry.x, entry.y, entry.z.max(p.h_min)),
+                            velocity: Vec3::zeros(),
+                        }),
+                        (AgentModel::FixedWing(p), old) => {
+                            // heading for the centre of its new region
+                            let goal = self.partition.regions[j].area_centroid().unwrap_or(self.scenario.area.centre());
+                            let d = goal - Vec2::new(entry.x, entry.y);
+                            let heading = match old {
+                                AgentState::FixedWing { state, .. } if d.norm() == 0.0 => state.heading,
+                                _ => d.y.atan2(d.x),
+                            };
+                            AgentState::FixedWing {
+                                state: FixedWingState { position: Vec2::new(entry.x, entry.y), heading },
+                                altitude: p.altitude,
+                            }
+                        }
+                    };
+                    a.plan = Plan::default();
+                    a.covered_ids.clear();
+                    self.active[j] = true;
+                    self.departed[j] = None;
+                    changed.extend([i, j]);
+                    notes.push(format!("agent {j} arrives; it takes half of agent {i}'s region"));
+                }
+                EventKind::SwapRegions => {
+                    let w = e.with.unwrap_or(j);
+                    if w == j || !self.active[j] || !self.active[w] {
+                        notes.push(format!("agents {j} and {w} cannot swap regions"));
+                        continue;
+                    }
+                    self.partition.regions.swap(j, w);
+                    changed.extend([j, w]);
+                    notes.push(format!("agents {j} and {w} swap regions"));
+                }
+                EventKind::Depart => notes.push(format!("agent {j} cannot depart: it is not in the team")),
+                EventKind::Arrive => notes.push(format!("agent {j} cannot arrive: it is in the team")),
+            }
+        }
+        if !changed.is_empty() {
+            changed.sort_unstable();
+            changed.dedup();
+            self.assignment.membership_changed(&self.partition, &changed, &self.active);
+        }
+        notes
+    }
+
     /// Runs step `k` and returns its record.
     pub fn step(&mut self) -> StepRecord {
         let start = Instant::now();
+        // 0. events due now
+        let events = self.apply_events();
         let s = &self.scenario;
         let dt = s.tracking.dt;
 
         // 1. sensing (2.15), targets bucketed in a grid
         let max_range = self.agents.iter().map(|a| a.range).fold(0.0, f64::max);
         self.target_grid.rebuild(&s.area, 0.5 * max_range, &self.targets.positions);
-        for (a, obs) in self.agents.iter_mut().zip(self.observed.iter_mut()) {
+        for ((a, obs), &on) in self.agents.iter_mut().zip(self.observed.iter_mut()).zip(&self.active) {
+            if !on {
+                a.observations.clear();
+                obs.clear();
+                continue;
+            }
             let sensing = swarmtrack_core::SensingParams { range: a.range, ..s.sensing };
             sense_indexed(
                 &a.state.position(),
@@ -300,8 +448,26 @@ impl Simulation {
         };
         let index = self.partition.index();
 
-        // 3. tracking: targets observed inside the own region, each agent on
-        // its own (in parallel when threads are configured: same results)
+        // 3. collision avoidance sets the vertical commands; then tracking:
+        // targets observed inside the own region, each agent on its own (in
+        // parallel when threads are configured: same results)
+        if s.collision.enabled {
+            let states: Vec<AgentState> = self.agents.iter().map(|a| a.state).collect();
+            let models: Vec<AgentModel> = self.agents.iter().map(|a| a.model).collect();
+            crate::manoeuvre::update(
+                &s.collision,
+                dt,
+                &states,
+                &models,
+                &self.active,
+                &mut self.manoeuvres,
+                &mut self.rng_events,
+                &mut self.verticals,
+            );
+            for (a, v) in self.agents.iter_mut().zip(&self.verticals) {
+                a.vertical = *v;
+            }
+        }
         let positions: Vec<Vec3> = self.agents.iter().map(|a| a.state.position()).collect();
         let reach: Vec<f64> =
             self.agents.iter().map(|a| a.range - (a.problem.w_max + max_speed(&a.model)) * dt).collect();
@@ -313,6 +479,7 @@ impl Simulation {
             centroids: &centroids,
             escort: s.escort,
             params: &s.tracking,
+            active: &self.active,
         };
         if let Some(solver) = &mut self.centralised {
             // the baseline plans every agent jointly with every target's
@@ -359,17 +526,19 @@ impl Simulation {
             tp_total = tp_max;
         }
 
-        // 4. metrics against the true targets at k
-        let paths: Vec<PlannedPath<'_>> = self
-            .agents
+        // 4. metrics against the true targets at k, over the team
+        let members: Vec<&AgentRuntime> =
+            self.agents.iter().zip(&self.active).filter(|(_, on)| **on).map(|(a, _)| a).collect();
+        let paths: Vec<PlannedPath<'_>> = members
             .iter()
             .map(|a| PlannedPath { positions: &a.plan.positions, input_sq_sum: a.plan.input_sq_sum() })
             .collect();
         let cost = horizon_cost_indexed(&paths, &self.targets.positions, s.tracking.rho, s.tracking.phi, &s.area);
-        let first_sq: f64 = self.agents.iter().map(|a| a.plan.first_input().iter().map(|u| u * u).sum::<f64>()).sum();
+        let first_sq: f64 = members.iter().map(|a| a.plan.first_input().iter().map(|u| u * u).sum::<f64>()).sum();
+        let member_positions: Vec<Vec3> = members.iter().map(|a| a.state.position()).collect();
         let cost_single_step =
-            closest_agent_sum_indexed(&positions, &self.targets.positions, &s.area) + s.tracking.rho * first_sq;
-        let with_range: Vec<(Vec3, f64)> = self.agents.iter().map(|a| (a.state.position(), a.range)).collect();
+            closest_agent_sum_indexed(&member_positions, &self.targets.positions, &s.area) + s.tracking.rho * first_sq;
+        let with_range: Vec<(Vec3, f64)> = members.iter().map(|a| (a.state.position(), a.range)).collect();
         let covered = covered_mask_indexed(&with_range, &self.targets.positions, &s.area);
         let violations = covered.iter().filter(|c| !**c).count();
         let m = self.targets.len();
@@ -403,12 +572,16 @@ impl Simulation {
                 .count(),
             assignment: if full { owners } else { Vec::new() },
             regions: if full { self.partition.regions.iter().map(|r| r.to_rings()).collect() } else { Vec::new() },
+            active: if self.active.iter().all(|a| *a) { Vec::new() } else { self.active.clone() },
+            events,
+            avoiding: self.manoeuvres.iter().map(|m| [m.climber, m.holder]).collect(),
+            min_separation: crate::manoeuvre::min_separation(&positions, &self.active),
         };
 
         // 5. apply the first inputs (with actuator noise); targets move
         let (mu, bound) = (s.actuation.noise, s.actuation.noise_bound * s.actuation.noise);
         let mut applied = Vec::new();
-        for a in self.agents.iter_mut() {
+        for (a, _) in self.agents.iter_mut().zip(&self.active).filter(|(_, on)| **on) {
             applied.clear();
             applied.extend_from_slice(a.plan.first_input());
             if mu > 0.0 {
@@ -419,6 +592,9 @@ impl Simulation {
             }
             if let Some(next) = a.state.step(&a.model, &applied, dt) {
                 a.state = next;
+            }
+            if let AgentState::FixedWing { altitude, .. } = &mut a.state {
+                *altitude += a.vertical.climb;
             }
         }
         self.targets.step(&s.area, dt, &mut self.rng_motion);
@@ -436,14 +612,25 @@ struct TrackingInputs<'a> {
     centroids: &'a [Vec2],
     escort: bool,
     params: &'a swarmtrack_core::TrackingParams,
+    active: &'a [bool],
 }
 
 /// Agent `i`'s tracking problem: the targets it observes in its region, the
 /// targets it escorts, its plan.
 fn track_one(i: usize, a: &mut AgentRuntime, x: &TrackingInputs<'_>) {
+    if !x.active[i] {
+        a.plan = Plan::default();
+        a.covered_ids.clear();
+        return;
+    }
     let eps = x.partition.eps();
     let region = &x.partition.regions[i];
     a.problem.state = a.state;
+    a.problem.altitude_floor = a.vertical.floor;
+    if let AgentState::FixedWing { altitude, .. } = &mut a.problem.state {
+        // the highest altitude the vertical command reaches by k + 2
+        *altitude += 2.0 * a.vertical.climb.max(0.0);
+    }
     a.problem.targets.clear();
     a.problem.escort.clear();
     let mut covered = Vec::with_capacity(a.covered_ids.len());
@@ -593,9 +780,10 @@ fn braking_plan(state: &AgentState, model: &AgentModel, params: &swarmtrack_core
             // a fixed-wing cannot stop: it flies straight on
             let m = swarmtrack_core::FixedWingModel { params: *p, dt: params.dt };
             let us = vec![0.0; params.horizon];
+            let h = state.position().z;
             Plan {
                 status: PlanStatus::Failed,
-                positions: m.rollout(s, &us).iter().map(|x| m.position3(x)).collect(),
+                positions: m.rollout(s, &us).iter().map(|x| Vec3::new(x.position.x, x.position.y, h)).collect(),
                 inputs: us,
                 input_dim: 1,
                 ..Plan::default()

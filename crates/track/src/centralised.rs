@@ -479,6 +479,7 @@ impl CentralisedSolver {
                     w_max: self.w_max,
                     range: if covered.is_empty() { f64::MAX } else { agent.range },
                     home: None,
+                    altitude_floor: None,
                 };
                 let theta0 = FixedWingTracker::headings_of(&problem, current);
                 let Some((candidate, cost)) = tracker.majorised_step(&problem, w, means, &theta0)? else {

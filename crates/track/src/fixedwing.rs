@@ -196,7 +196,9 @@ struct Tp {
 }
 
 impl Tp {
-    fn prepare(&mut self, problem: &LocalProblem, p: &FixedWingParams, s: &FixedWingState) {
+    /// `altitude`: the vehicle's (`h-bar` unless a collision manoeuvre
+    /// moved it); the coverage reach on the ground shrinks with it.
+    fn prepare(&mut self, problem: &LocalProblem, p: &FixedWingParams, s: &FixedWingState, altitude: f64) {
         let tp = &problem.params;
         self.n = tp.horizon;
         self.dt = tp.dt;
@@ -216,10 +218,10 @@ impl Tp {
         };
         self.w = (1..=self.n).map(|t| m * if t == self.n { 1.0 + tp.phi } else { 1.0 }).collect();
         self.means = vec![mean; self.n];
-        let x3 = Vec3::new(s.position.x, s.position.y, p.altitude);
+        let x3 = Vec3::new(s.position.x, s.position.y, altitude);
         worst_case_targets(&x3, &problem.targets, problem.w_max, tp.dt, &mut self.worst);
         extend_worst_case_targets(&x3, &problem.escort, problem.w_max, tp.dt, &mut self.worst);
-        let reach2 = problem.range * problem.range - p.altitude * p.altitude;
+        let reach2 = problem.range * problem.range - altitude * altitude;
         self.reach = if reach2 > 0.0 { reach2.sqrt() } else { f64::NAN };
         let window = (self.theta_k - self.u_max * self.dt, self.theta_k + self.u_max * self.dt);
         self.intervals = coverage_intervals(self.x1, self.r, &self.worst, self.reach, window);
@@ -762,10 +764,11 @@ impl FixedWingTracker {
         means: &[Vec2],
         theta0: &[f64],
     ) -> Result<Option<(Vec<f64>, f64)>, TrackError> {
-        let (AgentModel::FixedWing(p), AgentState::FixedWing { state, .. }) = (&problem.model, &problem.state) else {
+        let (AgentModel::FixedWing(p), AgentState::FixedWing { state, altitude }) = (&problem.model, &problem.state)
+        else {
             return Ok(None);
         };
-        self.tp.prepare(problem, p, state);
+        self.tp.prepare(problem, p, state, *altitude);
         self.tp.w = w.to_vec();
         self.tp.means = means.to_vec();
         let u_max = self.tp.u_max;
@@ -828,8 +831,8 @@ impl TrackingSolver for FixedWingTracker {
     fn solve(&mut self, problem: &LocalProblem) -> Result<Plan, TrackError> {
         let start = Instant::now();
         problem.validate()?;
-        let (params, state) = match (&problem.model, &problem.state) {
-            (AgentModel::FixedWing(p), AgentState::FixedWing { state, .. }) => (*p, *state),
+        let (params, state, altitude) = match (&problem.model, &problem.state) {
+            (AgentModel::FixedWing(p), AgentState::FixedWing { state, altitude }) => (*p, *state, *altitude),
             (model, _) => {
                 return Err(TrackError::UnsupportedModel {
                     formulation: self.settings.method.as_str(),
@@ -838,7 +841,7 @@ impl TrackingSolver for FixedWingTracker {
                 });
             }
         };
-        self.tp.prepare(problem, &params, &state);
+        self.tp.prepare(problem, &params, &state, altitude);
         let tp = &self.tp;
         let u_window = (-tp.u_max, tp.u_max);
         let to_u = |th: f64| (th - tp.theta_k) / tp.dt;
@@ -877,7 +880,7 @@ impl TrackingSolver for FixedWingTracker {
             }
         };
         let states = model.rollout(&state, &us);
-        let positions: Vec<Vec3> = states.iter().map(|s| model.position3(s)).collect();
+        let positions: Vec<Vec3> = states.iter().map(|s| Vec3::new(s.position.x, s.position.y, altitude)).collect();
         let input_sq_sum: f64 = us.iter().map(|u| u * u).sum();
         let objective =
             local_objective(&positions, input_sq_sum, &problem.targets, problem.params.rho, problem.params.phi);

@@ -26,6 +26,7 @@ pub fn steady_state_quadrotor(m: usize, seed: u64) -> LocalProblem {
         w_max: 1.0,
         range: 40.0,
         home: None,
+        altitude_floor: None,
     }
 }
 
@@ -68,5 +69,6 @@ pub fn fixed_wing(m: usize, seed: u64, heading: f64) -> LocalProblem {
         w_max: 3.0,
         range: 50.0,
         home: None,
+        altitude_floor: None,
     }
 }

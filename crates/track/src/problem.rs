@@ -29,6 +29,10 @@ pub struct LocalProblem {
     /// target but is not counted in the reported objective. `None`: hold
     /// still at minimum effort.
     pub home: Option<Vec2>,
+    /// A quadrotor's altitude floor over `h_{k+2..k+N}`, above `h_min`
+    /// (the collision-avoidance climb of Algorithm 6); `None` for none.
+    /// `h_{k+1}` is fixed by the state and only checked against `h_min`.
+    pub altitude_floor: Option<f64>,
 }
 
 /// Errors of the tracking layer: only input that cannot describe a problem.
@@ -75,6 +79,9 @@ impl LocalProblem {
                 finite("state.position[0]", state.position.x)?;
                 finite("state.position[1]", state.position.y)?;
                 finite("state.heading", state.heading)?;
+                if let AgentState::FixedWing { altitude, .. } = &self.state {
+                    finite("state.altitude", *altitude)?;
+                }
             }
             (m, _) => {
                 return Err(ConfigError::new("state", format!("the state is not a {} state", m.name())));
@@ -93,6 +100,9 @@ impl LocalProblem {
         if let Some(h) = self.home {
             finite("home[0]", h.x)?;
             finite("home[1]", h.y)?;
+        }
+        if let Some(f) = self.altitude_floor {
+            finite("altitude_floor", f)?;
         }
         Ok(())
     }

@@ -56,6 +56,9 @@ pub struct QuadrotorTp {
     pub v0: Vec3,
     /// Limits (2.10).
     pub limits: QuadrotorParams,
+    /// Lower bound of `h_{k+2..k+N}`: `h_min`, or a collision-avoidance
+    /// floor above it.
+    pub h_floor: f64,
     /// Sensing range `R`.
     pub range: f64,
     /// Number of targets in the cost (1 for the virtual home target, 0 for
@@ -114,6 +117,7 @@ impl QuadrotorTp {
         self.p0 = position;
         self.v0 = velocity;
         self.limits = params;
+        self.h_floor = problem.altitude_floor.map_or(params.h_min, |f| f.max(params.h_min));
         self.range = problem.range;
         let (m, mean) = if problem.targets.is_empty() {
             match problem.home {
@@ -156,7 +160,7 @@ impl QuadrotorTp {
             self.reach_lo[ax] = a2[ax] + self.dt * self.dt * ulo;
             self.reach_hi[ax] = a2[ax] + self.dt * self.dt * uhi;
         }
-        self.reach_lo[2] = self.reach_lo[2].max(l.h_min);
+        self.reach_lo[2] = self.reach_lo[2].max(self.h_floor);
         self.reach_empty |= self.reach_lo[2] > self.reach_hi[2];
     }
 }

@@ -258,6 +258,7 @@ impl SolveRequest {
             w_max: self.w_max,
             range: self.range,
             home: None,
+            altitude_floor: None,
         };
         problem.validate()?;
         Ok(problem)

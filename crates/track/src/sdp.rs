@@ -172,7 +172,7 @@ impl ConicFormulation for QuadrotorSdp {
                 }
             }
             a.push(base + 6, Self::p(t, 2), -1.0);
-            pr.b[base + 6] = -l.h_min;
+            pr.b[base + 6] = -tp.h_floor;
             if soft {
                 a.push(base + 6, sx, -1.0);
             }

@@ -91,7 +91,7 @@ pub(crate) fn state_rows_b(tp: &QuadrotorTp, rows: &StateRows, b: &mut [f64]) {
         }
     }
     for t in 2..=tp.n {
-        b[rows.base_h + t - 2] = tp.free(t).z - l.h_min;
+        b[rows.base_h + t - 2] = tp.free(t).z - tp.h_floor;
     }
 }
 

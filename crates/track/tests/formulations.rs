@@ -62,6 +62,7 @@ prop_compose! {
             w_max,
             range,
             home: None,
+            altitude_floor: None,
         }
     }
 }

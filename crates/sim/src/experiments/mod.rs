@@ -4,6 +4,7 @@
 mod assignment_convergence;
 mod centralised_scaling;
 mod chapter_9;
+mod emergency;
 mod noise;
 pub mod scaling;
 pub mod scp_grid;
@@ -79,6 +80,11 @@ pub enum ExperimentKind {
     SensingNoise,
     /// Figure 9.23: actuator noise `mu` on Table 9.3's setting.
     ActuatorNoise,
+    /// Figure 9.24: two fixed-wings cross; collision avoidance (Algorithm 6).
+    Collision,
+    /// Figure 9.25: one of three quadrotors departs and returns
+    /// (Algorithms 7 and 8).
+    Refuelling,
 }
 
 impl ExperimentKind {
@@ -92,6 +98,8 @@ impl ExperimentKind {
         ExperimentKind::CentralisedScaling,
         ExperimentKind::SensingNoise,
         ExperimentKind::ActuatorNoise,
+        ExperimentKind::Collision,
+        ExperimentKind::Refuelling,
         ExperimentKind::Scaling,
     ];
 
@@ -107,6 +115,8 @@ impl ExperimentKind {
             ExperimentKind::CentralisedScaling => "centralised-scaling",
             ExperimentKind::SensingNoise => "sensing-noise",
             ExperimentKind::ActuatorNoise => "actuator-noise",
+            ExperimentKind::Collision => "collision",
+            ExperimentKind::Refuelling => "refuelling",
         }
     }
 
@@ -137,6 +147,8 @@ impl ExperimentKind {
             ExperimentKind::CentralisedScaling => centralised_scaling::run_study(dir, options),
             ExperimentKind::SensingNoise => noise::run_study(dir, options, noise::Noise::Sensing),
             ExperimentKind::ActuatorNoise => noise::run_study(dir, options, noise::Noise::Actuator),
+            ExperimentKind::Collision => emergency::run_collision(dir, options),
+            ExperimentKind::Refuelling => emergency::run_refuelling(dir, options),
         }
     }
 }

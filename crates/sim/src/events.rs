@@ -1,0 +1,260 @@
+//! Emergency manoeuvres (Section 8.4): scenario events that change the team
+//! (departure, Algorithm 7; arrival, Algorithm 8; a forced swap of two
+//! regions, the set-up of Figure 9.24) and collision avoidance
+//! (Algorithm 6).
+//!
+//! ```toml
+//! [collision]
+//! enabled = true
+//! range = 10.0        # R_CA (m)
+//! climb_rate = 2.0    # vertical speed of the manoeuvre (m/s)
+//!
+//! [[events]]
+//! step = 40
+//! kind = "depart"     # depart | arrive | swap_regions
+//! agent = 2
+//!
+//! [[events]]
+//! step = 70
+//! kind = "arrive"
+//! agent = 2
+//! # position = [50.0, 0.0, 10.0]   # where it enters; default where it left
+//! ```
+//!
+//! ## Collision avoidance as built
+//!
+//! (8.8) calls two agents in danger when they are closer than `R_CA`; taken
+//! literally, the manoeuvre would start once the separation is already
+//! below `R_CA`. Here a pair is in conflict when its 3-D distance falls
+//! below the alert radius
+//! `R_CA + (s_i + s_j) (R_CA / c + dt)`, with `s` each agent's ground-speed
+//! bound (`V_M` for a fixed-wing, `sqrt(2) v_max` for a quadrotor) and `c`
+//! the climb rate: while the climber gains `R_CA` of height over the other
+//! (at most `R_CA / c` seconds, plus one step of reaction), their ground
+//! distance closes by at most `(s_i + s_j)` per second, so it cannot drop
+//! below `R_CA` before the vertical gap has reached it. `alert` overrides
+//! the radius. The pair's climber is the higher agent (a tie is broken
+//! from the scenario's event stream); it keeps the role until the pair is
+//! farther apart than the alert radius ("until `||x^i - x^j|| >= R_CA`"),
+//! and the other holds its altitude meanwhile.
+//!
+//! A fixed-wing's altitude is moved by a vertical command outside its
+//! Dubins plane model: the ground motion (speed `V_M`, turn rate) is
+//! unchanged, the altitude changes by at most `c dt` per step, climbing
+//! towards `h_j + R_CA` while in conflict and back to `h-bar` afterwards.
+//! Its tracking problem sees the highest altitude the command can reach
+//! at `k + 2` (the coverage reach on the ground shrinks with altitude, so
+//! this is the conservative side). A climbing quadrotor instead gets a
+//! floor on its altitude over the horizon (its `h_min` for that step),
+//! rising towards `h_j + R_CA` no faster than its dynamics allow; when the
+//! conflict ends the floor is dropped and its own tracking problem brings
+//! it back down to `h_min`, as Section 8.4.1 notes.
+
+use serde::{Deserialize, Serialize};
+use swarmtrack_core::error::{ConfigError, non_negative, positive};
+
+/// The `[collision]` table: Algorithm 6.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CollisionSettings {
+    /// Run the manoeuvre.
+    pub enabled: bool,
+    /// `R_CA` (m), the separation to keep.
+    pub range: f64,
+    /// Vertical speed of the manoeuvre `c` (m/s).
+    pub climb_rate: f64,
+    /// Alert radius (m); default from the speeds (module docs).
+    pub alert: Option<f64>,
+}
+
+impl Default for CollisionSettings {
+    fn default() -> Self {
+        Self { enabled: false, range: 10.0, climb_rate: 2.0, alert: None }
+    }
+}
+
+impl CollisionSettings {
+    /// # Errors
+    /// A [`ConfigError`] naming the bad field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        positive("range", self.range)?;
+        positive("climb_rate", self.climb_rate)?;
+        if let Some(a) = self.alert {
+            non_negative("alert", a)?;
+            if a < self.range {
+                return Err(ConfigError::new("alert", format!("must be at least range = {}, got {a}", self.range)));
+            }
+        }
+        Ok(())
+    }
+
+    /// The alert radius of a pair with ground-speed bounds `si`, `sj` whose
+    /// climber gains height at `climb` (m/s), with time step `dt`.
+    pub fn alert_radius(&self, si: f64, sj: f64, climb: f64, dt: f64) -> f64 {
+        self.alert.unwrap_or(self.range + (si + sj) * (self.range / climb + dt))
+    }
+}
+
+/// What an event does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// Algorithm 7: `agent` leaves; its region goes to a random neighbour.
+    Depart,
+    /// Algorithm 8: `agent` (departed earlier) returns and takes half of a
+    /// random agent's region.
+    Arrive,
+    /// `agent` and `with` exchange their regions (Figure 9.24's forced
+    /// crossing).
+    SwapRegions,
+}
+
+/// One `[[events]]` entry, applied at the start of step `step`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Event {
+    /// Step at whose start it happens.
+    pub step: usize,
+    /// What happens.
+    pub kind: EventKind,
+    /// The agent concerned.
+    pub agent: usize,
+    /// The other agent of a swap.
+    #[serde(default)]
+    pub with: Option<usize>,
+    /// Where an arriving agent enters `[E, N, h]` (a fixed-wing's `h` is
+    /// its `h-bar`); default: where it departed.
+    #[serde(default)]
+    pub position: Option<[f64; 3]>,
+}
+
+/// Checks a list of events against a team of `n` agents over `steps`
+/// steps, replaying who is in the team: an unknown agent, a departure of an
+/// agent already out (or of the last agent in the team), an arrival of an
+/// agent in the team, a swap with an absent agent or itself, a step past
+/// the run, or a bad position are refused, naming `events[i].field`.
+///
+/// # Errors
+/// A [`ConfigError`] naming the offending event's field.
+pub fn validate_events(
+    events: &[Event],
+    n: usize,
+    steps: usize,
+    area: &swarmtrack_core::Area,
+) -> Result<(), ConfigError> {
+    let mut order: Vec<usize> = (0..events.len()).collect();
+    order.sort_by_key(|&i| (events[i].step, i));
+    let mut active = vec![true; n];
+    for i in order {
+        let e = &events[i];
+        let field = |f: &str| format!("events[{i}].{f}");
+        if e.step >= steps {
+            return Err(ConfigError::new(
+                field("step"),
+                format!("{} is past the run's last step {}", e.step, steps - 1),
+            ));
+        }
+        if e.agent >= n {
+            return Err(ConfigError::new(field("agent"), format!("no agent {} in a team of {n}", e.agent)));
+        }
+        if e.kind != EventKind::SwapRegions && e.with.is_some() {
+            return Err(ConfigError::new(field("with"), "only a swap_regions event names a second agent"));
+        }
+        if e.kind != EventKind::Arrive && e.position.is_some() {
+            return Err(ConfigError::new(field("position"), "only an arrive event has an entry position"));
+        }
+        match e.kind {
+            EventKind::Depart => {
+                if !active[e.agent] {
+                    return Err(ConfigError::new(field("agent"), format!("agent {} is not in the team then", e.agent)));
+                }
+                if active.iter().filter(|a| **a).count() == 1 {
+                    return Err(ConfigError::new(
+                        field("agent"),
+                        format!("agent {} is the last agent in the team; it cannot depart", e.agent),
+                    ));
+                }
+                active[e.agent] = false;
+            }
+            EventKind::Arrive => {
+                if active[e.agent] {
+                    return Err(ConfigError::new(
+                        field("agent"),
+                        format!("agent {} is in the team then; only a departed agent arrives", e.agent),
+                    ));
+                }
+                if let Some(p) = e.position {
+                    for (a, v) in p.iter().enumerate() {
+                        swarmtrack_core::error::finite(&field(&format!("position[{a}]")), *v)?;
+                    }
+                    if !area.contains(&swarmtrack_core::Vec2::new(p[0], p[1])) {
+                        return Err(ConfigError::new(field("position"), "lies outside the area Q"));
+                    }
+                }
+                active[e.agent] = true;
+            }
+            EventKind::SwapRegions => {
+                let Some(w) = e.with else {
+                    return Err(ConfigError::new(field("with"), "a swap_regions event needs the other agent"));
+                };
+                if w >= n {
+                    return Err(ConfigError::new(field("with"), format!("no agent {w} in a team of {n}")));
+                }
+                if w == e.agent {
+                    return Err(ConfigError::new(field("with"), "an agent cannot swap with itself"));
+                }
+                for (f, a) in [("agent", e.agent), ("with", w)] {
+                    if !active[a] {
+                        return Err(ConfigError::new(field(f), format!("agent {a} is not in the team then")));
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use swarmtrack_core::Area;
+
+    fn ev(step: usize, kind: EventKind, agent: usize) -> Event {
+        Event { step, kind, agent, with: None, position: None }
+    }
+
+    #[test]
+    fn the_team_is_replayed_in_step_order() {
+        let area = Area::default();
+        let ok = [ev(70, EventKind::Arrive, 2), ev(40, EventKind::Depart, 2)];
+        assert!(validate_events(&ok, 3, 100, &area).is_ok());
+        let cases: Vec<(Vec<Event>, &str)> = vec![
+            (vec![ev(5, EventKind::Depart, 3)], "events[0].agent"),
+            (vec![ev(5, EventKind::Arrive, 1)], "events[0].agent"),
+            (vec![ev(5, EventKind::Depart, 0), ev(6, EventKind::Depart, 0)], "events[1].agent"),
+            (vec![ev(5, EventKind::Depart, 0), ev(6, EventKind::Depart, 1)], "events[1].agent"),
+            (vec![ev(100, EventKind::Depart, 0)], "events[0].step"),
+            (vec![ev(1, EventKind::SwapRegions, 0)], "events[0].with"),
+            (vec![Event { with: Some(0), ..ev(1, EventKind::SwapRegions, 0) }], "events[0].with"),
+            (vec![Event { with: Some(1), ..ev(1, EventKind::Depart, 0) }], "events[0].with"),
+            (
+                vec![
+                    ev(1, EventKind::Depart, 0),
+                    Event { position: Some([f64::NAN, 0.0, 10.0]), ..ev(2, EventKind::Arrive, 0) },
+                ],
+                "events[1].position[0]",
+            ),
+            (
+                vec![
+                    ev(1, EventKind::Depart, 0),
+                    Event { position: Some([500.0, 0.0, 10.0]), ..ev(2, EventKind::Arrive, 0) },
+                ],
+                "events[1].position",
+            ),
+        ];
+        for (events, field) in cases {
+            let e = validate_events(&events, 2, 100, &area).unwrap_err();
+            assert_eq!(e.field, field, "{events:?}: {e}");
+        }
+    }
+}

@@ -1,0 +1,387 @@
+//! Section 9's emergency manoeuvres (Table 9.4: gossip, slow targets,
+//! R = 120, 100 steps): collision avoidance between two fixed-wings forced
+//! to cross (Figure 9.24) and the refuelling of one of three quadrotors
+//! (Figure 9.25). Seed 1 of each is also run into its own directory
+//! (summary, trace, paths, `replay.html`).
+
+use super::{Artifact, ExperimentOptions, ExperimentReport, write};
+use crate::observer::{Progress, RecordCollector, run};
+use crate::plot::{Scale, Series, line_chart};
+use crate::record::{StepRecord, mean};
+use crate::replay::{read_trace, write_replay};
+use crate::runner::{RunError, run_to_dir};
+use crate::scenario::Scenario;
+use crate::simulation::Simulation;
+use std::path::Path;
+use swarmtrack_assign::{Partition, Region};
+
+const COLLISION: &str = include_str!("../../../../scenarios/emergency-collision-fixedwing-gossip.toml");
+const REFUELLING: &str = include_str!("../../../../scenarios/emergency-refuelling-quadrotor-gossip.toml");
+
+/// The records of `scenario` at `seed`; seed 1 also written to `dir`.
+fn records_of(dir: &Path, scenario: &Scenario, seed: u64) -> Result<Vec<StepRecord>, RunError> {
+    let mut s = scenario.clone();
+    s.seed = seed;
+    s.validate()?;
+    if seed == 1 {
+        let (_, files) = run_to_dir(&s, dir)?;
+        write_replay(dir)?;
+        return read_trace(&files.trace);
+    }
+    let mut sim = Simulation::new(&s)?;
+    let mut records = RecordCollector::default();
+    run(&mut sim, &mut [&mut records]);
+    Ok(records.records)
+}
+
+fn ground_distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+}
+
+/// What one collision run showed.
+struct Crossing {
+    seed: u64,
+    start: Option<usize>,
+    separated: Option<usize>,
+    climber: Option<usize>,
+    min_after_start: f64,
+    min_ground: f64,
+    min_without: f64,
+    peak: f64,
+    back: Option<usize>,
+    violations: usize,
+}
+
+fn crossing(seed: u64, with: &[StepRecord], without: &[StepRecord], h_bar: f64) -> Crossing {
+    let start = with.iter().position(|r| !r.avoiding.is_empty());
+    let climber = start.map(|k| with[k].avoiding[0][0]);
+    let separated = start.and_then(|k0| with[k0..].iter().position(|r| r.avoiding.is_empty()).map(|d| k0 + d));
+    let sep = |rs: &[StepRecord]| rs.iter().filter_map(|r| r.min_separation).fold(f64::INFINITY, f64::min);
+    let min_after_start = start.map_or(f64::INFINITY, |k| sep(&with[k..]));
+    let min_ground = with.iter().map(|r| ground_distance(&r.agents[0], &r.agents[1])).fold(f64::INFINITY, f64::min);
+    let peak = climber.map_or(h_bar, |c| with.iter().map(|r| r.agents[c][2]).fold(f64::NEG_INFINITY, f64::max));
+    let back = match (separated, climber) {
+        (Some(k0), Some(c)) => with[k0..].iter().position(|r| (r.agents[c][2] - h_bar).abs() <= 1e-9 * h_bar.max(1.0)),
+        _ => None,
+    };
+    Crossing {
+        seed,
+        start,
+        separated,
+        climber,
+        min_after_start,
+        min_ground,
+        min_without: sep(without),
+        peak,
+        back,
+        violations: with.iter().map(|r| r.coverage_violations).sum(),
+    }
+}
+
+fn opt(v: Option<usize>) -> String {
+    v.map_or("-".into(), |k| k.to_string())
+}
+
+pub(super) fn run_collision(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
+    let seeds = options.seeds.unwrap_or(5).max(1);
+    let mut scenario = Scenario::from_toml(COLLISION)?;
+    if let Some(k) = options.steps {
+        scenario.steps = k;
+    }
+    let mut off = scenario.clone();
+    off.collision.enabled = false;
+    let (r_ca, h_bar) = (scenario.collision.range, scenario.fixed_wing.altitude);
+    let swap = scenario.events.first().map_or(0, |e| e.step);
+    let progress = Progress::for_study(options, "collision", 2 * seeds as u64);
+    let mut rows = Vec::new();
+    let mut first: Option<(Vec<StepRecord>, Vec<StepRecord>)> = None;
+    for seed in 1..=seeds as u64 {
+        let with = records_of(&dir.join(&scenario.name), &scenario, seed)?;
+        progress.bar().inc(1);
+        let without = records_of(&dir.join(format!("{}-off", scenario.name)), &off, seed)?;
+        progress.bar().inc(1);
+        rows.push(crossing(seed, &with, &without, h_bar));
+        if seed == 1 {
+            first = Some((with, without));
+        }
+    }
+    progress.finish();
+    let mut md = format!(
+        "# collision: Figure 9.24, {seeds} seeds\n\n\
+         Two fixed-wings (V_M = 2, u_max = 0.8, h-bar = {h_bar}), 100 slow targets (W_max = 1), R = 120, N = 3, gossip \
+         (Algorithm 5), `scenarios/emergency-collision-fixedwing-gossip.toml`: they start at (25, 50) and (75, 50), \
+         their regions are swapped at k = {swap}, and they cross. Collision avoidance (Algorithm 6) with R_CA = \
+         {r_ca} m, climb rate {} m/s, alert radius {:.1} m (crates/sim/src/events.rs says why the manoeuvre starts \
+         before R_CA). 'without' is the same run with the manoeuvre off.\n\n\
+         | seed | manoeuvre from k | separated at k | climber | min 3-D separation after start (m) | min ground \
+         separation (m) | min 3-D separation without (m) | climber's peak h (m) | back at h-bar after (steps) | \
+         coverage violations |\n| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n",
+        scenario.collision.climb_rate,
+        scenario.collision.alert_radius(
+            scenario.fixed_wing.speed,
+            scenario.fixed_wing.speed,
+            scenario.collision.climb_rate,
+            scenario.tracking.dt
+        ),
+    );
+    for c in &rows {
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.1} | {} | {} |\n",
+            c.seed,
+            opt(c.start),
+            opt(c.separated),
+            opt(c.climber),
+            c.min_after_start,
+            c.min_ground,
+            c.min_without,
+            c.peak,
+            opt(c.back),
+            c.violations
+        ));
+    }
+    let started = rows.iter().all(|c| c.start.is_some());
+    let kept = rows.iter().all(|c| c.min_after_start >= r_ca);
+    let worst = rows.iter().map(|c| c.min_after_start).fold(f64::INFINITY, f64::min);
+    let back = rows.iter().all(|c| c.back.is_some_and(|b| b <= 20));
+    let slowest = rows.iter().filter_map(|c| c.back).max();
+    let needed = rows.iter().filter(|c| c.min_without < r_ca).count();
+    let checks = [
+        format!(
+            "the manoeuvre started in every run: {}; without it the agents came within R_CA in {needed} of {seeds}",
+            if started { "yes" } else { "no" }
+        ),
+        format!(
+            "minimum 3-D separation after the manoeuvre starts never below R_CA = {r_ca} m: {} (worst {worst:.2} m)",
+            if kept && started { "yes" } else { "no" }
+        ),
+        format!(
+            "the climber is back at h-bar within 20 steps of separation: {} (slowest {} steps)",
+            if back { "yes" } else { "no" },
+            opt(slowest)
+        ),
+    ];
+    md.push_str("\n## Against the thesis\n\n");
+    for c in &checks {
+        md.push_str(&format!("- {c}\n"));
+    }
+    let table = dir.join("collision.md");
+    write(&table, &md)?;
+
+    let (with, without) = first.unwrap_or_default();
+    let series_of = |rs: &[StepRecord], f: &dyn Fn(&StepRecord) -> f64| -> Vec<(f64, f64)> {
+        rs.iter().map(|r| (r.k as f64, f(r))).collect()
+    };
+    let alt0 = series_of(&with, &|r| r.agents[0][2]);
+    let alt1 = series_of(&with, &|r| r.agents[1][2]);
+    let altitude = dir.join("collision_altitude.svg");
+    line_chart(
+        &altitude,
+        "collision (seed 1): altitude against k",
+        "time step k",
+        "altitude h (m)",
+        &[Series { label: "agent 0", points: &alt0 }, Series { label: "agent 1", points: &alt1 }],
+        Scale::Linear,
+    )?;
+    let sep3 = series_of(&with, &|r| r.min_separation.unwrap_or(f64::NAN));
+    let ground = series_of(&with, &|r| ground_distance(&r.agents[0], &r.agents[1]));
+    let off3 = series_of(&without, &|r| r.min_separation.unwrap_or(f64::NAN));
+    let line: Vec<(f64, f64)> = with.iter().map(|r| (r.k as f64, r_ca)).collect();
+    let separation = dir.join("collision_separation.svg");
+    line_chart(
+        &separation,
+        "collision (seed 1): separation of the two fixed-wings against k",
+        "time step k",
+        "distance (m)",
+        &[
+            Series { label: "3-D, with Algorithm 6", points: &sep3 },
+            Series { label: "ground, with Algorithm 6", points: &ground },
+            Series { label: "3-D, without", points: &off3 },
+            Series { label: "R_CA", points: &line },
+        ],
+        Scale::Linear,
+    )?;
+    let paths = dir.join(&scenario.name).join("paths.svg");
+    Ok(ExperimentReport {
+        name: "collision".into(),
+        artifacts: vec![
+            Artifact {
+                path: table,
+                caption: "manoeuvre, separations and altitude per seed".into(),
+                reproduces: Some("Figure 9.24".into()),
+            },
+            Artifact {
+                path: altitude,
+                caption: "altitude profile of both fixed-wings".into(),
+                reproduces: Some("Figure 9.24".into()),
+            },
+            Artifact {
+                path: separation,
+                caption: "3-D and ground separation, with and without the manoeuvre".into(),
+                reproduces: None,
+            },
+            Artifact { path: paths, caption: "paths over the final regions (seed 1)".into(), reproduces: None },
+        ],
+        summary: checks.join("; "),
+    })
+}
+
+/// Whether the regions of `r` form a partition of `Q` with an empty region
+/// exactly for each agent out of the team: `(valid, area error, overlap)`.
+fn partition_valid(r: &StepRecord, area: &swarmtrack_core::Area) -> (bool, f64, f64) {
+    let regions: Vec<Region> = r.regions.iter().map(|rings| Region::from_rings(rings)).collect();
+    let absent = (0..regions.len()).filter(|&i| !r.is_active(i)).count();
+    let empty_absent = (0..regions.len()).all(|i| r.is_active(i) || regions[i].is_empty());
+    let p = Partition { area: *area, regions };
+    let c = p.check();
+    let tol = 1e-9;
+    (
+        c.area_error <= tol && c.max_overlap <= tol && c.empty_regions == absent && empty_absent,
+        c.area_error,
+        c.max_overlap,
+    )
+}
+
+/// What one refuelling run showed.
+struct Refuel {
+    seed: u64,
+    before: f64,
+    peak: f64,
+    just_before_return: f64,
+    recovered: Option<usize>,
+    stays: bool,
+    valid_steps: usize,
+    steps: usize,
+    worst_area: f64,
+    worst_overlap: f64,
+    unassigned: usize,
+    violations: usize,
+    curve: Vec<(f64, f64)>,
+}
+
+pub(super) fn run_refuelling(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
+    let seeds = options.seeds.unwrap_or(5).max(1);
+    let mut scenario = Scenario::from_toml(REFUELLING)?;
+    if let Some(k) = options.steps {
+        scenario.steps = k;
+    }
+    let depart = scenario.events.iter().find(|e| e.kind == crate::events::EventKind::Depart).map_or(40, |e| e.step);
+    let ret = scenario.events.iter().find(|e| e.kind == crate::events::EventKind::Arrive).map_or(70, |e| e.step);
+    let progress = Progress::for_study(options, "refuelling", seeds as u64);
+    let mut rows = Vec::new();
+    for seed in 1..=seeds as u64 {
+        let rs = records_of(&dir.join(&scenario.name), &scenario, seed)?;
+        progress.bar().inc(1);
+        let cost_in =
+            |a: usize, b: usize| mean(&rs[a.min(rs.len())..b.min(rs.len())].iter().map(|r| r.cost).collect::<Vec<_>>());
+        let before = cost_in(depart.saturating_sub(20), depart);
+        let within = |r: &StepRecord| (r.cost / before - 1.0).abs() <= 0.10;
+        let recovered = rs.iter().position(|r| r.k >= ret && within(r)).map(|k| rs[k].k);
+        let stays = recovered.is_some_and(|k0| rs.iter().filter(|r| r.k >= k0).all(within));
+        let mut valid_steps = 0;
+        let (mut worst_area, mut worst_overlap): (f64, f64) = (0.0, 0.0);
+        for r in &rs {
+            let (ok, a, o) = partition_valid(r, &scenario.area);
+            valid_steps += usize::from(ok);
+            worst_area = worst_area.max(a);
+            worst_overlap = worst_overlap.max(o);
+        }
+        rows.push(Refuel {
+            seed,
+            before,
+            peak: rs.iter().filter(|r| r.k >= depart && r.k < ret).map(|r| r.cost).fold(f64::NAN, f64::max),
+            just_before_return: cost_in(ret.saturating_sub(5), ret),
+            recovered,
+            stays,
+            valid_steps,
+            steps: rs.len(),
+            worst_area,
+            worst_overlap,
+            unassigned: rs.iter().map(|r| r.targets_unassigned).sum(),
+            violations: rs.iter().map(|r| r.coverage_violations).sum(),
+            curve: rs.iter().map(|r| (r.k as f64, r.cost)).collect(),
+        });
+    }
+    progress.finish();
+    let mut md = format!(
+        "# refuelling: Figure 9.25, {seeds} seeds\n\n\
+         Three quadrotors, 100 slow targets (W_max = 1), R = 120, N = 3, gossip (Algorithm 5), collision avoidance \
+         on, `scenarios/emergency-refuelling-quadrotor-gossip.toml`: agent 2 departs at k = {depart} (Algorithm 7) \
+         and returns at k = {ret} where it left (Algorithm 8). 'before' is the mean cost J-bar over the 20 steps \
+         before the departure; 'recovered at' is the first step from the return on with the cost within 10 % of it.\n\n\
+         | seed | before | peak while away | last 5 steps away | recovered at k | steps after return | stays within \
+         10 % | valid partition (steps) | worst area error | worst overlap | targets in no region | coverage \
+         violations |\n| ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: |\n"
+    );
+    for r in &rows {
+        md.push_str(&format!(
+            "| {} | {:.4e} | {:.4e} | {:.4e} | {} | {} | {} | {}/{} | {:.1e} | {:.1e} | {} | {} |\n",
+            r.seed,
+            r.before,
+            r.peak,
+            r.just_before_return,
+            opt(r.recovered),
+            opt(r.recovered.map(|k| k - ret)),
+            if r.stays { "yes" } else { "no" },
+            r.valid_steps,
+            r.steps,
+            r.worst_area,
+            r.worst_overlap,
+            r.unassigned,
+            r.violations
+        ));
+    }
+    let valid = rows.iter().all(|r| r.valid_steps == r.steps && r.unassigned == 0);
+    let recovered = rows.iter().all(|r| r.recovered.is_some_and(|k| k - ret <= 30));
+    let slowest = rows.iter().filter_map(|r| r.recovered.map(|k| k - ret)).max();
+    let checks = [
+        format!(
+            "at every step the partition is valid (departed agents hold nothing) and every target is in some region: {}",
+            if valid { "yes" } else { "no" }
+        ),
+        format!(
+            "the cost recovers to within 10 % of its pre-departure level within 30 steps of the return: {} (slowest \
+             {} steps; the thesis: back by k = 90-100)",
+            if recovered { "yes" } else { "no" },
+            opt(slowest)
+        ),
+    ];
+    md.push_str("\n## Against the thesis\n\n");
+    for c in &checks {
+        md.push_str(&format!("- {c}\n"));
+    }
+    let table = dir.join("refuelling.md");
+    write(&table, &md)?;
+    let labels: Vec<String> = rows.iter().map(|r| format!("seed {}", r.seed)).collect();
+    let series: Vec<Series<'_>> =
+        rows.iter().zip(&labels).map(|(r, l)| Series { label: l, points: &r.curve }).collect();
+    let figure = dir.join("refuelling.svg");
+    line_chart(
+        &figure,
+        &format!("refuelling: cost J-bar against k (agent 2 away from k = {depart} to {ret})"),
+        "time step k",
+        "cost J-bar (m^2)",
+        &series,
+        Scale::Linear,
+    )?;
+    Ok(ExperimentReport {
+        name: "refuelling".into(),
+        artifacts: vec![
+            Artifact {
+                path: table,
+                caption: "cost before, during and after the refuelling; partition validity".into(),
+                reproduces: Some("Figure 9.25".into()),
+            },
+            Artifact {
+                path: figure,
+                caption: "cost against k per seed".into(),
+                reproduces: Some("Figure 9.25".into()),
+            },
+            Artifact {
+                path: dir.join(&scenario.name).join("paths.svg"),
+                caption: "paths over the final regions (seed 1)".into(),
+                reproduces: None,
+            },
+        ],
+        summary: checks.join("; "),
+    })
+}

@@ -1,0 +1,214 @@
+//! Collision avoidance at run time (Algorithm 6; the rule as built is in
+//! [`crate::events`]): which pairs are in conflict, who climbs, and each
+//! agent's vertical command for the step.
+
+use crate::events::CollisionSettings;
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use swarmtrack_core::{AgentModel, AgentState, Vec3};
+
+/// One manoeuvre in progress: `climber` rises above `holder`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Manoeuvre {
+    /// The agent that climbs (the higher one when it started).
+    pub climber: usize,
+    /// The agent that holds its altitude.
+    pub holder: usize,
+}
+
+/// What the manoeuvre asks of one agent this step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Vertical {
+    /// A fixed-wing's altitude change over the step (m).
+    pub climb: f64,
+    /// A quadrotor's altitude floor over the horizon (m), if it climbs.
+    pub floor: Option<f64>,
+}
+
+/// Ground-speed bound of a vehicle (m/s).
+pub fn ground_speed(model: &AgentModel) -> f64 {
+    match model {
+        AgentModel::Quadrotor(p) => p.v_max * std::f64::consts::SQRT_2,
+        AgentModel::FixedWing(p) => p.speed,
+    }
+}
+
+/// Vertical speed the manoeuvre can use (m/s): the climb rate, and for a
+/// quadrotor no more than its `v_max`.
+fn vertical_speed(model: &AgentModel, c: f64) -> f64 {
+    match model {
+        AgentModel::Quadrotor(p) => c.min(p.v_max),
+        AgentModel::FixedWing(_) => c,
+    }
+}
+
+/// Pairs `(i, j)`, `i < j`, of members closer than `radius(i, j)` (at most
+/// `r_max`), by a sweep along East: `O(n log n)` when few are close.
+pub fn close_pairs(
+    positions: &[Vec3],
+    active: &[bool],
+    r_max: f64,
+    mut radius: impl FnMut(usize, usize) -> f64,
+) -> Vec<(usize, usize, f64)> {
+    let mut order: Vec<usize> = (0..positions.len()).filter(|&i| active[i]).collect();
+    order.sort_by(|&a, &b| positions[a].x.total_cmp(&positions[b].x));
+    let mut out = Vec::new();
+    for (k, &i) in order.iter().enumerate() {
+        for &j in &order[k + 1..] {
+            if positions[j].x - positions[i].x >= r_max {
+                break;
+            }
+            let d = (positions[i] - positions[j]).norm();
+            if d < radius(i.min(j), i.max(j)) {
+                out.push((i.min(j), i.max(j), d));
+            }
+        }
+    }
+    out.sort_by_key(|&(i, j, _)| (i, j));
+    out
+}
+
+/// Smallest 3-D distance between two members; `None` with fewer than two.
+pub fn min_separation(positions: &[Vec3], active: &[bool]) -> Option<f64> {
+    let mut order: Vec<usize> = (0..positions.len()).filter(|&i| active[i]).collect();
+    if order.len() < 2 {
+        return None;
+    }
+    order.sort_by(|&a, &b| positions[a].x.total_cmp(&positions[b].x));
+    let mut best = f64::INFINITY;
+    for (k, &i) in order.iter().enumerate() {
+        for &j in &order[k + 1..] {
+            if positions[j].x - positions[i].x >= best {
+                break;
+            }
+            best = best.min((positions[i] - positions[j]).norm());
+        }
+    }
+    Some(best)
+}
+
+/// Updates the manoeuvres in progress from the states at `k` and returns
+/// each agent's vertical command. Manoeuvres of pairs now beyond their
+/// alert radius (or with a member out of the team) end; new conflicts start
+/// with the higher agent climbing (a tie broken by `rng`).
+#[allow(clippy::too_many_arguments)]
+pub fn update(
+    settings: &CollisionSettings,
+    dt: f64,
+    states: &[AgentState],
+    models: &[AgentModel],
+    active: &[bool],
+    manoeuvres: &mut Vec<Manoeuvre>,
+    rng: &mut ChaCha8Rng,
+    out: &mut Vec<Vertical>,
+) {
+    let n = states.len();
+    out.clear();
+    out.resize(n, Vertical::default());
+    let positions: Vec<Vec3> = states.iter().map(|s| s.position()).collect();
+    let c = settings.climb_rate;
+    let alert = |i: usize, j: usize| {
+        let climb = vertical_speed(&models[i], c).min(vertical_speed(&models[j], c));
+        settings.alert_radius(ground_speed(&models[i]), ground_speed(&models[j]), climb, dt)
+    };
+    let members = (0..n).filter(|&i| active[i]);
+    let s_max = members.clone().map(|i| ground_speed(&models[i])).fold(0.0, f64::max);
+    let c_min = members.map(|i| vertical_speed(&models[i], c)).fold(f64::INFINITY, f64::min);
+    let r_max = settings.alert_radius(s_max, s_max, c_min, dt);
+    let close = close_pairs(&positions, active, r_max, alert);
+    let in_conflict =
+        |a: usize, b: usize| close.binary_search_by_key(&(a.min(b), a.max(b)), |&(i, j, _)| (i, j)).is_ok();
+    manoeuvres.retain(|m| active[m.climber] && active[m.holder] && in_conflict(m.climber, m.holder));
+    for &(i, j, _) in &close {
+        if manoeuvres.iter().any(|m| (m.climber.min(m.holder), m.climber.max(m.holder)) == (i, j)) {
+            continue;
+        }
+        let (hi, hj) = (positions[i].z, positions[j].z);
+        let i_climbs =
+            if (hi - hj).abs() <= 1e-9 * hi.abs().max(hj.abs()).max(1.0) { rng.random::<bool>() } else { hi > hj };
+        manoeuvres.push(if i_climbs {
+            Manoeuvre { climber: i, holder: j }
+        } else {
+            Manoeuvre { climber: j, holder: i }
+        });
+    }
+    for i in (0..n).filter(|&i| active[i]) {
+        let target = manoeuvres
+            .iter()
+            .filter(|m| m.climber == i)
+            .map(|m| positions[m.holder].z + settings.range)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let climbing = target > f64::NEG_INFINITY;
+        let holding = manoeuvres.iter().any(|m| m.holder == i);
+        let h = positions[i].z;
+        out[i] = match (&states[i], &models[i]) {
+            (AgentState::FixedWing { .. }, AgentModel::FixedWing(p)) => {
+                let step = c * dt;
+                let climb = if climbing {
+                    (target - h).clamp(0.0, step)
+                } else if holding {
+                    0.0
+                } else {
+                    // back to h-bar once separated
+                    (p.altitude - h).clamp(-step, step)
+                };
+                Vertical { climb, floor: None }
+            }
+            (AgentState::Quadrotor(s), AgentModel::Quadrotor(p)) if climbing => {
+                // the highest h_{k+2} its dynamics reach from here, a little
+                // inside so the tracking problem stays feasible
+                let z1 = h + dt * s.velocity.z;
+                let reach = z1 + 0.95 * dt * p.v_max.min(s.velocity.z + dt * p.f_max);
+                let floor = target.min(reach).max(p.h_min);
+                Vertical { climb: 0.0, floor: Some(floor) }
+            }
+            _ => Vertical::default(),
+        };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use swarmtrack_core::{FixedWingParams, FixedWingState, Vec2};
+
+    fn wing(x: f64, h: f64) -> AgentState {
+        AgentState::FixedWing { state: FixedWingState { position: Vec2::new(x, 0.0), heading: 0.0 }, altitude: h }
+    }
+
+    #[test]
+    fn the_higher_agent_climbs_and_the_other_holds() {
+        let s = CollisionSettings { enabled: true, ..CollisionSettings::default() };
+        let p = FixedWingParams::default();
+        let models = [AgentModel::FixedWing(p); 3];
+        // alert radius 10 + 4 (5 + 1) = 34 m
+        let states = [wing(0.0, 10.5), wing(30.0, 10.0), wing(200.0, 12.0)];
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let (mut m, mut out) = (Vec::new(), Vec::new());
+        update(&s, 1.0, &states, &models, &[true; 3], &mut m, &mut rng, &mut out);
+        assert_eq!(m, vec![Manoeuvre { climber: 0, holder: 1 }]);
+        assert_eq!(out[0].climb, 2.0);
+        assert_eq!(out[1].climb, 0.0);
+        // the third, alone and above h-bar, descends
+        assert_eq!(out[2].climb, -2.0);
+        // farther apart than the alert radius: the manoeuvre ends and the
+        // climber heads back down
+        let states = [wing(0.0, 20.0), wing(40.0, 10.0), wing(200.0, 10.0)];
+        update(&s, 1.0, &states, &models, &[true; 3], &mut m, &mut rng, &mut out);
+        assert!(m.is_empty());
+        assert_eq!(out[0].climb, -2.0);
+        // an agent out of the team is ignored
+        let states = [wing(0.0, 10.0), wing(5.0, 10.0), wing(200.0, 10.0)];
+        update(&s, 1.0, &states, &models, &[true, false, true], &mut m, &mut rng, &mut out);
+        assert!(m.is_empty());
+    }
+
+    #[test]
+    fn min_separation_is_the_closest_pair() {
+        let p = [Vec3::new(0.0, 0.0, 10.0), Vec3::new(50.0, 0.0, 10.0), Vec3::new(3.0, 4.0, 10.0)];
+        assert_eq!(min_separation(&p, &[true; 3]), Some(5.0));
+        assert_eq!(min_separation(&p, &[true, true, false]), Some(50.0));
+        assert_eq!(min_separation(&p, &[true, false, false]), None);
+    }
+}

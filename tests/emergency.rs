@@ -1,0 +1,150 @@
+//! Emergency manoeuvres in closed loop (Section 8.4): collision avoidance
+//! (Algorithm 6) keeps two crossing agents R_CA apart and brings a
+//! fixed-wing back to h-bar; departures and arrivals (Algorithms 7 and 8)
+//! keep the partition valid under every assignment algorithm, lossy gossip
+//! included.
+
+use swarmtrack::sim::{Scenario, Simulation, StepRecord};
+
+fn scenario(name: &str) -> Scenario {
+    Scenario::from_file(std::path::Path::new(&format!("{}/scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"))))
+        .expect("scenario")
+}
+
+fn records(s: &Scenario) -> (Simulation, Vec<StepRecord>) {
+    let mut sim = Simulation::new(s).expect("set up");
+    let mut out = Vec::new();
+    while !sim.finished() {
+        out.push(sim.step());
+    }
+    (sim, out)
+}
+
+fn min_sep(rs: &[StepRecord]) -> f64 {
+    rs.iter().filter_map(|r| r.min_separation).fold(f64::INFINITY, f64::min)
+}
+
+/// Two agents crossing: with Algorithm 6 the 3-D separation stays at or
+/// above R_CA from the manoeuvre's start on, without it it does not.
+fn check_crossing(mut s: Scenario, fixed_wing: bool) {
+    let r_ca = s.collision.range;
+    let (_, with) = records(&s);
+    let start = with.iter().position(|r| !r.avoiding.is_empty()).expect("a manoeuvre starts");
+    assert!(start >= s.events[0].step, "no conflict before the swap");
+    let after = min_sep(&with[start..]);
+    assert!(after >= r_ca, "separation {after} below R_CA = {r_ca}");
+    assert_eq!(with.iter().map(|r| r.coverage_violations).sum::<usize>(), 0);
+    s.collision.enabled = false;
+    let (_, without) = records(&s);
+    assert!(min_sep(&without) < r_ca, "the crossing needs the manoeuvre: {}", min_sep(&without));
+    if fixed_wing {
+        let climber = with[start].avoiding[0][0];
+        let h_bar = s.fixed_wing.altitude;
+        let separated = start + with[start..].iter().position(|r| r.avoiding.is_empty()).expect("separated");
+        let back = with[separated..]
+            .iter()
+            .position(|r| (r.agents[climber][2] - h_bar).abs() <= 1e-9 * h_bar)
+            .expect("back at h-bar");
+        assert!(back <= 20, "back at h-bar after {back} steps");
+        // the climber rose by R_CA over the other, which held h-bar
+        let peak = with.iter().map(|r| r.agents[climber][2]).fold(0.0, f64::max);
+        assert!((peak - (h_bar + r_ca)).abs() < 1e-9, "peak {peak}");
+        let other = 1 - climber;
+        assert!(with.iter().all(|r| r.agents[other][2] == h_bar));
+    }
+}
+
+#[test]
+fn crossing_fixed_wings_keep_r_ca_and_return_to_h_bar() {
+    for seed in [1, 2] {
+        let mut s = scenario("emergency-collision-fixedwing-gossip");
+        s.seed = seed;
+        check_crossing(s, true);
+    }
+}
+
+#[test]
+fn crossing_quadrotors_keep_r_ca() {
+    let mut s = scenario("emergency-collision-fixedwing-gossip");
+    s.agents.model = swarmtrack::sim::scenario::Vehicle::Quadrotor;
+    s.agents.headings = None;
+    check_crossing(s, false);
+}
+
+fn check_team(rs: &[StepRecord], sim: &Simulation) {
+    for r in rs {
+        assert_eq!(r.targets_unassigned, 0, "k = {}", r.k);
+        assert_eq!(r.coverage_violations, 0, "k = {}", r.k);
+    }
+    let c = sim.partition.check();
+    let absent = sim.active.iter().filter(|a| !**a).count();
+    assert!(c.area_error < 1e-9 && c.max_overlap < 1e-9 && c.empty_regions == absent, "{c:?}");
+}
+
+#[test]
+fn refuelling_keeps_a_valid_partition_and_the_cost_recovers() {
+    let s = scenario("emergency-refuelling-quadrotor-gossip");
+    let mut sim = Simulation::new(&s).expect("set up");
+    let mut rs = Vec::new();
+    while !sim.finished() {
+        let r = sim.step();
+        // every step: regions cover Q without overlap; the one away holds none
+        let c = sim.partition.check();
+        let away = usize::from(r.k >= 40 && r.k < 70);
+        assert!(c.area_error < 1e-9 && c.max_overlap < 1e-9 && c.empty_regions == away, "k = {}: {c:?}", r.k);
+        assert_eq!(r.is_active(2), away == 0, "k = {}", r.k);
+        assert_eq!(r.targets_unassigned, 0);
+        rs.push(r);
+    }
+    assert!(rs[40].events[0].contains("agent 2 departs"), "{:?}", rs[40].events);
+    assert!(rs[70].events[0].contains("agent 2 arrives"), "{:?}", rs[70].events);
+    check_team(&rs, &sim);
+    let before: f64 = rs[20..40].iter().map(|r| r.cost).sum::<f64>() / 20.0;
+    assert!(rs[45].cost > 1.2 * before, "two agents track worse: {} vs {before}", rs[45].cost);
+    let back = rs[70..].iter().position(|r| (r.cost / before - 1.0).abs() <= 0.1).expect("recovers");
+    assert!(back <= 30, "recovered {back} steps after the return");
+}
+
+/// Departures and arrivals under sync, central Lloyd and lossy, delayed
+/// gossip, with fixed-wings and quadrotors: no target ever falls in no
+/// region, and a departed agent holds nothing.
+#[test]
+fn departures_and_arrivals_under_every_algorithm() {
+    let events = "[[events]]\nstep = 5\nkind = \"depart\"\nagent = 1\n\
+                  [[events]]\nstep = 9\nkind = \"depart\"\nagent = 3\n\
+                  [[events]]\nstep = 14\nkind = \"arrive\"\nagent = 1\nposition = [5.0, 5.0, 15.0]\n\
+                  [[events]]\nstep = 14\nkind = \"depart\"\nagent = 0\n\
+                  [[events]]\nstep = 20\nkind = \"arrive\"\nagent = 3\n\
+                  [[events]]\nstep = 22\nkind = \"swap_regions\"\nagent = 2\nwith = 4\n";
+    let setups = [
+        ("sync", "quadrotor", ""),
+        ("lloyd", "quadrotor", ""),
+        ("gossip", "quadrotor", "[network]\nkind = \"lossy_delayed\"\np_loss = 0.3\ndelay = 1\n"),
+        ("gossip", "fixed_wing", "[network]\nkind = \"lossy\"\np_loss = 0.3\n"),
+        ("sync", "fixed_wing", ""),
+    ];
+    for (algorithm, model, network) in setups {
+        let text = format!(
+            "steps = 30\nalgorithm = \"{algorithm}\"\n[agents]\ncount = 5\nmodel = \"{model}\"\n[sensing]\n\
+             range = 120.0\n[targets]\ncount = 60\nw_max = 1.0\n[collision]\nenabled = true\n{network}{events}"
+        );
+        let s = Scenario::from_toml(&text).expect("valid");
+        let mut sim = Simulation::new(&s).expect("set up");
+        while !sim.finished() {
+            let r = sim.step();
+            assert_eq!(r.targets_unassigned, 0, "{algorithm}/{model} k = {}", r.k);
+            let c = sim.partition.cover_check();
+            assert!(c.gap < 1e-9, "{algorithm}/{model} k = {}: {c:?}", r.k);
+            for (i, on) in sim.active.iter().enumerate() {
+                assert_eq!(!*on, sim.partition.regions[i].is_empty(), "{algorithm}/{model} k = {}: agent {i}", r.k);
+            }
+            let expected = match r.k {
+                0..=4 => 5,
+                5..=8 => 4,
+                9..=19 => 3,
+                _ => 4,
+            };
+            assert_eq!(sim.team_size(), expected, "{algorithm}/{model} k = {}: {:?}", r.k, r.events);
+        }
+    }
+}
