@@ -158,11 +158,16 @@ pub struct SensingParams {
     /// `zeta` is a *bounded* Gaussian: each component is clipped to
     /// `noise_bound * xi` (default 3 standard deviations).
     pub noise_bound: f64,
+    /// Move each measurement onto what the agent knows of the target: it
+    /// lies within the sensing range (else it would not be seen) and in
+    /// `Q` ([`crate::sensing::clip_to_footprint`]). Default on; off gives
+    /// (2.15)'s raw measurements.
+    pub clip: bool,
 }
 
 impl Default for SensingParams {
     fn default() -> Self {
-        Self { range: 40.0, noise: 0.0, noise_bound: 3.0 }
+        Self { range: 40.0, noise: 0.0, noise_bound: 3.0, clip: true }
     }
 }
 

@@ -28,6 +28,44 @@ pub fn distance_to_ground_point(x: &Vec3, t: &Vec2) -> f64 {
     (de * de + dn * dn + x.z * x.z).sqrt()
 }
 
+/// `z = t + zeta d` for a target at `t` seen from squared distance `d2`:
+/// the noise pair is drawn only when `xi > 0`, each component clipped to
+/// `bound`.
+#[inline]
+fn measure<R: Rng + ?Sized>(t: &Vec2, d2: f64, xi: f64, bound: f64, rng: &mut R) -> Vec2 {
+    if xi <= 0.0 {
+        return *t;
+    }
+    let ze: f64 = StandardNormal.sample(rng);
+    let zn: f64 = StandardNormal.sample(rng);
+    t + Vec2::new((ze * xi).clamp(-bound, bound), (zn * xi).clamp(-bound, bound)) * d2.sqrt()
+}
+
+/// Moves each measurement onto the set every observed target is known to
+/// lie in: the ground disc an agent at `agent` with range `range` sees
+/// (a target is observed only within `range`), intersected with `area`
+/// (targets stay in `Q`). Both sets are convex and hold the true
+/// position, so each move brings a measurement no farther from the truth
+/// (projection onto a convex set is non-expansive). The disc's projection
+/// comes first, then the clamp into `area`, which can only shorten the
+/// distance to the disc's centre when the centre lies in `area`.
+pub fn clip_to_footprint(agent: &Vec3, range: f64, area: &crate::Area, out: &mut [Observation]) {
+    let ground2 = range * range - agent.z * agent.z;
+    if ground2 <= 0.0 {
+        return;
+    }
+    let radius = ground2.sqrt();
+    let centre = Vec2::new(agent.x, agent.y);
+    for o in out.iter_mut() {
+        let d = o.position - centre;
+        let n = d.norm();
+        if n > radius {
+            o.position = centre + d * (radius / n);
+        }
+        o.position = Vec2::new(o.position.x.clamp(area.e_min, area.e_max), o.position.y.clamp(area.n_min, area.n_max));
+    }
+}
+
 /// The observations of an agent at `agent` with range `params.range`,
 /// appended to `out` (which is cleared first). Noise is drawn from `rng`
 /// only when `params.noise > 0`, one pair per observed target, in target
@@ -49,17 +87,7 @@ pub fn sense<R: Rng + ?Sized>(
         if d2 > r2 {
             continue;
         }
-        let position = if params.noise > 0.0 {
-            let d = d2.sqrt();
-            let ze: f64 = StandardNormal.sample(rng);
-            let zn: f64 = StandardNormal.sample(rng);
-            let ze = (ze * params.noise).clamp(-bound, bound);
-            let zn = (zn * params.noise).clamp(-bound, bound);
-            t + Vec2::new(ze, zn) * d
-        } else {
-            *t
-        };
-        out.push(Observation { target: q, position });
+        out.push(Observation { target: q, position: measure(t, d2, params.noise, bound, rng) });
     }
 }
 
@@ -93,17 +121,7 @@ pub fn sense_indexed<R: Rng + ?Sized>(
         if d2 > r2 {
             continue;
         }
-        let position = if params.noise > 0.0 {
-            let d = d2.sqrt();
-            let ze: f64 = StandardNormal.sample(rng);
-            let zn: f64 = StandardNormal.sample(rng);
-            let ze = (ze * params.noise).clamp(-bound, bound);
-            let zn = (zn * params.noise).clamp(-bound, bound);
-            t + Vec2::new(ze, zn) * d
-        } else {
-            *t
-        };
-        out.push(Observation { target: q, position });
+        out.push(Observation { target: q, position: measure(t, d2, params.noise, bound, rng) });
     }
 }
 
@@ -132,7 +150,7 @@ mod tests {
         let targets: Vec<Vec2> =
             (0..3000).map(|_| Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0))).collect();
         let grid = crate::PointGrid::build(&area, 10.0, &targets);
-        let params = SensingParams { range: 30.0, noise: 0.3, noise_bound: 3.0 };
+        let params = SensingParams { range: 30.0, noise: 0.3, noise_bound: 3.0, clip: false };
         let (mut a, mut b, mut buf) = (Vec::new(), Vec::new(), Vec::new());
         for agent in [Vec3::new(50.0, 50.0, 10.0), Vec3::new(2.0, 97.0, 29.0), Vec3::new(50.0, 50.0, 31.0)] {
             sense(&agent, &targets, &params, &mut stream_rng(9, RngStream::Sensing), &mut a);
@@ -143,7 +161,7 @@ mod tests {
 
     #[test]
     fn noise_is_bounded_and_scaled_by_distance() {
-        let params = SensingParams { range: 100.0, noise: 0.5, noise_bound: 2.0 };
+        let params = SensingParams { range: 100.0, noise: 0.5, noise_bound: 2.0, clip: false };
         let agent = Vec3::new(0.0, 0.0, 10.0);
         let targets: Vec<Vec2> = (0..500).map(|i| Vec2::new(i as f64 * 0.1, 0.0)).collect();
         let mut out = Vec::new();
@@ -154,5 +172,30 @@ mod tests {
             assert!(err.x.abs() <= 1.0 * d + 1e-9 && err.y.abs() <= 1.0 * d + 1e-9);
         }
         assert!(out.iter().any(|o| o.position != targets[o.target]));
+    }
+
+    #[test]
+    fn clipping_moves_measurements_into_the_footprint_and_never_away_from_the_truth() {
+        use rand::Rng;
+        let area = crate::Area::default();
+        let agent = Vec3::new(90.0, 50.0, 10.0);
+        let params = SensingParams { range: 40.0, noise: 1.0, noise_bound: 3.0, clip: true };
+        let mut rng = stream_rng(5, RngStream::Targets);
+        let targets: Vec<Vec2> =
+            (0..2000).map(|_| Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0))).collect();
+        let mut raw = Vec::new();
+        sense(&agent, &targets, &params, &mut stream_rng(3, RngStream::Sensing), &mut raw);
+        let mut clipped = raw.clone();
+        clip_to_footprint(&agent, params.range, &area, &mut clipped);
+        let radius = (40.0f64 * 40.0 - 100.0).sqrt();
+        let mut moved = 0;
+        for (r, c) in raw.iter().zip(&clipped) {
+            let t = targets[r.target];
+            assert!((c.position - t).norm() <= (r.position - t).norm() + 1e-9);
+            assert!((c.position - Vec2::new(agent.x, agent.y)).norm() <= radius + 1e-9);
+            assert!(area.contains(&c.position));
+            moved += usize::from(c.position != r.position);
+        }
+        assert!(moved > 100, "{moved} of {} moved", raw.len());
     }
 }

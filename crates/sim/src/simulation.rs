@@ -435,6 +435,9 @@ impl Simulation {
                 &mut self.candidates,
                 &mut a.observations,
             );
+            if s.sensing.clip && s.sensing.noise > 0.0 {
+                swarmtrack_core::sensing::clip_to_footprint(&a.state.position(), a.range, &s.area, &mut a.observations);
+            }
             obs.clear();
             obs.extend(a.observations.iter().map(|o| o.position));
         }

@@ -80,7 +80,8 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
          | ---: | ---: | ---: | ---: | ---: | ---: |\n",
         match noise {
             Noise::Sensing =>
-                "Sensing (2.15): z = t + zeta ||x - t||, each component of zeta a Gaussian of std xi clipped at 3 xi.",
+                "Sensing (2.15): z = t + zeta ||x - t||, each component of zeta a Gaussian of std xi clipped at 3 xi; \
+                 each measurement then moved into the sensed disc and Q (`sensing.clip`, docs/DECISIONS.md).",
             Noise::Actuator =>
                 "Actuation: u + sigma, each component of sigma a Gaussian of std mu clipped at 3 mu, then the actuator's own limit.",
         }
