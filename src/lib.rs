@@ -24,6 +24,7 @@
 
 pub use swarmtrack_assign as assign;
 pub use swarmtrack_core as core;
+pub use swarmtrack_fleet as fleet;
 pub use swarmtrack_sim as sim;
 pub use swarmtrack_solvers as solvers;
 pub use swarmtrack_track as track;

@@ -80,6 +80,79 @@ enum Command {
         /// Problem file (JSON), or - for standard input.
         problem: PathBuf,
     },
+    /// Run a scenario as a fleet: the world and each agent its own process,
+    /// talking over Zenoh on loopback (README, "Running as a fleet").
+    Fleet {
+        #[command(subcommand)]
+        role: FleetRole,
+    },
+}
+
+/// Zenoh settings every fleet process shares.
+#[derive(clap::Args, Clone)]
+struct FleetArgs {
+    /// Names the run in the key expressions (`swarmtrack/<run>/...`).
+    #[arg(long, default_value = "run")]
+    run: String,
+    /// The world's router endpoint [default for launch: a free port on 127.0.0.1].
+    #[arg(long)]
+    endpoint: Option<String>,
+    /// How long the world waits for the agents' replies each tick (ms).
+    #[arg(long, default_value_t = 2000)]
+    tick_timeout_ms: u64,
+}
+
+impl FleetArgs {
+    fn settings(&self) -> swarmtrack::fleet::FleetSettings {
+        let mut s = swarmtrack::fleet::FleetSettings {
+            run: self.run.clone(),
+            tick_timeout: std::time::Duration::from_millis(self.tick_timeout_ms),
+            ..Default::default()
+        };
+        if let Some(e) = &self.endpoint {
+            s.endpoint.clone_from(e);
+        }
+        s
+    }
+}
+
+#[derive(Subcommand)]
+enum FleetRole {
+    /// The physical world: targets, dynamics, sensing; writes trace.jsonl
+    /// and summary.json as `run` does.
+    World {
+        /// Scenario file (TOML), gossip assignment.
+        scenario: PathBuf,
+        /// Output directory [default: out/<scenario name>-fleet].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        net: FleetArgs,
+    },
+    /// One agent: its gossip exchanges and its tracking problem.
+    Agent {
+        /// The agent's index.
+        #[arg(long)]
+        id: usize,
+        /// Scenario file (TOML), the world's.
+        scenario: PathBuf,
+        #[command(flatten)]
+        net: FleetArgs,
+    },
+    /// The world and every agent as child processes on loopback; waits
+    /// for the run to end.
+    Launch {
+        /// Scenario file (TOML), gossip assignment.
+        scenario: PathBuf,
+        /// Output directory [default: out/<scenario name>-fleet].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Kill an agent's process after a step: AGENT@STEP.
+        #[arg(long)]
+        kill: Option<swarmtrack::fleet::Kill>,
+        #[command(flatten)]
+        net: FleetArgs,
+    },
 }
 
 /// Prints a line on standard output; a closed pipe (`| head`) is not an
@@ -205,6 +278,7 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Command::Fleet { role } => fleet(role),
         Command::Solve { problem } => {
             let text = if problem.as_os_str() == "-" {
                 let mut s = String::new();
@@ -234,6 +308,76 @@ fn main() -> ExitCode {
                     }
                 },
                 Err(e) => bad_input(e),
+            }
+        }
+    }
+}
+
+fn load(path: &std::path::Path) -> Result<Scenario, ExitCode> {
+    Scenario::from_file(path).map_err(bad_input)
+}
+
+fn fleet(role: FleetRole) -> ExitCode {
+    let failed = |e: swarmtrack::fleet::FleetError| match e {
+        swarmtrack::fleet::FleetError::Config(c) => bad_input(c),
+        e => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+    };
+    let out_of = |s: &Scenario, out: Option<PathBuf>| {
+        out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-fleet", s.name)))
+    };
+    match role {
+        FleetRole::World { scenario, out, net } => {
+            let s = match load(&scenario) {
+                Ok(s) => s,
+                Err(code) => return code,
+            };
+            match swarmtrack::fleet::run_world(&s, &out_of(&s, out), &net.settings()) {
+                Ok(_) => ExitCode::SUCCESS,
+                Err(e) => failed(e),
+            }
+        }
+        FleetRole::Agent { id, scenario, net } => {
+            let s = match load(&scenario) {
+                Ok(s) => s,
+                Err(code) => return code,
+            };
+            match swarmtrack::fleet::run_agent(&s, id, &net.settings()) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => failed(e),
+            }
+        }
+        FleetRole::Launch { scenario, out, kill, mut net } => {
+            let s = match load(&scenario) {
+                Ok(s) => s,
+                Err(code) => return code,
+            };
+            if let Err(e) = swarmtrack::fleet::check_scenario(&s) {
+                return failed(e);
+            }
+            if net.endpoint.is_none() {
+                match swarmtrack::fleet::free_port() {
+                    Ok(p) => net.endpoint = Some(format!("tcp/127.0.0.1:{p}")),
+                    Err(e) => return failed(e),
+                }
+            }
+            let exe = match std::env::current_exe() {
+                Ok(e) => e,
+                Err(e) => {
+                    eprintln!("error: cannot find this executable: {e}");
+                    return ExitCode::from(1);
+                }
+            };
+            let dir = out_of(&s, out);
+            match swarmtrack::fleet::launch(&exe, &scenario, s.agents.count(), &dir, &net.settings(), kill) {
+                Ok(report) => {
+                    say!("{report}");
+                    say!("wrote {}", dir.join("trace.jsonl").display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => failed(e),
             }
         }
     }

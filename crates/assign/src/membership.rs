@@ -34,10 +34,16 @@ pub fn depart(partition: &mut Partition, j: usize, receiver: usize) {
     assert!(j != receiver && j < partition.len() && receiver < partition.len(), "depart({j} into {receiver})");
     let eps = partition.eps();
     let leaving = std::mem::take(&mut partition.regions[j]);
-    let extra = leaving.difference(&partition.regions[receiver], eps);
-    let mut merged = partition.regions[receiver].union_disjoint(&extra);
-    merged.merge_pieces(eps);
-    partition.regions[receiver] = merged;
+    partition.regions[receiver] = merged(&partition.regions[receiver], &leaving, eps);
+}
+
+/// `receiver ∪ leaving`, without duplicating what they share (Algorithm 7's
+/// `v^i ∪ v^j`).
+pub fn merged(receiver: &Region, leaving: &Region, eps: f64) -> Region {
+    let extra = leaving.difference(receiver, eps);
+    let mut out = receiver.union_disjoint(&extra);
+    out.merge_pieces(eps);
+    out
 }
 
 /// The agent a departing `j` hands its region to when it has no neighbour

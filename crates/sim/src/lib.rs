@@ -24,9 +24,9 @@ pub mod scenario;
 pub mod simulation;
 
 pub use experiments::{ExperimentKind, ExperimentOptions, ExperimentReport, run_all};
-pub use observer::{Observer, Progress, RecordCollector, SummaryAccumulator, TraceWriter, run};
+pub use observer::{Observer, Progress, RecordCollector, SummaryAccumulator, TraceWriter, run, run_with};
 pub use record::{StepRecord, Summary};
 pub use replay::write_replay;
-pub use runner::{RunError, RunFiles, run_to_dir};
+pub use runner::{RunError, RunFiles, run_sim_to_dir, run_to_dir};
 pub use scenario::Scenario;
-pub use simulation::{AgentRuntime, Simulation};
+pub use simulation::{AgentRuntime, Simulation, TrackingInputs};

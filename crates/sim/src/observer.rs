@@ -21,13 +21,23 @@ pub trait Observer {
 /// Runs `sim` to its last step, feeding `observers`, and returns the
 /// summary.
 pub fn run(sim: &mut Simulation, observers: &mut [&mut dyn Observer]) -> Summary {
+    run_with(sim, observers, &mut Simulation::step)
+}
+
+/// [`run`] with each step taken by `step` (a multi-process fleet steps the
+/// world with the plans its agents sent).
+pub fn run_with(
+    sim: &mut Simulation,
+    observers: &mut [&mut dyn Observer],
+    step: &mut dyn FnMut(&mut Simulation) -> StepRecord,
+) -> Summary {
     let start = std::time::Instant::now();
     let mut acc = SummaryAccumulator::default();
     for o in observers.iter_mut() {
         o.on_start(sim);
     }
     while !sim.finished() {
-        let record = sim.step();
+        let record = step(sim);
         acc.add(&record);
         for o in observers.iter_mut() {
             o.on_step(sim, &record);

@@ -1,6 +1,6 @@
 //! `swarmtrack run`: one scenario to a directory of results.
 
-use crate::observer::{Observer, Progress, TraceWriter, run};
+use crate::observer::{Observer, Progress, TraceWriter, run_with};
 use crate::plot::{PartitionFigure, Scale, Series, line_chart, partition_figure};
 use crate::record::{StepRecord, Summary};
 use crate::scenario::Scenario;
@@ -91,12 +91,26 @@ impl Observer for FigureData {
 /// [`RunError`] for an invalid scenario or a file that cannot be written.
 pub fn run_to_dir(scenario: &Scenario, dir: &Path) -> Result<(Summary, RunFiles), RunError> {
     let mut sim = Simulation::new(scenario)?;
+    run_sim_to_dir(&mut sim, dir, &mut Simulation::step)
+}
+
+/// [`run_to_dir`] for a world already set up, each step taken by `step`
+/// (the fleet's world process).
+///
+/// # Errors
+/// [`RunError`] for a file that cannot be written.
+pub fn run_sim_to_dir(
+    sim: &mut Simulation,
+    dir: &Path,
+    step: &mut dyn FnMut(&mut Simulation) -> StepRecord,
+) -> Result<(Summary, RunFiles), RunError> {
+    let scenario = &sim.scenario.clone();
     std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
     let files = RunFiles::in_dir(dir);
     let mut trace = TraceWriter::create(&files.trace).map_err(|e| io(&files.trace, e))?;
     let mut progress = Progress::new(&scenario.name, scenario.steps as u64);
     let mut figures = FigureData::default();
-    let summary = run(&mut sim, &mut [&mut trace, &mut progress, &mut figures]);
+    let summary = run_with(sim, &mut [&mut trace, &mut progress, &mut figures], step);
     trace.close().map_err(|e| io(&files.trace, e))?;
     let json = serde_json::to_string_pretty(&summary).map_err(|e| io(&files.summary, e))?;
     std::fs::write(&files.summary, json + "\n").map_err(|e| io(&files.summary, e))?;

@@ -413,34 +413,10 @@ impl Simulation {
         let start = Instant::now();
         // 0. events due now
         let events = self.apply_events();
+        // 1. sensing
+        self.sense();
         let s = &self.scenario;
         let dt = s.tracking.dt;
-
-        // 1. sensing (2.15), targets bucketed in a grid
-        let max_range = self.agents.iter().map(|a| a.range).fold(0.0, f64::max);
-        self.target_grid.rebuild(&s.area, 0.5 * max_range, &self.targets.positions);
-        for ((a, obs), &on) in self.agents.iter_mut().zip(self.observed.iter_mut()).zip(&self.active) {
-            if !on {
-                a.observations.clear();
-                obs.clear();
-                continue;
-            }
-            let sensing = swarmtrack_core::SensingParams { range: a.range, ..s.sensing };
-            sense_indexed(
-                &a.state.position(),
-                &self.targets.positions,
-                &self.target_grid,
-                &sensing,
-                &mut self.rng_sensing,
-                &mut self.candidates,
-                &mut a.observations,
-            );
-            if s.sensing.clip && s.sensing.noise > 0.0 {
-                swarmtrack_core::sensing::clip_to_footprint(&a.state.position(), a.range, &s.area, &mut a.observations);
-            }
-            obs.clear();
-            obs.extend(a.observations.iter().map(|o| o.position));
-        }
 
         // 2. assignment
         let (stats, centroids) = {
@@ -472,8 +448,7 @@ impl Simulation {
             }
         }
         let positions: Vec<Vec3> = self.agents.iter().map(|a| a.state.position()).collect();
-        let reach: Vec<f64> =
-            self.agents.iter().map(|a| a.range - (a.problem.w_max + max_speed(&a.model)) * dt).collect();
+        let reach: Vec<f64> = self.agents.iter().map(|a| a.reach(dt)).collect();
         let shared = TrackingInputs {
             partition: &self.partition,
             index: &index,
@@ -506,11 +481,61 @@ impl Simulation {
         } else {
             match &self.pool {
                 Some(pool) => pool.install(|| {
-                    self.agents.par_iter_mut().enumerate().for_each(|(i, a)| track_one(i, a, &shared));
+                    self.agents.par_iter_mut().enumerate().for_each(|(i, a)| a.plan_step(i, &shared));
                 }),
-                None => self.agents.iter_mut().enumerate().for_each(|(i, a)| track_one(i, a, &shared)),
+                None => self.agents.iter_mut().enumerate().for_each(|(i, a)| a.plan_step(i, &shared)),
             }
         }
+        self.conclude(start, events, stats, &centroids, &index)
+    }
+
+    /// Step 1, sensing (2.15): every agent in the team observes the targets
+    /// within its range (targets bucketed in a grid); measurements moved
+    /// into the sensed disc when `sensing.clip`.
+    pub fn sense(&mut self) {
+        let s = &self.scenario;
+        let max_range = self.agents.iter().map(|a| a.range).fold(0.0, f64::max);
+        self.target_grid.rebuild(&s.area, 0.5 * max_range, &self.targets.positions);
+        for ((a, obs), &on) in self.agents.iter_mut().zip(self.observed.iter_mut()).zip(&self.active) {
+            if !on {
+                a.observations.clear();
+                obs.clear();
+                continue;
+            }
+            let sensing = swarmtrack_core::SensingParams { range: a.range, ..s.sensing };
+            sense_indexed(
+                &a.state.position(),
+                &self.targets.positions,
+                &self.target_grid,
+                &sensing,
+                &mut self.rng_sensing,
+                &mut self.candidates,
+                &mut a.observations,
+            );
+            if s.sensing.clip && s.sensing.noise > 0.0 {
+                swarmtrack_core::sensing::clip_to_footprint(&a.state.position(), a.range, &s.area, &mut a.observations);
+            }
+            obs.clear();
+            obs.extend(a.observations.iter().map(|o| o.position));
+        }
+    }
+
+    /// Steps 4 and 5 once every agent has its plan and `partition` holds
+    /// the regions they used: the metrics and trace record of step `k`
+    /// against the true targets, then the first inputs applied (with
+    /// actuator noise and vertical commands) and the targets moved. The
+    /// multi-process fleet calls it with the plans its agents sent.
+    pub fn conclude(
+        &mut self,
+        start: Instant,
+        events: Vec<String>,
+        stats: ExchangeStats,
+        centroids: &[Vec2],
+        index: &RegionIndex,
+    ) -> StepRecord {
+        let s = &self.scenario;
+        let dt = s.tracking.dt;
+        let positions: Vec<Vec3> = self.agents.iter().map(|a| a.state.position()).collect();
         let mut softened = 0;
         let mut failed = 0;
         let mut tp_max: f64 = 0.0;
@@ -606,16 +631,52 @@ impl Simulation {
     }
 }
 
-/// What every agent's tracking step reads.
-struct TrackingInputs<'a> {
-    partition: &'a Partition,
-    index: &'a RegionIndex,
-    positions: &'a [Vec3],
-    reach: &'a [f64],
-    centroids: &'a [Vec2],
-    escort: bool,
-    params: &'a swarmtrack_core::TrackingParams,
-    active: &'a [bool],
+/// What an agent's tracking step reads of the team (in the simulator the
+/// whole world; in a fleet process what its agent last heard).
+pub struct TrackingInputs<'a> {
+    /// The regions, one per agent (empty for an agent out of the team).
+    pub partition: &'a Partition,
+    /// A point index of `partition`.
+    pub index: &'a RegionIndex,
+    /// Each agent's position.
+    pub positions: &'a [Vec3],
+    /// Each agent's reach ([`AgentRuntime::reach`]).
+    pub reach: &'a [f64],
+    /// Each agent's centroid (6.13): where one without targets heads.
+    pub centroids: &'a [Vec2],
+    /// The hand-over escort (`Scenario::escort`).
+    pub escort: bool,
+    /// Horizon and weights.
+    pub params: &'a swarmtrack_core::TrackingParams,
+    /// Who is in the team.
+    pub active: &'a [bool],
+}
+
+impl AgentRuntime {
+    /// The ground distance within which this agent keeps a target it sees
+    /// now in range next step: `R - (W_max + s) dt`, `s` its speed bound.
+    pub fn reach(&self, dt: f64) -> f64 {
+        self.range - (self.problem.w_max + max_speed(&self.model)) * dt
+    }
+
+    /// The observations of the last sensing step.
+    pub fn observations(&self) -> &[Observation] {
+        &self.observations
+    }
+
+    /// Replaces the observations (a fleet process receives them from the
+    /// world).
+    pub fn set_observations(&mut self, observations: Vec<Observation>) {
+        self.observations = observations;
+    }
+
+    /// Agent `i`'s tracking step (step 3): its problem from the targets it
+    /// observes inside its region and those it escorts, solved into
+    /// [`AgentRuntime::plan`]. The one code path of the simulator and of a
+    /// fleet process.
+    pub fn plan_step(&mut self, i: usize, x: &TrackingInputs<'_>) {
+        track_one(i, self, x);
+    }
 }
 
 /// Agent `i`'s tracking problem: the targets it observes in its region, the

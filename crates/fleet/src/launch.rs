@@ -1,0 +1,116 @@
+//! `swarmtrack fleet launch SCENARIO`: the world and every agent as child
+//! processes on loopback.
+
+use crate::{FleetError, FleetSettings};
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// `--kill AGENT@STEP`: the launcher kills agent `agent`'s process once the
+/// world reports step `step` done.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Kill {
+    /// The agent.
+    pub agent: usize,
+    /// The step after which it is killed.
+    pub step: usize,
+}
+
+impl std::str::FromStr for Kill {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (a, k) = s.split_once('@').ok_or_else(|| format!("expected AGENT@STEP, got {s:?}"))?;
+        Ok(Kill {
+            agent: a.trim().parse().map_err(|_| format!("agent in {s:?} is not a number"))?,
+            step: k.trim().parse().map_err(|_| format!("step in {s:?} is not a number"))?,
+        })
+    }
+}
+
+/// A free TCP port on 127.0.0.1 (asked of the OS; free when asked).
+pub fn free_port() -> Result<u16, FleetError> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(|e| FleetError::Process(e.to_string()))?;
+    l.local_addr().map(|a| a.port()).map_err(|e| FleetError::Process(e.to_string()))
+}
+
+fn common_args(cmd: &mut Command, settings: &FleetSettings) {
+    cmd.arg("--run").arg(&settings.run).arg("--endpoint").arg(&settings.endpoint);
+    cmd.arg("--tick-timeout-ms").arg(settings.tick_timeout.as_millis().to_string());
+}
+
+/// Starts `exe fleet world` and `n` times `exe fleet agent --id I` for the
+/// scenario file, kills an agent when `kill` says, and waits for the world
+/// to finish (then for the agents, which stop when told). Returns the
+/// world's summary line (`fleet: ... per tick ...`).
+///
+/// # Errors
+/// [`FleetError`] when a process cannot start, or the world fails.
+pub fn launch(
+    exe: &Path,
+    scenario_path: &Path,
+    n: usize,
+    out: &Path,
+    settings: &FleetSettings,
+    kill: Option<Kill>,
+) -> Result<String, FleetError> {
+    let perr = |e: std::io::Error| FleetError::Process(e.to_string());
+    let mut world = Command::new(exe);
+    world.args(["fleet", "world"]).arg(scenario_path).arg("--out").arg(out);
+    common_args(&mut world, settings);
+    let mut world = world.stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().map_err(perr)?;
+    let stdout = world.stdout.take().ok_or_else(|| FleetError::Process("no stdout of the world".into()))?;
+    let lines = BufReader::new(stdout).lines();
+    // the router is up once the world says it listens
+    let mut agents: Vec<Child> = Vec::new();
+    let mut report = String::new();
+    let started = Instant::now();
+    let mut result = Ok(());
+    for line in lines {
+        let line = line.map_err(perr)?;
+        if line.starts_with("listening") {
+            for i in 0..n {
+                let mut a = Command::new(exe);
+                a.args(["fleet", "agent", "--id", &i.to_string()]).arg(scenario_path);
+                common_args(&mut a, settings);
+                match a.stdout(Stdio::null()).stderr(Stdio::inherit()).spawn() {
+                    Ok(c) => agents.push(c),
+                    Err(e) => {
+                        result = Err(perr(e));
+                        break;
+                    }
+                }
+            }
+            if result.is_err() {
+                break;
+            }
+        } else if let Some(k) = line.strip_prefix("tick ").and_then(|k| k.trim().parse::<usize>().ok()) {
+            if let Some(kl) = kill
+                && kl.step == k
+                && let Some(c) = agents.get_mut(kl.agent)
+            {
+                let _ = c.kill();
+            }
+        } else if line.starts_with("fleet:") {
+            report = line;
+        }
+    }
+    let status = world.wait().map_err(perr)?;
+    // agents stop when told; give them a moment, then make sure
+    let grace = Instant::now() + Duration::from_secs(5);
+    for c in agents.iter_mut() {
+        while Instant::now() < grace {
+            if c.try_wait().map_err(perr)?.is_some() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = c.kill();
+        let _ = c.wait();
+    }
+    result?;
+    if !status.success() {
+        return Err(FleetError::Process(format!("the world exited with {status} after {:?}", started.elapsed())));
+    }
+    Ok(report)
+}

@@ -1,0 +1,220 @@
+//! # swarmtrack-fleet
+//!
+//! The same agents as the simulator, each its own OS process, talking over
+//! [Zenoh](https://zenoh.io). A *world* process simulates what is physical
+//! (targets, vehicle dynamics, sensing) and writes the trace; each *agent*
+//! process runs the agent's part of Algorithm 5: the loss-tolerant gossip
+//! exchange of the assignment layer ([`swarmtrack_assign::ExchangeAgent`],
+//! over [`ZenohNetwork`], an implementation of the simulator's
+//! [`swarmtrack_core::Network`]) and its own tracking problem
+//! ([`swarmtrack_sim::AgentRuntime::plan_step`], the simulator's code path).
+//!
+//! ## Key expressions (`<run>` names one run)
+//!
+//! | key | from -> to | what |
+//! | --- | --- | --- |
+//! | `swarmtrack/<run>/agent/<i>/tick` | world -> agent i | step `k`: its state and observations |
+//! | `swarmtrack/<run>/agent/<i>/reply` | agent i -> world | its plan, region and centroid for step `k` |
+//! | `swarmtrack/<run>/agent/<i>/beacon` | agent i -> all agents | its position, region and centroid (neighbour discovery, and the region a departure hands on) |
+//! | `swarmtrack/<run>/agent/<i>/inbox` | agent j -> agent i | gossip exchange messages |
+//! | `swarmtrack/<run>/alive/<i>` | liveliness token of agent i | membership |
+//! | `swarmtrack/<run>/stop` | world -> all | the run is over |
+//!
+//! ## Lock-step ticks
+//!
+//! The world senses for step `k`, sends each live agent its tick, and waits
+//! for the replies until `tick_timeout`; an agent that misses the deadline
+//! keeps its last plan (the world applies that plan's next input). Each
+//! agent, on its tick: handles the gossip messages that arrived, retries,
+//! maybe starts an exchange with a random neighbour (probability `1 / n`),
+//! handles messages for a short window (`exchange_window`) so an exchange
+//! can finish within the tick, then plans and replies. Every message an
+//! agent handles is handled before its reply, so the regions the replies
+//! carry never leave a gap (the exchange protocol takes in before it gives
+//! up).
+//!
+//! ## Membership
+//!
+//! Each agent declares a liveliness token; the world and the agents watch
+//! `alive/*`. When a token goes (process killed, link gone) the survivors
+//! run the departure (Algorithm 7) without a coordinator: of the live
+//! agents whose last known region touches the departed agent's last beacon
+//! region, the one with the lowest identity takes it whole; the others
+//! only drop an exchange in progress with it. A token that appears after
+//! the start is an arrival (Algorithm 8): the newcomer, started with
+//! `fleet agent --join`, has no region and asks nothing; the live agent with
+//! the lowest identity splits its region with it ([`swarmtrack_assign::membership::arrive`])
+//! and tells it its half in the next exchange message. The Zenoh lease is
+//! `lease_ms` (default 1000 ms, keep-alive every quarter of it), so a lost
+//! link is noticed within about a second; a killed process closes its TCP
+//! link and is noticed at once.
+//!
+//! ## Loopback
+//!
+//! The world hosts the Zenoh router on `tcp/127.0.0.1:<port>`; agents are
+//! clients with that one explicit connect endpoint; multicast scouting is
+//! off. Runs are bounded in steps, and every wait in time.
+#![deny(missing_docs)]
+
+mod agent;
+mod launch;
+mod network;
+mod world;
+
+pub use agent::{check_scenario, run_agent};
+pub use launch::{Kill, free_port, launch};
+pub use network::ZenohNetwork;
+pub use world::run_world;
+
+use serde::{Deserialize, Serialize};
+use std::time::Duration;
+use swarmtrack_core::{AgentState, NetworkStats};
+use zenoh::Wait;
+
+/// Why a fleet process stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum FleetError {
+    /// Zenoh refused or failed.
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    /// The scenario is not one a fleet can run.
+    #[error("{0}")]
+    Config(#[from] swarmtrack_core::error::ConfigError),
+    /// Writing results failed.
+    #[error("{0}")]
+    Run(#[from] swarmtrack_sim::RunError),
+    /// A wait ran out.
+    #[error("timed out: {0}")]
+    Timeout(String),
+    /// Starting or watching a child process failed.
+    #[error("process: {0}")]
+    Process(String),
+}
+
+pub(crate) fn zerr(e: impl std::fmt::Display) -> FleetError {
+    FleetError::Zenoh(e.to_string())
+}
+
+/// How a fleet run talks and waits.
+#[derive(Debug, Clone)]
+pub struct FleetSettings {
+    /// Names the run in every key expression.
+    pub run: String,
+    /// The router's endpoint, e.g. `tcp/127.0.0.1:7447`.
+    pub endpoint: String,
+    /// How long the world waits for the replies of a tick.
+    pub tick_timeout: Duration,
+    /// How long an agent keeps handling exchange messages before it plans.
+    pub exchange_window: Duration,
+    /// Zenoh's link lease (ms).
+    pub lease_ms: u64,
+    /// How long anyone waits for the others to show up, or an agent for its
+    /// next tick, before giving up.
+    pub patience: Duration,
+}
+
+impl Default for FleetSettings {
+    fn default() -> Self {
+        Self {
+            run: "run".into(),
+            endpoint: "tcp/127.0.0.1:7447".into(),
+            tick_timeout: Duration::from_millis(2000),
+            exchange_window: Duration::from_millis(15),
+            lease_ms: 1000,
+            patience: Duration::from_secs(30),
+        }
+    }
+}
+
+impl FleetSettings {
+    pub(crate) fn key(&self, rest: &str) -> String {
+        format!("swarmtrack/{}/{rest}", self.run)
+    }
+
+    /// The Zenoh configuration: the world is the router listening on the
+    /// endpoint, agents are clients connecting to it; multicast scouting
+    /// off, the lease set.
+    pub(crate) fn config(&self, router: bool) -> Result<zenoh::Config, FleetError> {
+        let mut c = zenoh::Config::default();
+        let set = |c: &mut zenoh::Config, k: &str, v: String| c.insert_json5(k, &v).map_err(zerr);
+        set(&mut c, "mode", if router { "\"router\"".into() } else { "\"client\"".into() })?;
+        let endpoints = format!("[\"{}\"]", self.endpoint);
+        if router {
+            set(&mut c, "listen/endpoints", endpoints)?;
+        } else {
+            set(&mut c, "connect/endpoints", endpoints)?;
+            set(&mut c, "listen/endpoints", "[]".into())?;
+        }
+        set(&mut c, "scouting/multicast/enabled", "false".into())?;
+        set(&mut c, "scouting/gossip/enabled", "false".into())?;
+        set(&mut c, "transport/link/tx/lease", self.lease_ms.to_string())?;
+        set(&mut c, "transport/link/tx/keep_alive", "4".into())?;
+        Ok(c)
+    }
+
+    pub(crate) fn open(&self, router: bool) -> Result<zenoh::Session, FleetError> {
+        zenoh::open(self.config(router)?).wait().map_err(zerr)
+    }
+}
+
+/// World -> agent: step `k`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Tick {
+    /// Step.
+    pub k: usize,
+    /// The agent's state at `k`.
+    pub state: AgentState,
+    /// Its observations `(target, [E, N])`.
+    pub observations: Vec<(usize, [f64; 2])>,
+}
+
+/// Agent -> world: its answer to step `k`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Reply {
+    /// Step.
+    pub k: usize,
+    /// Agent.
+    pub id: usize,
+    /// Plan status (`solved`, `softened`, `failed`).
+    pub status: swarmtrack_track::PlanStatus,
+    /// Inputs over the horizon, flattened.
+    pub inputs: Vec<f64>,
+    /// Numbers per input.
+    pub input_dim: usize,
+    /// Planned positions `x_{k+1..k+N}`.
+    pub positions: Vec<[f64; 3]>,
+    /// Time of its tracking problem (s).
+    pub solve_time_s: f64,
+    /// The region it holds, as convex rings.
+    pub region: Vec<Vec<[f64; 2]>>,
+    /// Its centroid (6.13).
+    pub centroid: [f64; 2],
+    /// Agents whose region it took in since its last reply (departures).
+    pub merged: Vec<usize>,
+    /// Exchanges it completed as initiator, in all.
+    pub exchanges: u64,
+    /// What its network carried, in all (gossip and beacons).
+    pub network: NetworkStats,
+}
+
+/// Agent -> agents: what a neighbour needs to know.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Beacon {
+    /// Agent.
+    pub id: usize,
+    /// Step.
+    pub k: usize,
+    /// Position `[E, N, h]`.
+    pub position: [f64; 3],
+    /// Region, as convex rings.
+    pub region: Vec<Vec<[f64; 2]>>,
+    /// Centroid.
+    pub centroid: [f64; 2],
+}
+
+/// The agent identity in a key `.../<kind>/<id>[/...]`.
+pub(crate) fn id_in_key(key: &str, kind: &str) -> Option<usize> {
+    let mut parts = key.split('/');
+    parts.by_ref().find(|p| *p == kind)?;
+    parts.next()?.parse().ok()
+}

@@ -1,0 +1,222 @@
+//! `swarmtrack fleet world SCENARIO`: the physical world of a fleet run.
+
+use crate::agent::check_scenario;
+use crate::{FleetError, FleetSettings, Reply, Tick, id_in_key, zerr};
+use std::io::Write;
+use std::path::Path;
+use std::time::Instant;
+use swarmtrack_assign::{ExchangeStats, Region};
+use swarmtrack_core::{Vec2, Vec3};
+use swarmtrack_sim::{Scenario, Simulation, StepRecord, Summary, run_sim_to_dir};
+use swarmtrack_track::Plan;
+use zenoh::Wait;
+use zenoh::sample::SampleKind;
+
+/// What the world keeps between ticks.
+struct Ledger {
+    alive: Vec<bool>,
+    lost_at: Vec<Option<Instant>>,
+    regions: Vec<Region>,
+    centroids: Vec<Vec2>,
+    plans: Vec<Plan>,
+    exchanges: Vec<u64>,
+    sent: Vec<(u64, u64)>,
+    /// Lost agents whose region no survivor has reported taking yet.
+    unmerged: Vec<usize>,
+}
+
+/// The plan an agent that missed its deadline keeps: the last one, one
+/// step on (its next input, then zero input).
+fn shifted(plan: &Plan) -> Plan {
+    let d = plan.input_dim;
+    let mut next = plan.clone();
+    if d > 0 && next.inputs.len() >= d {
+        next.inputs.drain(..d);
+        next.inputs.extend(std::iter::repeat_n(0.0, d));
+    }
+    if !next.positions.is_empty() {
+        next.positions.remove(0);
+        let last = *next.positions.last().unwrap_or(&Vec3::zeros());
+        next.positions.push(last);
+    }
+    next
+}
+
+/// Runs the world of `scenario`: waits for every agent's liveliness token,
+/// then for each step senses, sends each live agent its tick, collects the
+/// replies (until `settings.tick_timeout`), and records and applies the
+/// step as `swarmtrack run` does, into `out` (`trace.jsonl`,
+/// `summary.json`, figures). Prints `tick K` on standard output after each
+/// step (the launcher watches it) and the time and bytes per tick at the
+/// end.
+///
+/// # Errors
+/// [`FleetError`] for a scenario a fleet cannot run, agents that never
+/// showed up, Zenoh or file failures.
+pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> Result<Summary, FleetError> {
+    check_scenario(scenario)?;
+    let mut sim = Simulation::new(scenario)?;
+    let n = sim.agents.len();
+    let session = settings.open(true)?;
+    let replies = session.declare_subscriber(settings.key("agent/*/reply")).wait().map_err(zerr)?;
+    let alive = session.liveliness().declare_subscriber(settings.key("alive/*")).history(true).wait().map_err(zerr)?;
+    println!("listening {}", settings.endpoint);
+    let _ = std::io::stdout().flush();
+
+    // every agent up before the first tick
+    let mut up = vec![false; n];
+    let since = Instant::now();
+    while up.iter().any(|u| !u) {
+        if since.elapsed() > settings.patience {
+            let missing: Vec<usize> = (0..n).filter(|&i| !up[i]).collect();
+            return Err(FleetError::Timeout(format!("agents {missing:?} never declared their liveliness token")));
+        }
+        if let Some(s) = alive.recv_timeout(std::time::Duration::from_millis(50)).map_err(zerr)?
+            && let Some(i) = id_in_key(s.key_expr().as_str(), "alive")
+            && i < n
+        {
+            up[i] = s.kind() == SampleKind::Put;
+        }
+    }
+    // let the agents' subscriptions reach the router
+    std::thread::sleep(std::time::Duration::from_millis(200));
+
+    let mut ledger = Ledger {
+        alive: vec![true; n],
+        lost_at: vec![None; n],
+        regions: sim.partition.regions.clone(),
+        centroids: vec![scenario.area.centre(); n],
+        plans: vec![Plan::default(); n],
+        exchanges: vec![0; n],
+        sent: vec![(0, 0); n],
+        unmerged: Vec::new(),
+    };
+    let mut wire: Vec<(f64, usize)> = Vec::new();
+    let summary = {
+        let mut step = |sim: &mut Simulation| -> StepRecord {
+            let start = Instant::now();
+            let k = sim.k;
+            let mut events = Vec::new();
+            let mut bytes = 0usize;
+            sim.sense();
+            for i in (0..n).filter(|&i| ledger.alive[i]) {
+                let a = &sim.agents[i];
+                let tick = Tick {
+                    k,
+                    state: a.state,
+                    observations: a.observations().iter().map(|o| (o.target, [o.position.x, o.position.y])).collect(),
+                };
+                let payload = serde_json::to_vec(&tick).unwrap_or_default();
+                bytes += payload.len();
+                let _ = session.put(settings.key(&format!("agent/{i}/tick")), payload).wait();
+            }
+            let mut got: Vec<Option<Reply>> = vec![None; n];
+            let deadline = start + settings.tick_timeout;
+            loop {
+                while let Ok(Some(s)) = alive.try_recv() {
+                    if let Some(j) = id_in_key(s.key_expr().as_str(), "alive")
+                        && j < n
+                        && s.kind() == SampleKind::Delete
+                        && ledger.alive[j]
+                    {
+                        ledger.alive[j] = false;
+                        ledger.lost_at[j] = Some(Instant::now());
+                        ledger.regions[j] = Region::empty();
+                        ledger.unmerged.push(j);
+                        events.push(format!("agent {j} lost: its liveliness token is gone"));
+                    }
+                }
+                // complete: every live agent replied, and every lost agent's
+                // region has been taken by a survivor (who re-sends its reply)
+                let replied = (0..n).all(|i| !ledger.alive[i] || got[i].is_some());
+                if (replied && ledger.unmerged.is_empty()) || Instant::now() >= deadline {
+                    break;
+                }
+                if let Ok(Some(s)) = replies.recv_timeout(std::time::Duration::from_millis(2)) {
+                    let payload = s.payload().to_bytes();
+                    if let Ok(r) = serde_json::from_slice::<Reply>(&payload)
+                        && r.k == k
+                        && r.id < n
+                        && ledger.alive[r.id]
+                    {
+                        bytes += payload.len();
+                        ledger.unmerged.retain(|j| !r.merged.contains(j));
+                        let id = r.id;
+                        // a later reply for the same step (after a merge) wins,
+                        // keeping what the earlier one reported taking
+                        let mut r = r;
+                        if let Some(old) = got[id].take() {
+                            r.merged.extend(old.merged);
+                        }
+                        got[id] = Some(r);
+                    }
+                }
+            }
+            let mut stats = ExchangeStats::default();
+            for i in 0..n {
+                if !ledger.alive[i] {
+                    sim.agents[i].plan = Plan::default();
+                    continue;
+                }
+                match got[i].take() {
+                    Some(r) => {
+                        for j in &r.merged {
+                            let after = ledger.lost_at.get(*j).copied().flatten().map(|t| t.elapsed().as_secs_f64());
+                            events.push(match after {
+                                Some(s) => {
+                                    format!("agent {i} took agent {j}'s region, {s:.3} s after its token was lost")
+                                }
+                                None => format!("agent {i} took agent {j}'s region"),
+                            });
+                        }
+                        ledger.regions[i] = Region::from_rings(&r.region);
+                        ledger.centroids[i] = Vec2::new(r.centroid[0], r.centroid[1]);
+                        stats.exchanges += (r.exchanges - ledger.exchanges[i].min(r.exchanges)) as usize;
+                        ledger.exchanges[i] = r.exchanges;
+                        let (m, b) = (r.network.sent, r.network.bytes_sent);
+                        stats.messages += (m - ledger.sent[i].0.min(m)) as usize;
+                        stats.bytes += (b - ledger.sent[i].1.min(b)) as usize;
+                        ledger.sent[i] = (m, b);
+                        ledger.plans[i] = Plan {
+                            status: r.status,
+                            inputs: r.inputs,
+                            input_dim: r.input_dim,
+                            positions: r.positions.iter().map(|p| Vec3::new(p[0], p[1], p[2])).collect(),
+                            solve_time_s: r.solve_time_s,
+                            ..Plan::default()
+                        };
+                    }
+                    None => {
+                        events.push(format!("agent {i} missed the deadline; it keeps its last plan"));
+                        ledger.plans[i] = shifted(&ledger.plans[i]);
+                    }
+                }
+                sim.agents[i].plan = ledger.plans[i].clone();
+            }
+            bytes += stats.bytes;
+            sim.active.clone_from(&ledger.alive);
+            sim.partition.regions.clone_from(&ledger.regions);
+            let index = sim.partition.index();
+            let record = sim.conclude(start, events, stats, &ledger.centroids, &index);
+            wire.push((record.step_time_s, bytes));
+            println!("tick {k}");
+            let _ = std::io::stdout().flush();
+            record
+        };
+        run_sim_to_dir(&mut sim, out, &mut step)?.0
+    };
+    for _ in 0..3 {
+        let _ = session.put(settings.key("stop"), Vec::<u8>::new()).wait();
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let times: Vec<f64> = wire.iter().map(|w| w.0).collect();
+    let sizes: Vec<f64> = wire.iter().map(|w| w.1 as f64).collect();
+    println!(
+        "fleet: {} ticks, median {:.2} ms per tick, median {:.0} bytes per tick (ticks, replies, beacons, gossip)",
+        wire.len(),
+        1e3 * swarmtrack_sim::record::median(&times),
+        swarmtrack_sim::record::median(&sizes)
+    );
+    let _ = session.close().wait();
+    Ok(summary)
+}
