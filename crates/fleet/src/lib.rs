@@ -39,15 +39,14 @@
 //! `alive/*`. When a token goes (process killed, link gone) the survivors
 //! run the departure (Algorithm 7) without a coordinator: of the live
 //! agents whose last known region touches the departed agent's last beacon
-//! region, the one with the lowest identity takes it whole; the others
-//! only drop an exchange in progress with it. A token that appears after
-//! the start is an arrival (Algorithm 8): the newcomer, started with
-//! `fleet agent --join`, has no region and asks nothing; the live agent with
-//! the lowest identity splits its region with it ([`swarmtrack_assign::membership::arrive`])
-//! and tells it its half in the next exchange message. The Zenoh lease is
-//! `lease_ms` (default 1000 ms, keep-alive every quarter of it), so a lost
-//! link is noticed within about a second; a killed process closes its TCP
-//! link and is noticed at once.
+//! region, the one with the lowest identity takes it whole and re-sends
+//! its reply for the step at once; the others only drop an exchange in
+//! progress with it. The world does not close a tick while a lost agent's
+//! region has not been taken (up to `tick_timeout`), so no target is in no
+//! region at any step. The Zenoh lease is `lease_ms` (default 1000 ms,
+//! keep-alive four times per lease), so a lost link is noticed within
+//! about a second; a killed process closes its TCP link and is noticed at
+//! once. Arrival of a new token (Algorithm 8) is not built in the fleet.
 //!
 //! ## Loopback
 //!
