@@ -100,6 +100,9 @@ struct FleetArgs {
     /// How long the world waits for the agents' replies each tick (ms).
     #[arg(long, default_value_t = 2000)]
     tick_timeout_ms: u64,
+    /// Agents out of the team at the start (they may join later), e.g. 3,4.
+    #[arg(long, value_delimiter = ',')]
+    absent: Vec<usize>,
 }
 
 impl FleetArgs {
@@ -107,6 +110,7 @@ impl FleetArgs {
         let mut s = swarmtrack::fleet::FleetSettings {
             run: self.run.clone(),
             tick_timeout: std::time::Duration::from_millis(self.tick_timeout_ms),
+            absent: self.absent.clone(),
             ..Default::default()
         };
         if let Some(e) = &self.endpoint {
@@ -150,6 +154,10 @@ enum FleetRole {
         /// Kill an agent's process after a step: AGENT@STEP.
         #[arg(long)]
         kill: Option<swarmtrack::fleet::Kill>,
+        /// Start an agent's process only after a step (it joins the team
+        /// then, Algorithm 8): AGENT@STEP.
+        #[arg(long)]
+        late: Option<swarmtrack::fleet::Kill>,
         #[command(flatten)]
         net: FleetArgs,
     },
@@ -349,7 +357,7 @@ fn fleet(role: FleetRole) -> ExitCode {
                 Err(e) => failed(e),
             }
         }
-        FleetRole::Launch { scenario, out, kill, mut net } => {
+        FleetRole::Launch { scenario, out, kill, late, mut net } => {
             let s = match load(&scenario) {
                 Ok(s) => s,
                 Err(code) => return code,
@@ -371,7 +379,10 @@ fn fleet(role: FleetRole) -> ExitCode {
                 }
             };
             let dir = out_of(&s, out);
-            match swarmtrack::fleet::launch(&exe, &scenario, s.agents.count(), &dir, &net.settings(), kill) {
+            if let Some(l) = late {
+                net.absent.push(l.agent);
+            }
+            match swarmtrack::fleet::launch(&exe, &scenario, s.agents.count(), &dir, &net.settings(), kill, late) {
                 Ok(report) => {
                     say!("{report}");
                     say!("wrote {}", dir.join("trace.jsonl").display());

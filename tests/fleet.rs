@@ -99,3 +99,22 @@ fn fleet_and_in_process_runs_reach_the_same_energy() {
     let rel = fleet / summary.final_energy - 1.0;
     assert!(rel.abs() <= 0.05, "fleet H {fleet} against in-process {} ({:+.1} %)", summary.final_energy, 100.0 * rel);
 }
+
+#[test]
+fn a_late_agent_joins_by_its_token_and_takes_half_a_region() {
+    let s = Scenario::from_file(&scenario_file()).expect("scenario");
+    let out = out_dir("late");
+    let records = launch(&scenario_file(), &out, "late", &["--late", "4@10"]);
+    assert_eq!(records.len(), 30);
+    let arrived = records.iter().position(|r| r.events.iter().any(|e| e.contains("agent 4 arrived"))).expect("arrival");
+    assert!(arrived > 10, "arrived at {arrived}");
+    for r in &records {
+        let p = partition_of(r, &s.area);
+        let check = p.check();
+        let away = usize::from(!r.is_active(4));
+        assert_eq!(away, usize::from(r.k < arrived), "k = {}", r.k);
+        assert!(check.area_error <= 1e-9 && check.max_overlap <= 1e-9, "k = {}: {check:?}", r.k);
+        assert_eq!(check.empty_regions, away, "k = {}: only an absent agent holds nothing", r.k);
+        assert_eq!(r.targets_unassigned, 0, "k = {}", r.k);
+    }
+}

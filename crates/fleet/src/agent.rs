@@ -1,6 +1,6 @@
 //! `swarmtrack fleet agent --id I SCENARIO`: one agent as its own process.
 
-use crate::{Beacon, FleetError, FleetSettings, Reply, Tick, ZenohNetwork, id_in_key, zerr};
+use crate::{Beacon, FleetError, FleetSettings, Grant, Reply, Tick, ZenohNetwork, id_in_key, initial_team, zerr};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
@@ -59,6 +59,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
     if id >= n {
         return Err(swarmtrack_core::error::ConfigError::new("id", format!("no agent {id} in a team of {n}")).into());
     }
+    let start_alive = initial_team(&mut sim, &settings.absent);
     let area = scenario.area;
     let eps = sim.partition.eps();
     let tol = sim.partition.touch_tolerance();
@@ -68,6 +69,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
     let ticks = session.declare_subscriber(settings.key(&format!("agent/{id}/tick"))).wait().map_err(zerr)?;
     let beacons = session.declare_subscriber(settings.key("agent/*/beacon")).wait().map_err(zerr)?;
     let stop = session.declare_subscriber(settings.key("stop")).wait().map_err(zerr)?;
+    let grants = session.declare_subscriber(settings.key(&format!("agent/{id}/grant"))).wait().map_err(zerr)?;
     let alive = session.liveliness().declare_subscriber(settings.key("alive/*")).history(true).wait().map_err(zerr)?;
     let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
     rng.set_stream(1000 + id as u64);
@@ -83,14 +85,18 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         regions: sim.partition.regions.clone(),
         positions: sim.agents.iter().map(|a| a.state.position()).collect(),
         centroids: sim.partition.regions.iter().map(|r| r.area_centroid().unwrap_or(area.centre())).collect(),
-        alive: vec![true; n],
+        alive: start_alive,
     };
+    // a newcomer is in the team as far as it knows; it holds nothing until
+    // its grant comes
+    team.alive[id] = true;
     let reach: Vec<f64> = sim.agents.iter().map(|a| a.reach(dt)).collect();
     let mut merged_since: Vec<usize> = Vec::new();
     let mut inbox: Vec<Envelope> = Vec::new();
     let mut observed: Vec<Vec2> = Vec::new();
     let mut last_tick = Instant::now();
     let mut last_reply: Option<Reply> = None;
+    let mut resend = false;
 
     loop {
         if stop.try_recv().map_err(zerr)?.is_some() {
@@ -102,11 +108,43 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             if j < n && j != id && s.kind() == SampleKind::Delete && team.alive[j] {
                 depart(&mut team, &mut exchange, id, j, eps, tol, &mut merged_since);
             }
+            if j < n && j != id && s.kind() == SampleKind::Put && !team.alive[j] {
+                // an arrival (Algorithm 8): the agent whose region holds the
+                // newcomer's position splits it
+                let p = sim.agents[j].state.position();
+                let at = Vec2::new(p.x, p.y);
+                team.alive[j] = true;
+                team.regions[id] = exchange.held().clone();
+                let owner = (0..n).find(|&i| i != j && team.alive[i] && team.regions[i].contains(&at, eps));
+                if owner == Some(id) {
+                    let mut local = Partition { area, regions: team.regions.clone() };
+                    let me = team.positions[id];
+                    if membership::arrive(&mut local, id, j, &observed, Vec2::new(me.x, me.y), at) {
+                        exchange.reset_region(local.regions[id].clone());
+                        team.regions[id] = local.regions[id].clone();
+                        team.regions[j] = local.regions[j].clone();
+                        let grant = Grant { from: id, region: local.regions[j].to_rings() };
+                        let bytes = serde_json::to_vec(&grant).unwrap_or_default();
+                        net.count_other(bytes.len());
+                        session.put(settings.key(&format!("agent/{j}/grant")), bytes).wait().map_err(zerr)?;
+                        resend = true;
+                    }
+                }
+            }
         }
-        // took a region in: say so at once, for the step already answered
-        if !merged_since.is_empty()
+        while let Some(g) = grants.try_recv().map_err(zerr)? {
+            let Ok(g) = serde_json::from_slice::<Grant>(&g.payload().to_bytes()) else { continue };
+            let mine = membership::merged(exchange.held(), &Region::from_rings(&g.region), eps);
+            exchange.reset_region(mine);
+            team.regions[id] = exchange.held().clone();
+            resend = true;
+        }
+        // took a region in, or split one: say so at once, for the step
+        // already answered
+        if (resend || !merged_since.is_empty())
             && let Some(r) = last_reply.as_mut()
         {
+            resend = false;
             r.region = exchange.held().to_rings();
             r.merged = std::mem::take(&mut merged_since);
             let bytes = serde_json::to_vec(&*r).unwrap_or_default();

@@ -8,7 +8,8 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// `--kill AGENT@STEP`: the launcher kills agent `agent`'s process once the
-/// world reports step `step` done.
+/// world reports step `step` done (and `--late AGENT@STEP` starts it only
+/// then).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Kill {
     /// The agent.
@@ -37,12 +38,18 @@ pub fn free_port() -> Result<u16, FleetError> {
 fn common_args(cmd: &mut Command, settings: &FleetSettings) {
     cmd.arg("--run").arg(&settings.run).arg("--endpoint").arg(&settings.endpoint);
     cmd.arg("--tick-timeout-ms").arg(settings.tick_timeout.as_millis().to_string());
+    if !settings.absent.is_empty() {
+        let list: Vec<String> = settings.absent.iter().map(|a| a.to_string()).collect();
+        cmd.arg("--absent").arg(list.join(","));
+    }
 }
 
 /// Starts `exe fleet world` and `n` times `exe fleet agent --id I` for the
 /// scenario file, kills an agent when `kill` says, and waits for the world
-/// to finish (then for the agents, which stop when told). Returns the
-/// world's summary line (`fleet: ... per tick ...`).
+/// to finish (then for the agents, which stop when told); the `late`
+/// agent is started only once the world reports its step (it must be in
+/// `settings.absent`). Returns the world's summary line (`fleet: ... per
+/// tick ...`).
 ///
 /// # Errors
 /// [`FleetError`] when a process cannot start, or the world fails.
@@ -53,6 +60,7 @@ pub fn launch(
     out: &Path,
     settings: &FleetSettings,
     kill: Option<Kill>,
+    late: Option<Kill>,
 ) -> Result<String, FleetError> {
     let perr = |e: std::io::Error| FleetError::Process(e.to_string());
     let mut world = Command::new(exe);
@@ -62,7 +70,13 @@ pub fn launch(
     let stdout = world.stdout.take().ok_or_else(|| FleetError::Process("no stdout of the world".into()))?;
     let lines = BufReader::new(stdout).lines();
     // the router is up once the world says it listens
-    let mut agents: Vec<Child> = Vec::new();
+    let mut agents: Vec<Option<Child>> = Vec::new();
+    let spawn = |i: usize| {
+        let mut a = Command::new(exe);
+        a.args(["fleet", "agent", "--id", &i.to_string()]).arg(scenario_path);
+        common_args(&mut a, settings);
+        a.stdout(Stdio::null()).stderr(Stdio::inherit()).spawn().map_err(perr)
+    };
     let mut report = String::new();
     let started = Instant::now();
     let mut result = Ok(());
@@ -70,13 +84,14 @@ pub fn launch(
         let line = line.map_err(perr)?;
         if line.starts_with("listening") {
             for i in 0..n {
-                let mut a = Command::new(exe);
-                a.args(["fleet", "agent", "--id", &i.to_string()]).arg(scenario_path);
-                common_args(&mut a, settings);
-                match a.stdout(Stdio::null()).stderr(Stdio::inherit()).spawn() {
-                    Ok(c) => agents.push(c),
+                if late.is_some_and(|l| l.agent == i) {
+                    agents.push(None);
+                    continue;
+                }
+                match spawn(i) {
+                    Ok(c) => agents.push(Some(c)),
                     Err(e) => {
-                        result = Err(perr(e));
+                        result = Err(e);
                         break;
                     }
                 }
@@ -87,9 +102,19 @@ pub fn launch(
         } else if let Some(k) = line.strip_prefix("tick ").and_then(|k| k.trim().parse::<usize>().ok()) {
             if let Some(kl) = kill
                 && kl.step == k
-                && let Some(c) = agents.get_mut(kl.agent)
+                && let Some(Some(c)) = agents.get_mut(kl.agent)
             {
                 let _ = c.kill();
+            }
+            if let Some(l) = late
+                && l.step == k
+                && let Some(slot) = agents.get_mut(l.agent)
+                && slot.is_none()
+            {
+                match spawn(l.agent) {
+                    Ok(c) => *slot = Some(c),
+                    Err(e) => result = Err(e),
+                }
             }
         } else if line.starts_with("fleet:") {
             report = line;
@@ -98,7 +123,7 @@ pub fn launch(
     let status = world.wait().map_err(perr)?;
     // agents stop when told; give them a moment, then make sure
     let grace = Instant::now() + Duration::from_secs(5);
-    for c in agents.iter_mut() {
+    for c in agents.iter_mut().flatten() {
         while Instant::now() < grace {
             if c.try_wait().map_err(perr)?.is_some() {
                 break;

@@ -46,7 +46,15 @@
 //! region at any step. The Zenoh lease is `lease_ms` (default 1000 ms,
 //! keep-alive four times per lease), so a lost link is noticed within
 //! about a second; a killed process closes its TCP link and is noticed at
-//! once. Arrival of a new token (Algorithm 8) is not built in the fleet.
+//! once.
+//!
+//! A token that appears for an agent out of the team (one started later,
+//! `fleet launch --late AGENT@STEP`) is an arrival (Algorithm 8): the
+//! agent whose region holds the newcomer's position splits its region with
+//! it ([`swarmtrack_assign::membership::arrive`], the simulator's split),
+//! keeps one half, sends the newcomer the other on `agent/<j>/grant`, and
+//! both re-send their replies; the world does not close the tick until the
+//! newcomer holds its half.
 //!
 //! ## Loopback
 //!
@@ -110,6 +118,8 @@ pub struct FleetSettings {
     /// How long anyone waits for the others to show up, or an agent for its
     /// next tick, before giving up.
     pub patience: Duration,
+    /// Agents out of the team at the start (they may join later).
+    pub absent: Vec<usize>,
 }
 
 impl Default for FleetSettings {
@@ -121,6 +131,7 @@ impl Default for FleetSettings {
             exchange_window: Duration::from_millis(15),
             lease_ms: 1000,
             patience: Duration::from_secs(30),
+            absent: Vec::new(),
         }
     }
 }
@@ -196,6 +207,15 @@ pub struct Reply {
     pub network: NetworkStats,
 }
 
+/// Agent -> newcomer: the half of its region a newcomer takes (Algorithm 8).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Grant {
+    /// The agent that split its region.
+    pub from: usize,
+    /// The newcomer's half, as convex rings.
+    pub region: Vec<Vec<[f64; 2]>>,
+}
+
 /// Agent -> agents: what a neighbour needs to know.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Beacon {
@@ -209,6 +229,31 @@ pub struct Beacon {
     pub region: Vec<Vec<[f64; 2]>>,
     /// Centroid.
     pub centroid: [f64; 2],
+}
+
+/// The team at the start, the same in every process: the scenario's
+/// initial partition with each absent agent's region handed to its
+/// lowest-numbered neighbour (Algorithm 7 with a deterministic pick).
+/// Returns who is in the team.
+pub(crate) fn initial_team(sim: &mut swarmtrack_sim::Simulation, absent: &[usize]) -> Vec<bool> {
+    let n = sim.agents.len();
+    let mut alive = vec![true; n];
+    for &a in absent.iter().filter(|&&a| a < n) {
+        if !alive[a] || alive.iter().filter(|x| **x).count() <= 1 {
+            continue;
+        }
+        let receiver = sim
+            .partition
+            .neighbours_of(a)
+            .into_iter()
+            .find(|&i| alive[i])
+            .or_else(|| swarmtrack_assign::membership::fallback_receiver(&sim.partition, a));
+        if let Some(i) = receiver {
+            swarmtrack_assign::membership::depart(&mut sim.partition, a, i);
+            alive[a] = false;
+        }
+    }
+    alive
 }
 
 /// The agent identity in a key `.../<kind>/<id>[/...]`.

@@ -1,7 +1,7 @@
 //! `swarmtrack fleet world SCENARIO`: the physical world of a fleet run.
 
 use crate::agent::check_scenario;
-use crate::{FleetError, FleetSettings, Reply, Tick, id_in_key, zerr};
+use crate::{FleetError, FleetSettings, Reply, Tick, id_in_key, initial_team, zerr};
 use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
@@ -23,6 +23,8 @@ struct Ledger {
     sent: Vec<(u64, u64)>,
     /// Lost agents whose region no survivor has reported taking yet.
     unmerged: Vec<usize>,
+    /// Arrived agents that hold no region yet.
+    unsplit: Vec<usize>,
 }
 
 /// The plan an agent that missed its deadline keeps: the last one, one
@@ -57,6 +59,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
     check_scenario(scenario)?;
     let mut sim = Simulation::new(scenario)?;
     let n = sim.agents.len();
+    let start_alive = initial_team(&mut sim, &settings.absent);
     let session = settings.open(true)?;
     let replies = session.declare_subscriber(settings.key("agent/*/reply")).wait().map_err(zerr)?;
     let alive = session.liveliness().declare_subscriber(settings.key("alive/*")).history(true).wait().map_err(zerr)?;
@@ -64,7 +67,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
     let _ = std::io::stdout().flush();
 
     // every agent up before the first tick
-    let mut up = vec![false; n];
+    let mut up: Vec<bool> = start_alive.iter().map(|a| !a).collect();
     let since = Instant::now();
     while up.iter().any(|u| !u) {
         if since.elapsed() > settings.patience {
@@ -75,14 +78,14 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
             && let Some(i) = id_in_key(s.key_expr().as_str(), "alive")
             && i < n
         {
-            up[i] = s.kind() == SampleKind::Put;
+            up[i] = s.kind() == SampleKind::Put || !start_alive[i];
         }
     }
     // let the agents' subscriptions reach the router
     std::thread::sleep(std::time::Duration::from_millis(200));
 
     let mut ledger = Ledger {
-        alive: vec![true; n],
+        alive: start_alive.clone(),
         lost_at: vec![None; n],
         regions: sim.partition.regions.clone(),
         centroids: vec![scenario.area.centre(); n],
@@ -90,7 +93,9 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
         exchanges: vec![0; n],
         sent: vec![(0, 0); n],
         unmerged: Vec::new(),
+        unsplit: Vec::new(),
     };
+    sim.active.clone_from(&start_alive);
     let mut wire: Vec<(f64, usize)> = Vec::new();
     let summary = {
         let mut step = |sim: &mut Simulation| -> StepRecord {
@@ -99,7 +104,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
             let mut events = Vec::new();
             let mut bytes = 0usize;
             sim.sense();
-            for i in (0..n).filter(|&i| ledger.alive[i]) {
+            let send_tick = |sim: &Simulation, i: usize| -> usize {
                 let a = &sim.agents[i];
                 let tick = Tick {
                     k,
@@ -107,8 +112,12 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                     observations: a.observations().iter().map(|o| (o.target, [o.position.x, o.position.y])).collect(),
                 };
                 let payload = serde_json::to_vec(&tick).unwrap_or_default();
-                bytes += payload.len();
+                let len = payload.len();
                 let _ = session.put(settings.key(&format!("agent/{i}/tick")), payload).wait();
+                len
+            };
+            for i in (0..n).filter(|&i| ledger.alive[i]) {
+                bytes += send_tick(sim, i);
             }
             let mut got: Vec<Option<Reply>> = vec![None; n];
             let deadline = start + settings.tick_timeout;
@@ -124,12 +133,24 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                         ledger.regions[j] = Region::empty();
                         ledger.unmerged.push(j);
                         events.push(format!("agent {j} lost: its liveliness token is gone"));
+                    } else if let Some(j) = id_in_key(s.key_expr().as_str(), "alive")
+                        && j < n
+                        && s.kind() == SampleKind::Put
+                        && !ledger.alive[j]
+                    {
+                        // an arrival: it enters where it was, and takes part
+                        // from this tick on
+                        ledger.alive[j] = true;
+                        ledger.unsplit.push(j);
+                        ledger.plans[j] = Plan::default();
+                        events.push(format!("agent {j} arrived: its liveliness token appeared"));
+                        bytes += send_tick(sim, j);
                     }
                 }
                 // complete: every live agent replied, and every lost agent's
                 // region has been taken by a survivor (who re-sends its reply)
                 let replied = (0..n).all(|i| !ledger.alive[i] || got[i].is_some());
-                if (replied && ledger.unmerged.is_empty()) || Instant::now() >= deadline {
+                if (replied && ledger.unmerged.is_empty() && ledger.unsplit.is_empty()) || Instant::now() >= deadline {
                     break;
                 }
                 if let Ok(Some(s)) = replies.recv_timeout(std::time::Duration::from_millis(2)) {
@@ -141,6 +162,9 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                     {
                         bytes += payload.len();
                         ledger.unmerged.retain(|j| !r.merged.contains(j));
+                        if !r.region.is_empty() {
+                            ledger.unsplit.retain(|j| *j != r.id);
+                        }
                         let id = r.id;
                         // a later reply for the same step (after a merge) wins,
                         // keeping what the earlier one reported taking
