@@ -14,7 +14,7 @@ const VALUES: [&str; 16] = [
 ];
 
 /// `(section, key)`: `section` empty for top-level keys.
-const SCENARIO_FIELDS: [(&str, &str); 42] = [
+const SCENARIO_FIELDS: [(&str, &str); 46] = [
     ("", "steps"),
     ("", "seed"),
     ("", "algorithm"),
@@ -57,6 +57,10 @@ const SCENARIO_FIELDS: [(&str, &str); 42] = [
     ("collision", "range"),
     ("collision", "climb_rate"),
     ("collision", "alert"),
+    ("estimation", "mode"),
+    ("estimation", "ospa_cutoff"),
+    ("estimation", "ospa_order"),
+    ("estimation", "margin_sigmas"),
 ];
 
 fn scenario_text(section: &str, key: &str, value: &str, model: &str) -> String {

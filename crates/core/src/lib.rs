@@ -29,6 +29,7 @@ pub mod agent;
 pub mod cost;
 pub mod coverage;
 pub mod error;
+pub mod estimation;
 pub mod fixedwing;
 pub mod geometry;
 pub mod network;

@@ -30,6 +30,8 @@ pub enum RngStream {
     Study = 9,
     /// Initial headings of fixed-wings.
     Headings = 10,
+    /// The hand-over network of target tracks (losses).
+    Handover = 11,
 }
 
 /// The generator for `stream` of `seed`.

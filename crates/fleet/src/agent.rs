@@ -26,6 +26,13 @@ pub fn check_scenario(s: &Scenario) -> Result<(), FleetError> {
         )
         .into());
     }
+    if s.estimation.mode != swarmtrack_sim::estimation::EstimationMode::Raw {
+        return Err(swarmtrack_core::error::ConfigError::new(
+            "estimation.mode",
+            "a fleet plans on raw measurements (its agents keep no tracks)",
+        )
+        .into());
+    }
     if !s.events.is_empty() {
         return Err(swarmtrack_core::error::ConfigError::new(
             "events",
@@ -216,6 +223,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             escort: scenario.escort,
             params: &scenario.tracking,
             active: &team.alive,
+            prediction: None,
         };
         sim.agents[id].plan_step(id, &inputs);
         let plan = &sim.agents[id].plan;

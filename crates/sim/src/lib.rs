@@ -12,6 +12,7 @@
 //! `tp_solve_time_s` (max over agents) and `step_time_s`.
 #![deny(missing_docs)]
 
+pub mod estimation;
 pub mod events;
 pub mod experiments;
 pub mod manoeuvre;

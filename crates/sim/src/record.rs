@@ -73,6 +73,34 @@ pub struct StepRecord {
     /// `null` with fewer than two.
     #[serde(default)]
     pub min_separation: Option<f64>,
+    /// RMSE of the target positions the agents planned on (their own
+    /// region's, measured or estimated) against the truth (m), when
+    /// `estimation.metrics`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimate_rmse: Option<f64>,
+    /// OSPA distance of those positions to the true target set (m), when
+    /// `estimation.metrics`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ospa: Option<f64>,
+    /// Tracks handed over this step (`estimation.mode = "filtered"`).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub handovers: usize,
+    /// Bytes of those hand-over messages.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub handover_bytes: usize,
+    /// Hand-over messages lost.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub handovers_lost: usize,
+    /// Tracks started from a measurement.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub tracks_started: usize,
+    /// Tracks dropped for want of measurements.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub tracks_lost: usize,
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
 }
 
 impl StepRecord {

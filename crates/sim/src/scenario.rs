@@ -265,6 +265,8 @@ pub struct Scenario {
     pub collision: crate::events::CollisionSettings,
     /// Departures, arrivals and region swaps ([`crate::events`]).
     pub events: Vec<crate::events::Event>,
+    /// Target estimation ([`crate::estimation`]).
+    pub estimation: crate::estimation::EstimationSettings,
 }
 
 /// How much of the state each [`crate::StepRecord`] carries.
@@ -345,6 +347,7 @@ impl Default for Scenario {
             threads: 1,
             collision: crate::events::CollisionSettings::default(),
             events: Vec::new(),
+            estimation: crate::estimation::EstimationSettings::default(),
         }
     }
 }
@@ -524,6 +527,7 @@ impl Scenario {
         }
         positive("sensing.range", self.sensing.range)?;
         self.collision.validate().map_err(|e| e.within("collision"))?;
+        self.estimation.validate().map_err(|e| e.within("estimation"))?;
         crate::events::validate_events(&self.events, n, self.steps, &self.area)?;
         if self.algorithm == AssignmentKind::Centralised {
             if !self.events.is_empty() {

@@ -53,7 +53,10 @@ pub struct AgentRuntime {
     pub plan: Plan,
     tracker: Box<dyn TrackingSolver>,
     problem: LocalProblem,
-    observations: Vec<Observation>,
+    pub(crate) observations: Vec<Observation>,
+    /// Per observation, its track's velocity and position deviation (when
+    /// filtered and tracked).
+    pub(crate) estimates: Vec<Option<(Vec2, f64)>>,
     /// Identities of the targets this agent constrained last step (tracked
     /// or escorted), sorted.
     covered_ids: Vec<usize>,
@@ -105,6 +108,8 @@ pub struct Simulation {
     pub manoeuvres: Vec<Manoeuvre>,
     rng_events: ChaCha8Rng,
     verticals: Vec<Vertical>,
+    /// Per-agent tracks and hand-overs (`estimation.mode = "filtered"`).
+    pub estimator: Option<crate::estimation::Estimator>,
 }
 
 impl Simulation {
@@ -238,8 +243,11 @@ impl Simulation {
                         range,
                         home: None,
                         altitude_floor: None,
+                        velocities: Vec::new(),
+                        margins: Vec::new(),
                     },
                     observations: Vec::new(),
+                    estimates: Vec::new(),
                     covered_ids: Vec::new(),
                     vertical: Vertical::default(),
                 })
@@ -273,6 +281,17 @@ impl Simulation {
             manoeuvres: Vec::new(),
             rng_events: stream_rng(s.seed, RngStream::Events),
             verticals: Vec::new(),
+            estimator: (s.estimation.mode != crate::estimation::EstimationMode::Raw).then(|| {
+                crate::estimation::Estimator::new(
+                    s.estimation,
+                    n,
+                    tparams.worst_case_speed(),
+                    s.tracking.dt,
+                    s.sensing.noise,
+                    &s.network,
+                    stream_rng(s.seed, RngStream::Handover),
+                )
+            }),
         })
     }
 
@@ -292,6 +311,31 @@ impl Simulation {
     /// The name of the assignment algorithm in use.
     pub fn assignment_name(&self) -> &'static str {
         self.assignment.name()
+    }
+
+    /// The estimation counts and, when `estimation.metrics`, the RMSE and
+    /// OSPA of the positions the agents planned on.
+    fn estimation_record(&self, mut r: StepRecord) -> StepRecord {
+        if let Some(e) = &self.estimator {
+            let st = e.step();
+            r.handovers = st.handovers;
+            r.handover_bytes = st.handover_bytes;
+            r.handovers_lost = st.handovers_lost;
+            r.tracks_started = st.started;
+            r.tracks_lost = st.lost;
+        }
+        if self.scenario.estimation.metrics {
+            let (rmse, ospa) = crate::estimation::metrics(
+                &self.agents,
+                &self.active,
+                &self.partition,
+                &self.targets.positions,
+                &self.scenario.estimation,
+            );
+            r.estimate_rmse = rmse;
+            r.ospa = Some(ospa);
+        }
+        r
     }
 
     /// Number of agents in the team now.
@@ -413,8 +457,11 @@ impl Simulation {
         let start = Instant::now();
         // 0. events due now
         let events = self.apply_events();
-        // 1. sensing
+        // 1. sensing (and estimation)
         self.sense();
+        if let Some(e) = &mut self.estimator {
+            e.update(self.k, &mut self.agents, &mut self.observed, &self.active, &self.partition);
+        }
         let s = &self.scenario;
         let dt = s.tracking.dt;
 
@@ -426,6 +473,9 @@ impl Simulation {
             (stats, ctx.centroids(&self.partition))
         };
         let index = self.partition.index();
+        if let Some(e) = &mut self.estimator {
+            e.hand_over(&mut self.agents, &mut self.observed, &self.active, &self.partition, &index);
+        }
 
         // 3. collision avoidance sets the vertical commands; then tracking:
         // targets observed inside the own region, each agent on its own (in
@@ -458,6 +508,8 @@ impl Simulation {
             escort: s.escort,
             params: &s.tracking,
             active: &self.active,
+            prediction: (s.estimation.mode == crate::estimation::EstimationMode::Predicted)
+                .then_some(s.estimation.margin_sigmas),
         };
         if let Some(solver) = &mut self.centralised {
             // the baseline plans every agent jointly with every target's
@@ -604,7 +656,9 @@ impl Simulation {
             events,
             avoiding: self.manoeuvres.iter().map(|m| [m.climber, m.holder]).collect(),
             min_separation: crate::manoeuvre::min_separation(&positions, &self.active),
+            ..StepRecord::default()
         };
+        let record = self.estimation_record(record);
 
         // 5. apply the first inputs (with actuator noise); targets move
         let (mu, bound) = (s.actuation.noise, s.actuation.noise_bound * s.actuation.noise);
@@ -650,6 +704,9 @@ pub struct TrackingInputs<'a> {
     pub params: &'a swarmtrack_core::TrackingParams,
     /// Who is in the team.
     pub active: &'a [bool],
+    /// Plan on the tracks' predictions, with this many standard deviations
+    /// of margin in the worst case (`estimation.mode = "predicted"`).
+    pub prediction: Option<f64>,
 }
 
 impl AgentRuntime {
@@ -668,6 +725,7 @@ impl AgentRuntime {
     /// world).
     pub fn set_observations(&mut self, observations: Vec<Observation>) {
         self.observations = observations;
+        self.estimates.clear();
     }
 
     /// Agent `i`'s tracking step (step 3): its problem from the targets it
@@ -697,11 +755,18 @@ fn track_one(i: usize, a: &mut AgentRuntime, x: &TrackingInputs<'_>) {
     }
     a.problem.targets.clear();
     a.problem.escort.clear();
+    a.problem.velocities.clear();
+    a.problem.margins.clear();
     let mut covered = Vec::with_capacity(a.covered_ids.len());
-    for o in &a.observations {
+    for (q, o) in a.observations.iter().enumerate() {
         if region.contains(&o.position, eps) {
             a.problem.targets.push(o.position);
             covered.push(o.target);
+            if let Some(kappa) = x.prediction {
+                let (v, sigma) = a.estimates.get(q).copied().flatten().unwrap_or((Vec2::zeros(), 0.0));
+                a.problem.velocities.push(v);
+                a.problem.margins.push(kappa * sigma);
+            }
         } else if x.escort && a.covered_ids.binary_search(&o.target).is_ok() {
             // handed over: keep covering it until its new owner can
             let owner = x.index.owner_of(x.partition, &o.position);

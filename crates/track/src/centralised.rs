@@ -480,6 +480,8 @@ impl CentralisedSolver {
                     range: if covered.is_empty() { f64::MAX } else { agent.range },
                     home: None,
                     altitude_floor: None,
+                    velocities: Vec::new(),
+                    margins: Vec::new(),
                 };
                 let theta0 = FixedWingTracker::headings_of(&problem, current);
                 let Some((candidate, cost)) = tracker.majorised_step(&problem, w, means, &theta0)? else {

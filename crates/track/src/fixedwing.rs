@@ -56,7 +56,6 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::{PI, TAU};
 use std::time::Instant;
 use swarmtrack_core::cost::local_objective;
-use swarmtrack_core::coverage::{extend_worst_case_targets, worst_case_targets};
 use swarmtrack_core::error::{ConfigError, positive};
 use swarmtrack_core::{AgentModel, AgentState, FixedWingModel, FixedWingParams, FixedWingState, Vec2, Vec3};
 use swarmtrack_solvers::{Cone, ConicBackend, ConicProblem, CscMatrix, SolveStatus, TripletMatrix};
@@ -217,10 +216,10 @@ impl Tp {
             (problem.targets.len() as f64, sum / problem.targets.len() as f64)
         };
         self.w = (1..=self.n).map(|t| m * if t == self.n { 1.0 + tp.phi } else { 1.0 }).collect();
-        self.means = vec![mean; self.n];
+        let drift = problem.mean_velocity();
+        self.means = (1..=self.n).map(|t| mean + drift * (t as f64 * tp.dt)).collect();
         let x3 = Vec3::new(s.position.x, s.position.y, altitude);
-        worst_case_targets(&x3, &problem.targets, problem.w_max, tp.dt, &mut self.worst);
-        extend_worst_case_targets(&x3, &problem.escort, problem.w_max, tp.dt, &mut self.worst);
+        problem.worst_cases(&x3, &mut self.worst);
         let reach2 = problem.range * problem.range - altitude * altitude;
         self.reach = if reach2 > 0.0 { reach2.sqrt() } else { f64::NAN };
         let window = (self.theta_k - self.u_max * self.dt, self.theta_k + self.u_max * self.dt);

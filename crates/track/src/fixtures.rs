@@ -27,6 +27,8 @@ pub fn steady_state_quadrotor(m: usize, seed: u64) -> LocalProblem {
         range: 40.0,
         home: None,
         altitude_floor: None,
+        velocities: Vec::new(),
+        margins: Vec::new(),
     }
 }
 
@@ -70,5 +72,7 @@ pub fn fixed_wing(m: usize, seed: u64, heading: f64) -> LocalProblem {
         range: 50.0,
         home: None,
         altitude_floor: None,
+        velocities: Vec::new(),
+        margins: Vec::new(),
     }
 }

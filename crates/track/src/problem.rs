@@ -33,6 +33,15 @@ pub struct LocalProblem {
     /// (the collision-avoidance climb of Algorithm 6); `None` for none.
     /// `h_{k+1}` is fixed by the state and only checked against `h_min`.
     pub altitude_floor: Option<f64>,
+    /// Predicted velocity of each tracked target (same order as
+    /// `targets`), or empty: the horizon steps then aim at the targets'
+    /// current positions (the thesis). With velocities, step `t` aims at
+    /// `t_{k+t|k} = t_k + t dt v` (an estimator's prediction).
+    pub velocities: Vec<Vec2>,
+    /// Extra distance (m) added to each tracked target's worst case (7.8)
+    /// (same order as `targets`), or empty: a margin for the position
+    /// estimate's uncertainty.
+    pub margins: Vec<f64>,
 }
 
 /// Errors of the tracking layer: only input that cannot describe a problem.
@@ -57,6 +66,36 @@ pub enum TrackError {
 }
 
 impl LocalProblem {
+    /// Mean predicted velocity of the tracked targets (zero without
+    /// velocities): how the targets' mean moves over the horizon.
+    pub fn mean_velocity(&self) -> Vec2 {
+        if self.velocities.is_empty() || self.targets.is_empty() {
+            return Vec2::zeros();
+        }
+        self.velocities.iter().sum::<Vec2>() / self.velocities.len() as f64
+    }
+
+    /// The worst-case points (7.8) of the tracked targets (moved out by
+    /// their margins too) and of the escorted ones, seen from `agent`.
+    pub fn worst_cases(&self, agent: &swarmtrack_core::Vec3, out: &mut Vec<Vec2>) {
+        let dt = self.params.dt;
+        if self.margins.is_empty() {
+            swarmtrack_core::worst_case_targets(agent, &self.targets, self.w_max, dt, out);
+        } else {
+            out.clear();
+            for (t, m) in self.targets.iter().zip(&self.margins) {
+                swarmtrack_core::coverage::extend_worst_case_targets(
+                    agent,
+                    std::slice::from_ref(t),
+                    self.w_max + m / dt,
+                    dt,
+                    out,
+                );
+            }
+        }
+        swarmtrack_core::coverage::extend_worst_case_targets(agent, &self.escort, self.w_max, dt, out);
+    }
+
     /// Checks every field: finite numbers, horizon >= 2, positive range,
     /// model parameters.
     ///
@@ -103,6 +142,18 @@ impl LocalProblem {
         }
         if let Some(f) = self.altitude_floor {
             finite("altitude_floor", f)?;
+        }
+        for (name, len) in [("velocities", self.velocities.len()), ("margins", self.margins.len())] {
+            if len != 0 && len != self.targets.len() {
+                return Err(ConfigError::new(name, format!("has {len} entries for {} targets", self.targets.len())));
+            }
+        }
+        for (q, v) in self.velocities.iter().enumerate() {
+            finite_lazy(|| format!("velocities[{q}][0]"), v.x)?;
+            finite_lazy(|| format!("velocities[{q}][1]"), v.y)?;
+        }
+        for (q, m) in self.margins.iter().enumerate() {
+            non_negative(&format!("margins[{q}]"), *m)?;
         }
         Ok(())
     }

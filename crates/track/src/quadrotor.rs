@@ -34,8 +34,7 @@ use crate::plan::{Plan, PlanStatus};
 use crate::problem::{LocalProblem, TrackError};
 use std::time::Instant;
 use swarmtrack_core::cost::local_objective;
-use swarmtrack_core::coverage::extend_worst_case_targets;
-use swarmtrack_core::{AgentModel, AgentState, QuadrotorModel, QuadrotorParams, Vec2, Vec3, worst_case_targets};
+use swarmtrack_core::{AgentModel, AgentState, QuadrotorModel, QuadrotorParams, Vec2, Vec3};
 use swarmtrack_solvers::{Cone, ConicBackend, ConicProblem, SolveStatus};
 
 /// Everything the formulations need about one quadrotor problem, computed
@@ -66,6 +65,10 @@ pub struct QuadrotorTp {
     pub m: f64,
     /// Mean of the targets in the cost (`h = 0`).
     pub mean: Vec3,
+    /// Mean of the targets at each horizon step `t = 1..N` (index `t - 1`):
+    /// `mean`, moved by the targets' predicted velocities when the problem
+    /// has them.
+    pub means: Vec<Vec3>,
     /// Sum of the targets in the cost (`h = 0`).
     pub sum: Vec3,
     /// Worst-case points (7.8) of the tracked and escorted targets.
@@ -131,6 +134,9 @@ impl QuadrotorTp {
         self.m = m;
         self.mean = Vec3::new(mean.x, mean.y, 0.0);
         self.sum = self.mean * m;
+        let drift = problem.mean_velocity();
+        self.means.clear();
+        self.means.extend((1..=tp.horizon).map(|t| self.mean + Vec3::new(drift.x, drift.y, 0.0) * (t as f64 * tp.dt)));
         let n = self.n;
         self.hessian.clear();
         self.hessian.resize(n * n, 0.0);
@@ -146,10 +152,9 @@ impl QuadrotorTp {
                 self.hessian[s * n + r] = 2.0 * v;
             }
             self.linear[r] =
-                (1..=n).map(|t| (self.free(t) - self.mean) * (2.0 * self.weight(t) * m * self.g(t, r))).sum();
+                (1..=n).map(|t| (self.free(t) - self.means[t - 1]) * (2.0 * self.weight(t) * m * self.g(t, r))).sum();
         }
-        worst_case_targets(&position, &problem.targets, problem.w_max, tp.dt, &mut self.worst);
-        extend_worst_case_targets(&position, &problem.escort, problem.w_max, tp.dt, &mut self.worst);
+        problem.worst_cases(&position, &mut self.worst);
         let a2 = self.free(2);
         let l = &self.limits;
         self.reach_empty = false;

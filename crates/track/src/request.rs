@@ -259,6 +259,8 @@ impl SolveRequest {
             range: self.range,
             home: None,
             altitude_floor: None,
+            velocities: Vec::new(),
+            margins: Vec::new(),
         };
         problem.validate()?;
         Ok(problem)

@@ -75,7 +75,7 @@ impl QuadrotorSdp {
     /// Scale `c` of the position epigraph: the criterion of the zero-input
     /// trajectory (so `beta_X / c` is of order one).
     fn position_scale(tp: &QuadrotorTp) -> f64 {
-        let s: f64 = (1..=tp.n).map(|t| tp.weight(t) * tp.m * (tp.free(t) - tp.mean).norm_squared()).sum();
+        let s: f64 = (1..=tp.n).map(|t| tp.weight(t) * tp.m * (tp.free(t) - tp.means[t - 1]).norm_squared()).sum();
         s.max(1.0)
     }
 
@@ -193,7 +193,7 @@ impl ConicFormulation for QuadrotorSdp {
                 pr.b[r_px + svec(i, i)] = 1.0;
                 // completed square: the off-diagonal block is X - t-bar
                 a.push(r_px + svec(i, 3 * n), Self::p(i / 3, i % 3), -SQRT2 * f);
-                pr.b[r_px + svec(i, 3 * n)] = -SQRT2 * f * tp.mean[i % 3];
+                pr.b[r_px + svec(i, 3 * n)] = -SQRT2 * f * tp.means[t - 1][i % 3];
             }
             a.push(r_px + svec(3 * n, 3 * n), bx, -1.0);
         }

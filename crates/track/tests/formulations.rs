@@ -63,6 +63,8 @@ prop_compose! {
             range,
             home: None,
             altitude_floor: None,
+            velocities: Vec::new(),
+            margins: Vec::new(),
         }
     }
 }

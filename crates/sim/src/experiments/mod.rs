@@ -5,6 +5,7 @@ mod assignment_convergence;
 mod centralised_scaling;
 mod chapter_9;
 mod emergency;
+mod estimation;
 mod noise;
 pub mod scaling;
 pub mod scp_grid;
@@ -85,6 +86,9 @@ pub enum ExperimentKind {
     /// Figure 9.25: one of three quadrotors departs and returns
     /// (Algorithms 7 and 8).
     Refuelling,
+    /// Beyond the thesis: raw measurements against Kalman tracks and
+    /// prediction, over sensing noise, slow and fast targets.
+    Estimation,
 }
 
 impl ExperimentKind {
@@ -100,6 +104,7 @@ impl ExperimentKind {
         ExperimentKind::ActuatorNoise,
         ExperimentKind::Collision,
         ExperimentKind::Refuelling,
+        ExperimentKind::Estimation,
         ExperimentKind::Scaling,
     ];
 
@@ -117,6 +122,7 @@ impl ExperimentKind {
             ExperimentKind::ActuatorNoise => "actuator-noise",
             ExperimentKind::Collision => "collision",
             ExperimentKind::Refuelling => "refuelling",
+            ExperimentKind::Estimation => "estimation",
         }
     }
 
@@ -149,6 +155,7 @@ impl ExperimentKind {
             ExperimentKind::ActuatorNoise => noise::run_study(dir, options, noise::Noise::Actuator),
             ExperimentKind::Collision => emergency::run_collision(dir, options),
             ExperimentKind::Refuelling => emergency::run_refuelling(dir, options),
+            ExperimentKind::Estimation => estimation::run_study(dir, options),
         }
     }
 }

@@ -1,0 +1,295 @@
+//! Target estimation beyond the thesis (which plans on raw measurements):
+//! a linear Kalman filter with a constant-velocity model per target
+//! ([`Track`]), and the OSPA distance between an estimated and a true set
+//! of targets ([`ospa`]).
+//!
+//! Model, per axis, state `(p, v)` and time step `dt`:
+//!
+//! ```text
+//! x' = F x + w,   F = [1 dt; 0 1],   w ~ N(0, Q),   Q = sigma_a^2 G G^T,  G = [dt^2 / 2; dt]
+//! z  = p + e,     e ~ N(0, r)
+//! ```
+//!
+//! `sigma_a` comes from `W_max`: the targets' velocity is redrawn every
+//! step with per-axis standard deviation `s = W_max / 2` (2.14), so a step
+//! changes it by `sqrt(2) s` (one standard deviation), and
+//! `sigma_a dt = sqrt(2) s`. The measurement variance is (2.15)'s:
+//! `r = (xi d)^2` at distance `d`.
+
+use crate::geometry::Vec2;
+use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
+use serde::{Deserialize, Serialize};
+
+/// The constant-velocity model of every track.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CvModel {
+    /// Time step (s).
+    pub dt: f64,
+    /// Standard deviation of the acceleration `sigma_a` (m/s^2).
+    pub sigma_a: f64,
+}
+
+impl CvModel {
+    /// The model whose velocity changes by one standard deviation of a
+    /// random walk with speed bound `w_max` per step (module docs).
+    pub fn for_random_walk(w_max: f64, dt: f64) -> Self {
+        let s = 0.5 * w_max;
+        Self { dt, sigma_a: std::f64::consts::SQRT_2 * s / dt.max(f64::MIN_POSITIVE) }
+    }
+
+    fn f(&self) -> Matrix4<f64> {
+        let dt = self.dt;
+        Matrix4::new(1.0, 0.0, dt, 0.0, 0.0, 1.0, 0.0, dt, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+    }
+
+    fn q(&self) -> Matrix4<f64> {
+        let (dt, s2) = (self.dt, self.sigma_a * self.sigma_a);
+        let (a, b, c) = (dt.powi(4) / 4.0 * s2, dt.powi(3) / 2.0 * s2, dt * dt * s2);
+        Matrix4::new(a, 0.0, b, 0.0, 0.0, a, 0.0, b, b, 0.0, c, 0.0, 0.0, b, 0.0, c)
+    }
+}
+
+/// One target's estimate: position and velocity with their covariance.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Track {
+    /// The target it follows (its identity).
+    pub target: usize,
+    /// `(p_E, p_N, v_E, v_N)`.
+    pub state: [f64; 4],
+    /// Covariance, row-major.
+    pub covariance: [f64; 16],
+    /// Step of the last measurement taken in.
+    pub last_update: usize,
+    /// Measurements taken in.
+    pub updates: usize,
+}
+
+impl Track {
+    /// A track started from one measurement `z` of variance `r` per axis,
+    /// at rest with velocity variance `v_var`.
+    pub fn start(target: usize, z: Vec2, r: f64, v_var: f64, k: usize) -> Self {
+        let p = Matrix4::from_diagonal(&Vector4::new(r, r, v_var, v_var));
+        Self { target, state: [z.x, z.y, 0.0, 0.0], covariance: to_array(&p), last_update: k, updates: 1 }
+    }
+
+    fn x(&self) -> Vector4<f64> {
+        Vector4::from_column_slice(&self.state)
+    }
+
+    fn p(&self) -> Matrix4<f64> {
+        Matrix4::from_row_slice(&self.covariance)
+    }
+
+    /// The estimated position.
+    pub fn position(&self) -> Vec2 {
+        Vec2::new(self.state[0], self.state[1])
+    }
+
+    /// The estimated velocity.
+    pub fn velocity(&self) -> Vec2 {
+        Vec2::new(self.state[2], self.state[3])
+    }
+
+    /// The position `t` seconds ahead under the model.
+    pub fn predicted(&self, t: f64) -> Vec2 {
+        self.position() + self.velocity() * t
+    }
+
+    /// Standard deviation of the position along its worst axis (m).
+    pub fn position_sigma(&self) -> f64 {
+        let p = self.p();
+        let c = Matrix2::new(p[(0, 0)], p[(0, 1)], p[(1, 0)], p[(1, 1)]);
+        c.symmetric_eigenvalues().max().max(0.0).sqrt()
+    }
+
+    /// One step of the model.
+    pub fn predict(&mut self, m: &CvModel) {
+        let f = m.f();
+        let x = f * self.x();
+        let p = f * self.p() * f.transpose() + m.q();
+        self.state = [x[0], x[1], x[2], x[3]];
+        self.covariance = to_array(&(0.5 * (p + p.transpose())));
+    }
+
+    /// Takes in a position measurement `z` of variance `r` per axis at step
+    /// `k` (Joseph form, so the covariance stays symmetric positive).
+    pub fn update(&mut self, z: Vec2, r: f64, k: usize) {
+        let r = r.max(1e-12);
+        let p = self.p();
+        let x = self.x();
+        let s = Matrix2::new(p[(0, 0)] + r, p[(0, 1)], p[(1, 0)], p[(1, 1)] + r);
+        let Some(s_inv) = s.try_inverse() else { return };
+        // K = P H^T S^-1, H = [I 0]
+        let pht = p.fixed_view::<4, 2>(0, 0).into_owned();
+        let gain = pht * s_inv;
+        let innovation = Vector2::new(z.x - x[0], z.y - x[1]);
+        let x = x + gain * innovation;
+        let mut h = nalgebra::Matrix2x4::zeros();
+        h[(0, 0)] = 1.0;
+        h[(1, 1)] = 1.0;
+        let ikh = Matrix4::identity() - gain * h;
+        let p = ikh * p * ikh.transpose() + gain * Matrix2::from_diagonal_element(r) * gain.transpose();
+        if x.iter().all(|v| v.is_finite()) && p.iter().all(|v| v.is_finite()) {
+            self.state = [x[0], x[1], x[2], x[3]];
+            self.covariance = to_array(&(0.5 * (p + p.transpose())));
+            self.last_update = k;
+            self.updates += 1;
+        }
+    }
+}
+
+fn to_array(m: &Matrix4<f64>) -> [f64; 16] {
+    let mut a = [0.0; 16];
+    for r in 0..4 {
+        for c in 0..4 {
+            a[4 * r + c] = m[(r, c)];
+        }
+    }
+    a
+}
+
+/// The OSPA distance of order `p` with cut-off `c` between an estimated
+/// set `x` and a true set `y` (Schuhmacher, Vo and Vo, 2008):
+/// `(min_pi sum_i min(c, d(x_i, y_pi(i)))^p + c^p |n - m|) / max(n, m))^(1/p)`,
+/// the minimum over assignments found exactly (Hungarian method). 0 for
+/// two empty sets.
+pub fn ospa(x: &[Vec2], y: &[Vec2], c: f64, p: f64) -> f64 {
+    let (small, large) = if x.len() <= y.len() { (x, y) } else { (y, x) };
+    let (n, m) = (small.len(), large.len());
+    if m == 0 {
+        return 0.0;
+    }
+    let cost: Vec<Vec<f64>> =
+        small.iter().map(|a| large.iter().map(|b| (a - b).norm().min(c).powf(p)).collect()).collect();
+    let matched = min_cost_assignment(&cost);
+    ((matched + c.powf(p) * (m - n) as f64) / m as f64).powf(1.0 / p)
+}
+
+/// The least total cost of assigning every row of `cost` (n rows, m >= n
+/// columns) to a distinct column: the Hungarian method with potentials,
+/// `O(n^2 m)`.
+pub fn min_cost_assignment(cost: &[Vec<f64>]) -> f64 {
+    let n = cost.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let m = cost[0].len();
+    // 1-based arrays, column 0 the virtual start
+    let (mut u, mut v) = (vec![0.0; n + 1], vec![0.0; m + 1]);
+    let (mut owner, mut way) = (vec![0usize; m + 1], vec![0usize; m + 1]);
+    for i in 1..=n {
+        owner[0] = i;
+        let mut j0 = 0;
+        let mut min_to = vec![f64::INFINITY; m + 1];
+        let mut used = vec![false; m + 1];
+        loop {
+            used[j0] = true;
+            let i0 = owner[j0];
+            let (mut delta, mut j1) = (f64::INFINITY, 0);
+            for j in 1..=m {
+                if !used[j] {
+                    let cur = cost[i0 - 1][j - 1] - u[i0] - v[j];
+                    if cur < min_to[j] {
+                        min_to[j] = cur;
+                        way[j] = j0;
+                    }
+                    if min_to[j] < delta {
+                        delta = min_to[j];
+                        j1 = j;
+                    }
+                }
+            }
+            for j in 0..=m {
+                if used[j] {
+                    u[owner[j]] += delta;
+                    v[j] -= delta;
+                } else {
+                    min_to[j] -= delta;
+                }
+            }
+            j0 = j1;
+            if owner[j0] == 0 {
+                break;
+            }
+        }
+        loop {
+            let j1 = way[j0];
+            owner[j0] = owner[j1];
+            j0 = j1;
+            if j0 == 0 {
+                break;
+            }
+        }
+    }
+    (1..=m).filter(|&j| owner[j] != 0).map(|j| cost[owner[j] - 1][j - 1]).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{RngStream, stream_rng};
+    use rand_distr::{Distribution, StandardNormal};
+
+    #[test]
+    fn the_filter_converges_on_a_straight_line_and_knows_its_error() {
+        // a target at 1 m/s East, measured with sigma = 2 m per axis, 400
+        // runs: after 20 steps the position error is the least-squares
+        // line fit's (about sigma sqrt(4 / 20) = 0.45 sigma per axis; no
+        // estimator does better from 20 measurements), and the filter's
+        // own covariance says so (consistent within 20 %)
+        let m = CvModel { dt: 1.0, sigma_a: 1e-3 };
+        let sigma = 2.0;
+        let mut rng = stream_rng(3, RngStream::Study);
+        let truth = |k: usize| Vec2::new(10.0 + k as f64, 50.0);
+        let (mut sq, mut predicted, mut vel) = (0.0, 0.0, 0.0);
+        let runs = 400;
+        for _ in 0..runs {
+            let mut noisy = |k: usize| {
+                let (a, b): (f64, f64) = (StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng));
+                truth(k) + Vec2::new(a, b) * sigma
+            };
+            let mut t = Track::start(0, noisy(0), sigma * sigma, 4.0, 0);
+            for k in 1..=20 {
+                t.predict(&m);
+                t.update(noisy(k), sigma * sigma, k);
+            }
+            sq += (t.position() - truth(20)).norm_squared() / 2.0;
+            predicted += t.covariance[0];
+            vel += (t.velocity() - Vec2::new(1.0, 0.0)).norm_squared() / 2.0;
+        }
+        let rmse = (sq / runs as f64).sqrt();
+        let own = (predicted / runs as f64).sqrt();
+        assert!(rmse < 0.5 * sigma, "position error {rmse} per axis against sigma = {sigma}");
+        assert!((rmse / own - 1.0).abs() < 0.2, "error {rmse}, the filter's own {own}");
+        assert!((vel / runs as f64).sqrt() < 0.1, "velocity error");
+        // without noise it locks on
+        let mut t = Track::start(0, truth(0), 1e-6, 4.0, 0);
+        for k in 1..=20 {
+            t.predict(&m);
+            t.update(truth(k), 1e-6, k);
+        }
+        assert!((t.position() - truth(20)).norm() < 1e-3);
+    }
+
+    #[test]
+    fn ospa_matches_its_definition() {
+        let a = [Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0)];
+        let b = [Vec2::new(10.0, 1.0), Vec2::new(0.0, 1.0)];
+        // the optimal matching pairs each with the point 1 m away
+        assert!((ospa(&a, &b, 10.0, 2.0) - 1.0).abs() < 1e-12);
+        // one missing target costs the cut-off
+        let c = [Vec2::new(0.0, 0.0)];
+        let expected = ((0.0 + 100.0) / 2.0f64).sqrt();
+        assert!((ospa(&c, &a, 10.0, 2.0) - expected).abs() < 1e-12);
+        assert_eq!(ospa(&[], &[], 10.0, 2.0), 0.0);
+        assert!((ospa(&[], &a, 10.0, 2.0) - 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn hungarian_finds_the_optimum() {
+        let cost = vec![vec![4.0, 1.0, 3.0], vec![2.0, 0.0, 5.0], vec![3.0, 2.0, 2.0]];
+        assert_eq!(min_cost_assignment(&cost), 5.0);
+        let wide = vec![vec![9.0, 1.0, 8.0, 7.0], vec![1.0, 9.0, 8.0, 7.0]];
+        assert_eq!(min_cost_assignment(&wide), 2.0);
+    }
+}

@@ -1,0 +1,166 @@
+//! Beyond the thesis: raw measurements (the thesis) against per-agent
+//! Kalman tracks, and tracks with prediction in the tracking problem, on
+//! Table 9.3's setting (gossip, 10 quadrotors, 100 slow targets, R = 40,
+//! 60 steps) and with fast targets (W_max = 3), over sensing noise levels
+//! and seeds ([`crate::estimation`]).
+
+use super::{Artifact, ExperimentOptions, ExperimentReport, write};
+use crate::estimation::EstimationMode;
+use crate::observer::{Progress, RecordCollector, run};
+use crate::plot::{Scale, Series, line_chart};
+use crate::record::mean;
+use crate::runner::RunError;
+use crate::scenario::Scenario;
+use std::path::Path;
+
+const TABLE_9_3: &str = include_str!("../../../../scenarios/table-9-1-slow-quadrotor-gossip.toml");
+const NOISE: [f64; 5] = [0.0, 0.5, 1.0, 2.0, 5.0];
+const MODES: [(EstimationMode, &str); 3] =
+    [(EstimationMode::Raw, "raw"), (EstimationMode::Filtered, "filtered"), (EstimationMode::Predicted, "predicted")];
+
+#[derive(Default)]
+struct Cell {
+    stationary: Vec<f64>,
+    rmse: Vec<f64>,
+    ospa: Vec<f64>,
+    handovers: usize,
+    lost: usize,
+    softened: usize,
+    violations: usize,
+    steps: usize,
+}
+
+pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
+    let seeds = options.seeds.unwrap_or(5).max(1);
+    let settings: [(&str, f64); 2] = [("slow (W_max = 1)", 1.0), ("fast (W_max = 3)", 3.0)];
+    let progress =
+        Progress::for_study(options, "estimation", (settings.len() * NOISE.len() * MODES.len() * seeds) as u64);
+    // cells[setting][xi][mode]
+    let mut cells: Vec<Vec<Vec<Cell>>> = Vec::new();
+    for &(_, w_max) in &settings {
+        let mut by_xi = Vec::new();
+        for &xi in &NOISE {
+            let mut by_mode = Vec::new();
+            for &(mode, _) in &MODES {
+                let mut cell = Cell::default();
+                for seed in 1..=seeds as u64 {
+                    let mut s = Scenario::from_toml(TABLE_9_3)?;
+                    s.seed = seed;
+                    if let Some(k) = options.steps {
+                        s.steps = k;
+                    }
+                    s.targets.w_max = w_max;
+                    s.sensing.noise = xi;
+                    s.estimation.mode = mode;
+                    s.estimation.metrics = true;
+                    s.validate()?;
+                    let mut sim = crate::simulation::Simulation::new(&s)?;
+                    let mut records = RecordCollector::default();
+                    let summary = run(&mut sim, &mut [&mut records]);
+                    let half = &records.records[records.records.len() / 2..];
+                    cell.stationary.push(summary.stationary_cost);
+                    cell.rmse.push(mean(&half.iter().filter_map(|r| r.estimate_rmse).collect::<Vec<_>>()));
+                    cell.ospa.push(mean(&half.iter().filter_map(|r| r.ospa).collect::<Vec<_>>()));
+                    cell.handovers += records.records.iter().map(|r| r.handovers).sum::<usize>();
+                    cell.lost += records.records.iter().map(|r| r.tracks_lost).sum::<usize>();
+                    cell.softened += summary.softened_total;
+                    cell.violations += summary.coverage_violations_total;
+                    cell.steps += records.records.len();
+                    progress.bar().inc(1);
+                }
+                by_mode.push(cell);
+            }
+            by_xi.push(by_mode);
+        }
+        cells.push(by_xi);
+    }
+    progress.finish();
+
+    let mut md = format!(
+        "# estimation: raw measurements, Kalman tracks, and prediction ({seeds} seeds per cell)\n\n\
+         Table 9.3's setting (`scenarios/table-9-1-slow-quadrotor-gossip.toml`: gossip, 10 quadrotors, 100 targets, \
+         R = 40, N = 3, 60 steps) with slow and fast targets. raw: the thesis, planning on (2.15)'s measurements \
+         (moved into the sensed disc, `sensing.clip`); filtered: each agent's constant-velocity Kalman track per \
+         target in its region, handed over at region borders; predicted: filtered, each horizon step aiming at the \
+         tracks' predictions and the worst case (7.8) widened by one standard deviation of each estimate. Stationary \
+         cost: mean J-bar over the second half; RMSE and OSPA (c = 10 m, p = 2) of the positions the agents plan on, \
+         over the second half.\n\n\
+         | targets | xi | mode | stationary cost | against raw | RMSE (m) | OSPA (m) | hand-overs per step | tracks lost | \
+         softened TPs | coverage violations |\n| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n"
+    );
+    for (si, (label, _)) in settings.iter().enumerate() {
+        for (xi_i, xi) in NOISE.iter().enumerate() {
+            let raw = mean(&cells[si][xi_i][0].stationary);
+            for (mi, (_, name)) in MODES.iter().enumerate() {
+                let c = &cells[si][xi_i][mi];
+                let cost = mean(&c.stationary);
+                md.push_str(&format!(
+                    "| {label} | {xi} | {name} | {cost:.4e} | {:+.1} % | {:.2} | {:.2} | {:.1} | {} | {} | {} |\n",
+                    100.0 * (cost / raw - 1.0),
+                    mean(&c.rmse),
+                    mean(&c.ospa),
+                    c.handovers as f64 / c.steps.max(1) as f64,
+                    c.lost,
+                    c.softened,
+                    c.violations
+                ));
+            }
+        }
+    }
+    let cost = |si: usize, xi: f64, mi: usize| {
+        let x = NOISE.iter().position(|v| *v == xi).unwrap_or(0);
+        mean(&cells[si][x][mi].stationary)
+    };
+    let versus = |si: usize, xi: f64| {
+        let (raw, pred) = (cost(si, xi, 0), cost(si, xi, 2));
+        format!(
+            "{} ({:.4e} against {raw:.4e}, {:+.1} %)",
+            if pred < raw { "yes" } else { "no" },
+            pred,
+            100.0 * (pred / raw - 1.0)
+        )
+    };
+    let checks = [
+        format!("prediction beats raw measurements, slow targets, xi = 2: {}", versus(0, 2.0)),
+        format!("prediction beats raw measurements, slow targets, xi = 5: {}", versus(0, 5.0)),
+        format!("prediction beats raw measurements, fast targets, xi = 0: {}", versus(1, 0.0)),
+        format!(
+            "filtering (no prediction) beats raw, slow targets, xi = 2 and 5: {} and {}",
+            if cost(0, 2.0, 1) < cost(0, 2.0, 0) { "yes" } else { "no" },
+            if cost(0, 5.0, 1) < cost(0, 5.0, 0) { "yes" } else { "no" }
+        ),
+    ];
+    md.push_str(
+        "\n## Against the issue\n\nThe targets' velocity is redrawn every step (2.14), so a constant-velocity \
+         prediction has no persistent motion to follow: with exact measurements (xi = 0) the current position is \
+         already the best guess of the next, and a prediction can only add the noise of its velocity estimate.\n\n",
+    );
+    for c in &checks {
+        md.push_str(&format!("- {c}\n"));
+    }
+    let table = dir.join("estimation.md");
+    write(&table, &md)?;
+    let mut artifacts = vec![Artifact {
+        path: table,
+        caption: "stationary cost, RMSE, OSPA, hand-overs per noise level and mode".into(),
+        reproduces: None,
+    }];
+    for (si, (label, _)) in settings.iter().enumerate() {
+        let curves: Vec<Vec<(f64, f64)>> = (0..MODES.len())
+            .map(|mi| NOISE.iter().enumerate().map(|(x, xi)| (*xi, mean(&cells[si][x][mi].stationary))).collect())
+            .collect();
+        let series: Vec<Series<'_>> =
+            MODES.iter().zip(&curves).map(|((_, name), c)| Series { label: name, points: c }).collect();
+        let path = dir.join(format!("estimation_{}.svg", if si == 0 { "slow" } else { "fast" }));
+        line_chart(
+            &path,
+            &format!("estimation, {label}: mean stationary cost against xi"),
+            "sensing noise xi",
+            "stationary cost J-bar (m^2)",
+            &series,
+            Scale::Linear,
+        )?;
+        artifacts.push(Artifact { path, caption: format!("stationary cost against xi, {label}"), reproduces: None });
+    }
+    Ok(ExperimentReport { name: "estimation".into(), artifacts, summary: checks.join("; ") })
+}
