@@ -153,11 +153,11 @@ enum FleetRole {
         out: Option<PathBuf>,
         /// Kill an agent's process after a step: AGENT@STEP.
         #[arg(long)]
-        kill: Option<swarmtrack::fleet::Kill>,
+        kill: Option<swarmtrack::fleet::AgentAt>,
         /// Start an agent's process only after a step (it joins the team
         /// then, Algorithm 8): AGENT@STEP.
         #[arg(long)]
-        late: Option<swarmtrack::fleet::Kill>,
+        late: Option<swarmtrack::fleet::AgentAt>,
         #[command(flatten)]
         net: FleetArgs,
     },

@@ -168,3 +168,20 @@ fn solve_prints_json_and_refuses_bad_requests() {
         assert!(err.contains(field), "message should name `{field}`: {err}");
     }
 }
+
+#[test]
+fn fleet_refuses_what_it_cannot_run_naming_the_field() {
+    let cases = [
+        ("algorithm = \"sync\"\n", "algorithm"),
+        ("algorithm = \"gossip\"\n[estimation]\nmode = \"filtered\"\n", "estimation.mode"),
+        ("algorithm = \"gossip\"\n[[events]]\nstep = 3\nkind = \"depart\"\nagent = 1\n", "events"),
+    ];
+    for (i, (text, field)) in cases.iter().enumerate() {
+        let path = tmp(&format!("fleet-bad-{i}")).join("scenario.toml");
+        std::fs::write(&path, text).expect("write");
+        let out = bin().args(["fleet", "launch"]).arg(&path).output().expect("runs");
+        assert_eq!(out.status.code(), Some(2), "{text}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(&format!("error: {field}")), "{text}: {err}");
+    }
+}

@@ -7,22 +7,22 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// `--kill AGENT@STEP`: the launcher kills agent `agent`'s process once the
-/// world reports step `step` done (and `--late AGENT@STEP` starts it only
-/// then).
+/// `AGENT@STEP` on the command line: `--kill` kills agent `agent`'s
+/// process once the world reports step `step` done, `--late` starts it only
+/// then.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Kill {
+pub struct AgentAt {
     /// The agent.
     pub agent: usize,
     /// The step after which it is killed.
     pub step: usize,
 }
 
-impl std::str::FromStr for Kill {
+impl std::str::FromStr for AgentAt {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         let (a, k) = s.split_once('@').ok_or_else(|| format!("expected AGENT@STEP, got {s:?}"))?;
-        Ok(Kill {
+        Ok(AgentAt {
             agent: a.trim().parse().map_err(|_| format!("agent in {s:?} is not a number"))?,
             step: k.trim().parse().map_err(|_| format!("step in {s:?} is not a number"))?,
         })
@@ -59,8 +59,8 @@ pub fn launch(
     n: usize,
     out: &Path,
     settings: &FleetSettings,
-    kill: Option<Kill>,
-    late: Option<Kill>,
+    kill: Option<AgentAt>,
+    late: Option<AgentAt>,
 ) -> Result<String, FleetError> {
     let perr = |e: std::io::Error| FleetError::Process(e.to_string());
     let mut world = Command::new(exe);

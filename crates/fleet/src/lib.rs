@@ -69,7 +69,7 @@ mod network;
 mod world;
 
 pub use agent::{check_scenario, run_agent};
-pub use launch::{Kill, free_port, launch};
+pub use launch::{AgentAt, free_port, launch};
 pub use network::ZenohNetwork;
 pub use world::run_world;
 
