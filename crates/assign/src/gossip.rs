@@ -38,7 +38,24 @@ pub struct GossipSettings {
     pub protocol: ProtocolSettings,
 }
 
+/// Algorithm 5's choice for one agent and step: with probability `p` a
+/// neighbour drawn uniformly, else none (also none without neighbours).
+/// Two numbers are drawn whatever the outcome, so the stream does not
+/// depend on the protocol's timing. The simulator's gossip and a fleet
+/// agent both choose with it.
+pub fn pick_peer<R: Rng + ?Sized>(rng: &mut R, p: f64, neighbours: &[usize]) -> Option<usize> {
+    let go = rng.random::<f64>() < p;
+    let pick = rng.random::<f64>();
+    (go && !neighbours.is_empty())
+        .then(|| neighbours[((pick * neighbours.len() as f64) as usize).min(neighbours.len() - 1)])
+}
+
 impl GossipSettings {
+    /// Algorithm 5's probability for a team of `members`: `p_gossip`, or
+    /// `1 / n` by default.
+    pub fn start_probability(&self, members: usize) -> f64 {
+        self.p_gossip.unwrap_or(1.0 / members.max(1) as f64)
+    }
     /// # Errors
     /// A [`ConfigError`] naming the bad field.
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -153,20 +170,17 @@ impl AssignmentAlgorithm for GossipAssignment {
             GossipVariant::PerAgent => {
                 let n = self.agents.len();
                 let members = self.active.iter().filter(|a| **a).count();
-                let p = self.settings.p_gossip.unwrap_or(1.0 / members.max(1) as f64);
+                let p = self.settings.start_probability(members);
                 let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); n];
                 for &(i, j) in &pairs {
                     neighbours[i].push(j);
                     neighbours[j].push(i);
                 }
                 for i in 0..n {
-                    // one draw per agent and step, whatever its state, so the
-                    // stream does not depend on the protocol's timing
-                    let go = ctx.rng.random::<f64>() < p;
-                    let pick = ctx.rng.random::<f64>();
-                    if go && self.active[i] && !self.agents[i].busy() && !neighbours[i].is_empty() {
-                        let j =
-                            neighbours[i][((pick * neighbours[i].len() as f64) as usize).min(neighbours[i].len() - 1)];
+                    if let Some(j) = pick_peer(ctx.rng, p, &neighbours[i])
+                        && self.active[i]
+                        && !self.agents[i].busy()
+                    {
                         self.agents[i].start(j, &ctx.observations[i], step, net);
                     }
                 }

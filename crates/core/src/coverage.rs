@@ -21,19 +21,23 @@ pub fn worst_case_targets(agent: &Vec3, targets: &[Vec2], w_max: f64, dt: f64, o
 
 /// [`worst_case_targets`] appending to `out` instead of replacing it.
 pub fn extend_worst_case_targets(agent: &Vec3, targets: &[Vec2], w_max: f64, dt: f64, out: &mut Vec<Vec2>) {
-    let step = w_max * dt;
     let g = Vec2::new(agent.x, agent.y);
-    out.extend(targets.iter().map(|t| {
-        let d = t - g;
-        let n = d.norm();
-        if step == 0.0 {
-            *t
-        } else if n > 1e-12 {
-            t + d * (step / n)
-        } else {
-            t + Vec2::new(step, 0.0)
-        }
-    }));
+    out.extend(targets.iter().map(|t| worst_case_point(&g, t, w_max * dt)));
+}
+
+/// Target `t` moved `step` metres away from the ground point `g` (along +E
+/// when it is right below), the one point of (7.8); `step` may include a
+/// margin beyond `W_max dt`.
+pub fn worst_case_point(g: &Vec2, t: &Vec2, step: f64) -> Vec2 {
+    let d = t - g;
+    let n = d.norm();
+    if step == 0.0 {
+        *t
+    } else if n > 1e-12 {
+        t + d * (step / n)
+    } else {
+        t + Vec2::new(step, 0.0)
+    }
 }
 
 /// Whether target `t` is within range `range` of an agent at `agent`

@@ -1,7 +1,7 @@
 //! `swarmtrack fleet agent --id I SCENARIO`: one agent as its own process.
 
 use crate::{Beacon, FleetError, FleetSettings, Grant, Reply, Tick, ZenohNetwork, id_in_key, initial_team, zerr};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
 use swarmtrack_assign::partition::region_centroid;
@@ -191,13 +191,12 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         handle(&mut exchange, &mut net, &mut inbox, &observed, k);
         exchange.on_step(k, &mut net);
         let members = team.alive.iter().filter(|a| **a).count();
-        let p = scenario.gossip.p_gossip.unwrap_or(1.0 / members.max(1) as f64);
-        let go = rng.random::<f64>() < p;
-        let pick = rng.random::<f64>();
+        let p = scenario.gossip.start_probability(members);
         let neighbours: Vec<usize> =
             (0..n).filter(|&j| j != id && team.alive[j] && team.regions[j].touches(exchange.held(), tol)).collect();
-        if go && !exchange.busy() && !neighbours.is_empty() {
-            let j = neighbours[((pick * neighbours.len() as f64) as usize).min(neighbours.len() - 1)];
+        if let Some(j) = swarmtrack_assign::gossip::pick_peer(&mut rng, p, &neighbours)
+            && !exchange.busy()
+        {
             exchange.start(j, &observed, k, &mut net);
         }
         let until = Instant::now() + settings.exchange_window;

@@ -148,9 +148,9 @@ impl Estimator {
         }
     }
 
-    fn variance(&self, a: &AgentRuntime, z: &Vec2) -> f64 {
-        let d = swarmtrack_core::sensing::distance_to_ground_point(&a.state.position(), z);
-        (self.xi * d).powi(2).max(1e-6)
+    fn variance(xi: f64, agent: &swarmtrack_core::Vec3, z: &Vec2) -> f64 {
+        let d = swarmtrack_core::sensing::distance_to_ground_point(agent, z);
+        (xi * d).powi(2).max(1e-6)
     }
 
     /// After sensing at step `k`: predict, take in, start and drop tracks,
@@ -177,8 +177,9 @@ impl Estimator {
                 t.predict(&self.model);
             }
             let region = &partition.regions[i];
-            for o in agents[i].observations.clone() {
-                let r = self.variance(&agents[i], &o.position);
+            let at = agents[i].state.position();
+            for o in &agents[i].observations {
+                let r = Self::variance(self.xi, &at, &o.position);
                 match self.tracks[i].get_mut(&o.target) {
                     Some(t) => t.update(o.position, r, k),
                     None if region.contains(&o.position, eps) => {

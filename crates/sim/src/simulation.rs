@@ -713,7 +713,7 @@ impl AgentRuntime {
     /// The ground distance within which this agent keeps a target it sees
     /// now in range next step: `R - (W_max + s) dt`, `s` its speed bound.
     pub fn reach(&self, dt: f64) -> f64 {
-        self.range - (self.problem.w_max + max_speed(&self.model)) * dt
+        self.range - (self.problem.w_max + crate::manoeuvre::ground_speed(&self.model)) * dt
     }
 
     /// The observations of the last sensing step.
@@ -837,14 +837,6 @@ fn draw_start(
             }
             out
         }
-    }
-}
-
-/// Largest ground speed of a vehicle model.
-fn max_speed(model: &AgentModel) -> f64 {
-    match model {
-        AgentModel::Quadrotor(p) => p.v_max * std::f64::consts::SQRT_2,
-        AgentModel::FixedWing(p) => p.speed,
     }
 }
 

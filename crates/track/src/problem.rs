@@ -83,15 +83,13 @@ impl LocalProblem {
             swarmtrack_core::worst_case_targets(agent, &self.targets, self.w_max, dt, out);
         } else {
             out.clear();
-            for (t, m) in self.targets.iter().zip(&self.margins) {
-                swarmtrack_core::coverage::extend_worst_case_targets(
-                    agent,
-                    std::slice::from_ref(t),
-                    self.w_max + m / dt,
-                    dt,
-                    out,
-                );
-            }
+            let g = Vec2::new(agent.x, agent.y);
+            out.extend(
+                self.targets
+                    .iter()
+                    .zip(&self.margins)
+                    .map(|(t, m)| swarmtrack_core::coverage::worst_case_point(&g, t, self.w_max * dt + m)),
+            );
         }
         swarmtrack_core::coverage::extend_worst_case_targets(agent, &self.escort, self.w_max, dt, out);
     }

@@ -4,7 +4,7 @@
 //! (Figure 9.25). Seed 1 of each is also run into its own directory
 //! (summary, trace, paths, `replay.html`).
 
-use super::{Artifact, ExperimentOptions, ExperimentReport, write};
+use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, write};
 use crate::observer::{Progress, RecordCollector, run};
 use crate::plot::{Scale, Series, line_chart};
 use crate::record::{StepRecord, mean};
@@ -160,10 +160,7 @@ pub(super) fn run_collision(dir: &Path, options: &ExperimentOptions) -> Result<E
             opt(slowest)
         ),
     ];
-    md.push_str("\n## Against the thesis\n\n");
-    for c in &checks {
-        md.push_str(&format!("- {c}\n"));
-    }
+    push_checks(&mut md, "Against the thesis", &checks);
     let table = dir.join("collision.md");
     write(&table, &md)?;
 
@@ -345,10 +342,7 @@ pub(super) fn run_refuelling(dir: &Path, options: &ExperimentOptions) -> Result<
             opt(slowest)
         ),
     ];
-    md.push_str("\n## Against the thesis\n\n");
-    for c in &checks {
-        md.push_str(&format!("- {c}\n"));
-    }
+    push_checks(&mut md, "Against the thesis", &checks);
     let table = dir.join("refuelling.md");
     write(&table, &md)?;
     let labels: Vec<String> = rows.iter().map(|r| format!("seed {}", r.seed)).collect();

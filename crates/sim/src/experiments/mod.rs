@@ -215,6 +215,14 @@ pub fn run_all(dir: &Path, options: &ExperimentOptions) -> Result<Vec<Experiment
     Ok(reports)
 }
 
+/// Appends a `## heading` section listing `checks`, one bullet each.
+pub(crate) fn push_checks(md: &mut String, heading: &str, checks: &[String]) {
+    md.push_str(&format!("\n## {heading}\n\n"));
+    for c in checks {
+        md.push_str(&format!("- {c}\n"));
+    }
+}
+
 /// Writes `text` to `path`.
 pub(crate) fn write(path: &Path, text: &str) -> Result<(), RunError> {
     std::fs::write(path, text).map_err(|e| RunError::Io { path: path.display().to_string(), message: e.to_string() })

@@ -3,7 +3,7 @@
 //! `xi` of (2.15) (Figure 9.22) and the actuator noise `mu` added to the
 //! applied input (Figure 9.23), each level over the same seeds.
 
-use super::{Artifact, ExperimentOptions, ExperimentReport, write};
+use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, write};
 use crate::observer::{Progress, RecordCollector, run};
 use crate::plot::{Scale, Series, line_chart};
 use crate::record::mean;
@@ -112,10 +112,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
         checks.push(format!("from xi = 1 up, larger xi costs more: {}", if increasing { "yes" } else { "no" }));
     }
     if !checks.is_empty() {
-        md.push_str("\n## Against the thesis\n\n");
-        for c in &checks {
-            md.push_str(&format!("- {c}\n"));
-        }
+        push_checks(&mut md, "Against the thesis", &checks);
     }
     let table = dir.join(format!("{}.md", name.replace('-', "_")));
     write(&table, &md)?;

@@ -13,7 +13,7 @@
 //! `/proc/self/status` VmHWM, reset through `/proc/self/clear_refs` before
 //! each case), so it includes the few MiB the process holds anyway.
 
-use super::{Artifact, ExperimentOptions, ExperimentReport, write};
+use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, write};
 use crate::observer::Progress;
 use crate::plot::{Scale, Series, line_chart};
 use crate::record::median;
@@ -235,10 +235,7 @@ pub(super) fn run(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentR
             ));
         }
     }
-    md.push_str("\n## Against the goals\n\n");
-    for c in &checks {
-        md.push_str(&format!("- {c}\n"));
-    }
+    push_checks(&mut md, "Against the goals", &checks);
     let md_path = dir.join("scaling.md");
     write(&md_path, &md)?;
 
