@@ -108,6 +108,7 @@ impl ConicFormulation for QuadrotorQp {
 
         condensed_cost(tp, nvar, penalty, pr);
         if soft {
+            pr.q[nvar - 1] = penalty * tp.state_slack_weight(nr);
             // a little curvature on the slacks: ADMM back-ends converge
             // poorly on a purely linear penalty; it only adds to the penalty
             let nnz = pr.p.rowval.len();

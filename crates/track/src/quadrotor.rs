@@ -104,6 +104,19 @@ impl QuadrotorTp {
         if t == self.n { 1.0 + self.phi } else { 1.0 }
     }
 
+    /// Weight, in units of the penalty `M`, of the shared state slack
+    /// `sigma_x` of the softened program with `constraints` coverage
+    /// constraints (each with its own slack of weight 1 per metre). A unit
+    /// of `sigma_x` moves `p_{k+2}` by at most `max(1, sqrt(3) dt)` (1 m on
+    /// the altitude row; `dt` per axis through a velocity row), so it
+    /// relieves each coverage constraint by no more than that; at
+    /// `1 + constraints max(1, sqrt(3) dt)` giving up a vehicle limit never
+    /// pays for coverage, and a softened plan goes below `h_min` or beyond
+    /// `v_max` only when no plan keeps them.
+    pub fn state_slack_weight(&self, constraints: usize) -> f64 {
+        1.0 + constraints as f64 * (3f64.sqrt() * self.dt).max(1.0)
+    }
+
     /// Whether `h_{k+1}`, fixed by the current state, satisfies the altitude
     /// bound (else only a softened program can be solved).
     pub fn fixed_altitude_ok(&self) -> bool {

@@ -34,7 +34,8 @@
 //! and each coverage LMI becomes
 //! `[(R + sigma_q) I3, d_q; d_q', R + sigma_q] >= 0`
 //! (that is `||d_q|| <= R + sigma_q`, as in the SOCP), penalty `M` per unit
-//! of slack.
+//! of coverage slack and `M w` per unit of `sigma_x`
+//! ([`crate::quadrotor::QuadrotorTp::state_slack_weight`]).
 //!
 //! # References
 //! Thesis, Problem 6 (7.9)-(7.10), (7.3)-(7.7), Section 7.1.5, (2.20).
@@ -236,7 +237,7 @@ impl ConicFormulation for QuadrotorSdp {
         if soft {
             // sigma_q is measured in units of R (s = sigma / R), sigma_x in m/s
             pr.q[sig..sx].fill(penalty * tp.range);
-            pr.q[sx] = penalty;
+            pr.q[sx] = penalty * tp.state_slack_weight(k);
         }
 
         pr.cones.clear();

@@ -16,7 +16,9 @@
 //! ```
 //!
 //! Softened: `||d_q|| <= R + sigma_q` per cone, one shared slack `sigma_x`
-//! on every velocity and altitude row, penalty `M (sum sigma_q + sigma_x)`;
+//! on every velocity and altitude row, penalty `M (sum sigma_q + w sigma_x)`
+//! (`w` from [`QuadrotorTp::state_slack_weight`]: vehicle limits before
+//! coverage);
 //! input bounds stay hard, so `U = 0` is always feasible.
 //!
 //! # References
@@ -151,6 +153,9 @@ impl ConicFormulation for QuadrotorSocp {
         let dt2 = tp.dt * tp.dt;
 
         condensed_cost(tp, nvar, penalty, pr);
+        if soft {
+            pr.q[nvar - 1] = penalty * tp.state_slack_weight(k);
+        }
 
         pr.b.clear();
         pr.b.resize(m_rows, 0.0);
