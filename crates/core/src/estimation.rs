@@ -6,15 +6,21 @@
 //! Model, per axis, state `(p, v)` and time step `dt`:
 //!
 //! ```text
-//! x' = F x + w,   F = [1 dt; 0 1],   w ~ N(0, Q),   Q = sigma_a^2 G G^T,  G = [dt^2 / 2; dt]
+//! x' = F x + w,   F = [1 dt; 0 1],   w ~ N(0, Q),
+//! Q  = sigma_a^2 G G^T + diag(sigma_p^2, 0),   G = [dt^2 / 2; dt]
 //! z  = p + e,     e ~ N(0, r)
 //! ```
 //!
-//! `sigma_a` comes from `W_max`: the targets' velocity is redrawn every
-//! step with per-axis standard deviation `s = W_max / 2` (2.14), so a step
-//! changes it by `sqrt(2) s` (one standard deviation), and
-//! `sigma_a dt = sqrt(2) s`. The measurement variance is (2.15)'s:
-//! `r = (xi d)^2` at distance `d`.
+//! Two sources of process noise. `sigma_p` is the random walk's own
+//! step: (2.14) redraws the velocity every step (per-axis standard
+//! deviation `s`, `W_max / 2` unless the scenario sets it), so the position
+//! moves by `s dt` per axis from one step to the next with no memory;
+//! `sigma_p = s dt`. `sigma_a` is the white acceleration of a persistent
+//! velocity (a target that keeps its heading); (2.14)'s targets have none,
+//! so the default is 0 and the velocity state then learns the drift the
+//! measurements show (none, for (2.14)) instead of chasing each step's
+//! draw. The measurement variance is (2.15)'s: `r = (xi d)^2` at distance
+//! `d`.
 
 use crate::geometry::Vec2;
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
@@ -27,14 +33,16 @@ pub struct CvModel {
     pub dt: f64,
     /// Standard deviation of the acceleration `sigma_a` (m/s^2).
     pub sigma_a: f64,
+    /// Standard deviation of the memoryless position step `sigma_p` (m).
+    pub sigma_p: f64,
 }
 
 impl CvModel {
-    /// The model whose velocity changes by one standard deviation of a
-    /// random walk with speed bound `w_max` per step (module docs).
-    pub fn for_random_walk(w_max: f64, dt: f64) -> Self {
-        let s = 0.5 * w_max;
-        Self { dt, sigma_a: std::f64::consts::SQRT_2 * s / dt.max(f64::MIN_POSITIVE) }
+    /// The model of the random walk (2.14) whose velocity has per-axis
+    /// standard deviation `velocity_std`, with a persistent velocity of
+    /// white acceleration `sigma_a` on top (module docs).
+    pub fn for_random_walk(velocity_std: f64, dt: f64, sigma_a: f64) -> Self {
+        Self { dt, sigma_a, sigma_p: velocity_std * dt }
     }
 
     fn f(&self) -> Matrix4<f64> {
@@ -45,6 +53,7 @@ impl CvModel {
     fn q(&self) -> Matrix4<f64> {
         let (dt, s2) = (self.dt, self.sigma_a * self.sigma_a);
         let (a, b, c) = (dt.powi(4) / 4.0 * s2, dt.powi(3) / 2.0 * s2, dt * dt * s2);
+        let a = a + self.sigma_p * self.sigma_p;
         Matrix4::new(a, 0.0, b, 0.0, 0.0, a, 0.0, b, b, 0.0, c, 0.0, 0.0, b, 0.0, c)
     }
 }
@@ -237,7 +246,7 @@ mod tests {
         // line fit's (about sigma sqrt(4 / 20) = 0.45 sigma per axis; no
         // estimator does better from 20 measurements), and the filter's
         // own covariance says so (consistent within 20 %)
-        let m = CvModel { dt: 1.0, sigma_a: 1e-3 };
+        let m = CvModel { dt: 1.0, sigma_a: 1e-3, sigma_p: 0.0 };
         let sigma = 2.0;
         let mut rng = stream_rng(3, RngStream::Study);
         let truth = |k: usize| Vec2::new(10.0 + k as f64, 50.0);
@@ -269,6 +278,52 @@ mod tests {
             t.update(truth(k), 1e-6, k);
         }
         assert!((t.position() - truth(20)).norm() < 1e-3);
+    }
+
+    #[test]
+    fn on_the_random_walk_the_filter_averages_the_noise_out() {
+        // (2.14) with per-axis velocity deviation 0.5 m/s, measured with
+        // sigma = 10 m per axis, 400 runs of 60 steps: the random-walk
+        // model's steady state is about sqrt(sigma_p sigma) = 2.2 m per axis
+        // (2.8 m here, with the velocity state still learning that it is
+        // zero), under a third of the noise, and the filter says so; a model
+        // that puts the walk into a persistent velocity (sigma_a from the
+        // step, no sigma_p) is half again as bad (5.1 m)
+        let s = 0.5;
+        let sigma = 10.0;
+        let walk = CvModel::for_random_walk(s, 1.0, 0.0);
+        let chasing = CvModel { dt: 1.0, sigma_a: std::f64::consts::SQRT_2 * s, sigma_p: 0.0 };
+        let mut rng = stream_rng(5, RngStream::Study);
+        let runs = 400;
+        let (mut sq, mut own, mut sq_chasing) = (0.0, 0.0, 0.0);
+        for _ in 0..runs {
+            let mut truth = Vec2::new(50.0, 50.0);
+            let noisy = |t: &Vec2, rng: &mut rand_chacha::ChaCha8Rng| {
+                let (a, b): (f64, f64) = (StandardNormal.sample(&mut *rng), StandardNormal.sample(&mut *rng));
+                t + Vec2::new(a, b) * sigma
+            };
+            let z = noisy(&truth, &mut rng);
+            let mut t = Track::start(0, z, sigma * sigma, 0.5, 0);
+            let mut c = t.clone();
+            for k in 1..=60 {
+                let (a, b): (f64, f64) = (StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng));
+                truth += Vec2::new(a, b) * s;
+                let z = noisy(&truth, &mut rng);
+                t.predict(&walk);
+                t.update(z, sigma * sigma, k);
+                c.predict(&chasing);
+                c.update(z, sigma * sigma, k);
+            }
+            sq += (t.position() - truth).norm_squared() / 2.0;
+            own += t.covariance[0];
+            sq_chasing += (c.position() - truth).norm_squared() / 2.0;
+        }
+        let rmse = (sq / runs as f64).sqrt();
+        let own = (own / runs as f64).sqrt();
+        let chasing = (sq_chasing / runs as f64).sqrt();
+        assert!(rmse < 0.3 * sigma, "position error {rmse} per axis against sigma = {sigma}");
+        assert!((rmse / own - 1.0).abs() < 0.2, "error {rmse}, the filter's own {own}");
+        assert!(chasing > 1.5 * rmse, "a persistent-velocity model: {chasing} against {rmse}");
     }
 
     #[test]

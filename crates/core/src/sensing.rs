@@ -50,20 +50,25 @@ fn measure<R: Rng + ?Sized>(t: &Vec2, d2: f64, xi: f64, bound: f64, rng: &mut R)
 /// comes first, then the clamp into `area`, which can only shorten the
 /// distance to the disc's centre when the centre lies in `area`.
 pub fn clip_to_footprint(agent: &Vec3, range: f64, area: &crate::Area, out: &mut [Observation]) {
+    for o in out.iter_mut() {
+        o.position = project_to_footprint(agent, range, area, o.position);
+    }
+}
+
+/// The point of the sensed ground disc of an agent at `agent` with range
+/// `range`, intersected with `area`, that [`clip_to_footprint`] moves `p`
+/// to (`p` itself when the disc is empty).
+pub fn project_to_footprint(agent: &Vec3, range: f64, area: &crate::Area, p: Vec2) -> Vec2 {
     let ground2 = range * range - agent.z * agent.z;
     if ground2 <= 0.0 {
-        return;
+        return p;
     }
     let radius = ground2.sqrt();
     let centre = Vec2::new(agent.x, agent.y);
-    for o in out.iter_mut() {
-        let d = o.position - centre;
-        let n = d.norm();
-        if n > radius {
-            o.position = centre + d * (radius / n);
-        }
-        o.position = Vec2::new(o.position.x.clamp(area.e_min, area.e_max), o.position.y.clamp(area.n_min, area.n_max));
-    }
+    let d = p - centre;
+    let n = d.norm();
+    let p = if n > radius { centre + d * (radius / n) } else { p };
+    Vec2::new(p.x.clamp(area.e_min, area.e_max), p.y.clamp(area.n_min, area.n_max))
 }
 
 /// The observations of an agent at `agent` with range `params.range`,

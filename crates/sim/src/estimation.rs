@@ -1,12 +1,13 @@
 //! Per-agent target estimation in the closed loop (beyond the thesis,
 //! which plans on raw measurements): each agent keeps a Kalman track
-//! ([`swarmtrack_core::estimation::Track`]) per target whose estimate lies
-//! in its region, hands a track to the neighbour whose region the estimate
-//! entered, and plans (and computes its centroid) on the estimates.
+//! ([`swarmtrack_core::estimation::Track`]) per target it senses, owns the
+//! targets whose estimate lies in its region, hands an own target's track
+//! to the neighbour whose region the estimate entered, and plans (and
+//! computes its centroid) on the estimates.
 //!
 //! ```toml
 //! [estimation]
-//! mode = "filtered"   # raw (the thesis) | filtered
+//! mode = "filtered"   # raw (the thesis) | filtered | predicted
 //! metrics = true      # RMSE and OSPA of the positions the agents use, every step
 //! ospa_cutoff = 10.0  # c (m)
 //! ospa_order = 2.0    # p
@@ -16,20 +17,26 @@
 //! Association is by identity (each measurement carries its target's
 //! index, [`swarmtrack_core::Observation::target`]). Per step, after
 //! sensing: each agent predicts its tracks one step, takes in its
-//! measurement of each tracked target (variance `(xi d)^2` at distance `d`,
-//! at least a millimetre squared), starts a track for a measured target in
-//! its region that it has none of, and drops a track not measured for
-//! `max_coast` steps (counted as lost). After the assignment step, a track
-//! whose estimate left the agent's region goes, state and covariance, to the
-//! owner of the estimate's position in a message over a network with the
-//! scenario's `[network]` faults (its own random stream); a lost message
-//! means the receiver goes on with (or starts) a track from its own
-//! measurements. A receiver that already has a track of the target keeps
-//! the one with the smaller position variance.
+//! measurement of each target it sees (variance `(xi d)^2` at distance
+//! `d`, at least a millimetre squared), starting a track for a target it has
+//! none of, and drops a track not measured for `max_coast` steps (counted
+//! as lost when the target was its own). Every measurement of a tracked
+//! target is then replaced by its estimate, so nothing an agent plans on
+//! is a raw measurement once its track has a history; in particular the
+//! measurement of a neighbour's target that the noise throws into the
+//! region is the estimate of a track fed from every step, not a one-off.
+//! After the assignment step, the track of an own target whose estimate
+//! left the region goes, state and covariance, to the owner of the
+//! estimate's position in a message over a network with the scenario's
+//! `[network]` faults (its own random stream); the sender keeps its copy
+//! while it still sees the target. A receiver that already has a track of
+//! the target keeps the one with the smaller position variance; a lost
+//! message means it goes on with its own track, or starts one from its own
+//! measurements.
 
 use crate::simulation::AgentRuntime;
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use swarmtrack_assign::{Partition, RegionIndex};
 use swarmtrack_core::error::{ConfigError, non_negative, positive};
 use swarmtrack_core::estimation::{CvModel, Track, ospa};
@@ -67,6 +74,9 @@ pub struct EstimationSettings {
     /// Margin of the worst case in `predicted` mode, in standard deviations
     /// of the position estimate.
     pub margin_sigmas: f64,
+    /// White acceleration of the tracks' persistent velocity (m/s^2): 0 for
+    /// the random walk (2.14), whose velocity has no memory.
+    pub acceleration_std: f64,
 }
 
 impl Default for EstimationSettings {
@@ -78,6 +88,7 @@ impl Default for EstimationSettings {
             ospa_order: 2.0,
             max_coast: 3,
             margin_sigmas: 1.0,
+            acceleration_std: 0.0,
         }
     }
 }
@@ -89,6 +100,7 @@ impl EstimationSettings {
         positive("ospa_cutoff", self.ospa_cutoff)?;
         positive("ospa_order", self.ospa_order)?;
         non_negative("margin_sigmas", self.margin_sigmas)?;
+        non_negative("acceleration_std", self.acceleration_std)?;
         if self.ospa_order > 100.0 {
             return Err(ConfigError::new("ospa_order", format!("must be at most 100, got {}", self.ospa_order)));
         }
@@ -115,84 +127,126 @@ pub struct EstimationStep {
 pub struct Estimator {
     settings: EstimationSettings,
     model: CvModel,
+    speed: f64,
     xi: f64,
     /// Per agent, its tracks by target.
     pub tracks: Vec<BTreeMap<usize, Track>>,
+    /// Per agent, the targets it owns: those whose estimate lay in its
+    /// region after the last hand-over.
+    pub owned: Vec<BTreeSet<usize>>,
     net: SimulatedNetwork,
     rounds: usize,
     inbox: Vec<Envelope>,
     step: EstimationStep,
+    clip: Option<swarmtrack_core::Area>,
 }
 
 impl Estimator {
-    /// Tracks for `n` agents; hand-overs over a network with `network`'s
-    /// faults drawing from `rng`.
+    /// Tracks for `n` agents of targets moving as `targets` says;
+    /// hand-overs over a network with `network`'s faults drawing from
+    /// `rng`.
     pub fn new(
         settings: EstimationSettings,
         n: usize,
-        w_max: f64,
+        targets: &swarmtrack_core::TargetParams,
         dt: f64,
         xi: f64,
         network: &NetworkSettings,
         rng: rand_chacha::ChaCha8Rng,
     ) -> Self {
+        // the memoryless step of (2.14), and the speed bound as the spread
+        // of a new track's persistent velocity (none for static targets)
+        let (step_std, speed) = match targets.worst_case_speed() {
+            w if w > 0.0 => (targets.std(), w),
+            _ => (0.0, 0.0),
+        };
         Self {
             settings,
-            model: CvModel::for_random_walk(w_max, dt),
+            model: CvModel::for_random_walk(step_std, dt, settings.acceleration_std),
+            speed,
             xi,
             tracks: vec![BTreeMap::new(); n],
+            owned: vec![BTreeSet::new(); n],
             net: SimulatedNetwork::new(network, rng),
             rounds: network.rounds_per_step.max(1),
             inbox: Vec::new(),
             step: EstimationStep::default(),
+            clip: None,
         }
     }
 
-    fn variance(xi: f64, agent: &swarmtrack_core::Vec3, z: &Vec2) -> f64 {
+    /// Moves what the agents plan on into the sensed disc and `area`
+    /// (`sensing.clip`): the estimates, where the sensing step would have
+    /// moved the measurements. The filters take the measurements as they
+    /// are: a measurement moved towards the agent is biased, and a filter
+    /// averaging biased measurements keeps the bias.
+    pub fn clip_to(mut self, area: Option<swarmtrack_core::Area>) -> Self {
+        self.clip = area;
+        self
+    }
+
+    /// The variance `(xi d)^2` of a measurement from `agent` of a target at
+    /// `z` whose position is uncertain by `spread` (the sum of the
+    /// position variances): the expected `(xi d)^2` over that uncertainty.
+    /// A track's prior gives `z` and `spread`; a new track has only the
+    /// measurement (`spread` 0). Taking `d` from the measurement itself
+    /// would trust most the measurements the noise threw towards the
+    /// agent, and so pull every estimate towards it.
+    fn variance(xi: f64, agent: &swarmtrack_core::Vec3, z: &Vec2, spread: f64) -> f64 {
         let d = swarmtrack_core::sensing::distance_to_ground_point(agent, z);
-        (xi * d).powi(2).max(1e-6)
+        (xi * xi * (d * d + spread)).max(1e-6)
     }
 
     /// After sensing at step `k`: predict, take in, start and drop tracks,
-    /// and put the estimates in place of the measurements of the tracked
-    /// targets (`observed` too, the assignment layer's copy).
-    pub fn update(
-        &mut self,
-        k: usize,
-        agents: &mut [AgentRuntime],
-        observed: &mut [Vec<Vec2>],
-        active: &[bool],
-        partition: &Partition,
-    ) {
+    /// and put the estimates in place of the measurements (`observed` too,
+    /// the assignment layer's copy).
+    pub fn update(&mut self, k: usize, agents: &mut [AgentRuntime], observed: &mut [Vec<Vec2>], active: &[bool]) {
         self.step = EstimationStep::default();
-        let eps = partition.eps();
-        // a new track's velocity: at rest, with the spread of one step's change
-        let v_var = (self.model.sigma_a * self.model.dt).powi(2).max(1e-6);
+        // a new track's velocity: at rest, any speed up to W_max plausible
+        let v_var = (0.5 * self.speed * self.speed).max(1e-6);
         for i in 0..agents.len() {
             if !active[i] {
                 self.tracks[i].clear();
+                self.owned[i].clear();
                 continue;
             }
             for t in self.tracks[i].values_mut() {
                 t.predict(&self.model);
             }
-            let region = &partition.regions[i];
             let at = agents[i].state.position();
             for o in &agents[i].observations {
-                let r = Self::variance(self.xi, &at, &o.position);
                 match self.tracks[i].get_mut(&o.target) {
-                    Some(t) => t.update(o.position, r, k),
-                    None if region.contains(&o.position, eps) => {
+                    Some(t) => {
+                        let spread = t.covariance[0] + t.covariance[5];
+                        let r = Self::variance(self.xi, &at, &t.position(), spread);
+                        t.update(o.position, r, k);
+                    }
+                    None => {
+                        let r = Self::variance(self.xi, &at, &o.position, 0.0);
                         self.tracks[i].insert(o.target, Track::start(o.target, o.position, r, v_var, k));
                         self.step.started += 1;
                     }
-                    None => {}
+                }
+                if let (Some(area), Some(t)) = (&self.clip, self.tracks[i].get_mut(&o.target)) {
+                    // the target was seen, so it is in the sensed disc (and Q)
+                    let p = swarmtrack_core::sensing::project_to_footprint(&at, agents[i].range, area, t.position());
+                    t.state[0] = p.x;
+                    t.state[1] = p.y;
                 }
             }
-            let before = self.tracks[i].len();
+            // a track not measured for `max_coast` steps is dropped; it is
+            // lost when its target was the agent's own
             let coast = self.settings.max_coast;
-            self.tracks[i].retain(|_, t| k - t.last_update.min(k) <= coast);
-            self.step.lost += before - self.tracks[i].len();
+            let owned = &mut self.owned[i];
+            let mut lost = 0;
+            self.tracks[i].retain(|q, t| {
+                let keep = k - t.last_update.min(k) <= coast;
+                if !keep && owned.remove(q) {
+                    lost += 1;
+                }
+                keep
+            });
+            self.step.lost += lost;
             self.refresh(i, agents, observed);
         }
     }
@@ -211,12 +265,19 @@ impl Estimator {
                 None => a.estimates.push(None),
             }
         }
+        if let Some(area) = &self.clip {
+            let at = a.state.position();
+            swarmtrack_core::sensing::clip_to_footprint(&at, a.range, area, &mut a.observations);
+        }
         observed[i].clear();
         observed[i].extend(agents[i].observations.iter().map(|o| o.position));
     }
 
-    /// After the assignment step: every track whose estimate left its
-    /// agent's region goes to the owner of the estimate's position.
+    /// After the assignment step: every track of an agent's own target
+    /// whose estimate left its region goes (a copy: the sender keeps
+    /// following what it still sees) to the owner of the estimate's
+    /// position; then every agent owns the targets whose estimate lies in
+    /// its region.
     pub fn hand_over(
         &mut self,
         agents: &mut [AgentRuntime],
@@ -231,21 +292,21 @@ impl Estimator {
             if !active[i] {
                 continue;
             }
-            let leaving: Vec<usize> = self.tracks[i]
+            let leaving: Vec<usize> = self.owned[i]
                 .iter()
-                .filter(|(_, t)| !partition.regions[i].contains(&t.position(), eps))
-                .map(|(q, _)| *q)
+                .filter(|q| self.tracks[i].get(q).is_some_and(|t| !partition.regions[i].contains(&t.position(), eps)))
+                .copied()
                 .collect();
             for q in leaving {
-                let Some(j) = index.owner_of(partition, &self.tracks[i][&q].position()) else { continue };
+                self.owned[i].remove(&q);
+                let t = &self.tracks[i][&q];
+                let Some(j) = index.owner_of(partition, &t.position()) else { continue };
                 if j == i || !active[j] {
                     continue;
                 }
-                if let Some(t) = self.tracks[i].remove(&q) {
-                    let payload = serde_json::to_vec(&t).unwrap_or_default();
-                    self.net.send(i, j, payload);
-                    self.step.handovers += 1;
-                }
+                let payload = serde_json::to_vec(t).unwrap_or_default();
+                self.net.send(i, j, payload);
+                self.step.handovers += 1;
             }
         }
         for _ in 0..self.rounds {
@@ -272,6 +333,11 @@ impl Estimator {
         self.step.handovers_lost = (after.dropped - before.dropped) as usize;
         for j in 0..agents.len() {
             if active[j] {
+                let region = &partition.regions[j];
+                let owned = &mut self.owned[j];
+                owned.extend(
+                    self.tracks[j].iter().filter(|(_, t)| region.contains(&t.position(), eps)).map(|(q, _)| *q),
+                );
                 self.refresh(j, agents, observed);
             }
         }

@@ -285,12 +285,13 @@ impl Simulation {
                 crate::estimation::Estimator::new(
                     s.estimation,
                     n,
-                    tparams.worst_case_speed(),
+                    &tparams,
                     s.tracking.dt,
                     s.sensing.noise,
                     &s.network,
                     stream_rng(s.seed, RngStream::Handover),
                 )
+                .clip_to((s.sensing.clip && s.sensing.noise > 0.0).then_some(s.area))
             }),
         })
     }
@@ -460,7 +461,7 @@ impl Simulation {
         // 1. sensing (and estimation)
         self.sense();
         if let Some(e) = &mut self.estimator {
-            e.update(self.k, &mut self.agents, &mut self.observed, &self.active, &self.partition);
+            e.update(self.k, &mut self.agents, &mut self.observed, &self.active);
         }
         let s = &self.scenario;
         let dt = s.tracking.dt;
@@ -564,7 +565,8 @@ impl Simulation {
                 &mut self.candidates,
                 &mut a.observations,
             );
-            if s.sensing.clip && s.sensing.noise > 0.0 {
+            if s.sensing.clip && s.sensing.noise > 0.0 && self.estimator.is_none() {
+                // with tracks, the estimates are moved instead (Estimator::clip_to)
                 swarmtrack_core::sensing::clip_to_footprint(&a.state.position(), a.range, &s.area, &mut a.observations);
             }
             obs.clear();
@@ -765,7 +767,12 @@ fn track_one(i: usize, a: &mut AgentRuntime, x: &TrackingInputs<'_>) {
             if let Some(kappa) = x.prediction {
                 let (v, sigma) = a.estimates.get(q).copied().flatten().unwrap_or((Vec2::zeros(), 0.0));
                 a.problem.velocities.push(v);
-                a.problem.margins.push(kappa * sigma);
+                // the target was seen, so it is no farther than the sensed
+                // disc's edge whatever the estimate's spread
+                let at = a.state.position();
+                let edge = (a.range * a.range - at.z * at.z).max(0.0).sqrt();
+                let off = ((o.position.x - at.x).powi(2) + (o.position.y - at.y).powi(2)).sqrt();
+                a.problem.margins.push((kappa * sigma).min((edge - off).max(0.0)));
             }
         } else if x.escort && a.covered_ids.binary_search(&o.target).is_ok() {
             // handed over: keep covering it until its new owner can

@@ -81,10 +81,13 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
          Table 9.3's setting (`scenarios/table-9-1-slow-quadrotor-gossip.toml`: gossip, 10 quadrotors, 100 targets, \
          R = 40, N = 3, 60 steps) with slow and fast targets. raw: the thesis, planning on (2.15)'s measurements \
          (moved into the sensed disc, `sensing.clip`); filtered: each agent's constant-velocity Kalman track per \
-         target in its region, handed over at region borders; predicted: filtered, each horizon step aiming at the \
-         tracks' predictions and the worst case (7.8) widened by one standard deviation of each estimate. Stationary \
-         cost: mean J-bar over the second half; RMSE and OSPA (c = 10 m, p = 2) of the positions the agents plan on, \
-         over the second half.\n\n\
+         target it senses (estimates kept in the sensed disc), a target's track handed over when its estimate \
+         leaves its owner's region; predicted: filtered, each horizon step aiming at the tracks' predictions and the \
+         worst case (7.8) widened by one standard deviation of each estimate (at most to the sensed disc's edge). \
+         Stationary cost: mean J-bar over the second half; RMSE and OSPA (c = 10 m, p = 2) of the positions the \
+         agents plan on, over the second half; tracks lost: tracks of own targets dropped unmeasured. A check is \
+         met when the mean per-seed difference is below zero by more than twice its standard error (the same \
+         seeds in every cell).\n\n\
          | targets | xi | mode | stationary cost | against raw | RMSE (m) | OSPA (m) | hand-overs per step | tracks lost | \
          softened TPs | coverage violations |\n| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n"
     );
@@ -111,11 +114,29 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         let x = NOISE.iter().position(|v| *v == xi).unwrap_or(0);
         mean(&cells[si][x][mi].stationary)
     };
+    // paired over the seeds: lower when the mean difference is below zero
+    // by more than two standard errors
+    let lower = |si: usize, xi: f64, mi: usize| {
+        let x = NOISE.iter().position(|v| *v == xi).unwrap_or(0);
+        let d: Vec<f64> =
+            cells[si][x][mi].stationary.iter().zip(&cells[si][x][0].stationary).map(|(a, b)| a - b).collect();
+        let m = mean(&d);
+        let var = d.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (d.len().max(2) - 1) as f64;
+        let se = (var / d.len().max(1) as f64).sqrt();
+        (m < -2.0 * se, m, se)
+    };
     let versus = |si: usize, xi: f64| {
         let (raw, pred) = (cost(si, xi, 0), cost(si, xi, 2));
+        let (yes, m, se) = lower(si, xi, 2);
         format!(
-            "{} ({:.4e} against {raw:.4e}, {:+.1} %)",
-            if pred < raw { "yes" } else { "no" },
+            "{} ({:.4e} against {raw:.4e}, {:+.2} %; per-seed difference {m:.3e} +- {se:.1e})",
+            if yes {
+                "yes"
+            } else if pred < raw {
+                "no, lower by less than the seeds' noise"
+            } else {
+                "no"
+            },
             pred,
             100.0 * (pred / raw - 1.0)
         )
@@ -126,14 +147,15 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         format!("prediction beats raw measurements, fast targets, xi = 0: {}", versus(1, 0.0)),
         format!(
             "filtering (no prediction) beats raw, slow targets, xi = 2 and 5: {} and {}",
-            if cost(0, 2.0, 1) < cost(0, 2.0, 0) { "yes" } else { "no" },
-            if cost(0, 5.0, 1) < cost(0, 5.0, 0) { "yes" } else { "no" }
+            if lower(0, 2.0, 1).0 { "yes" } else { "no" },
+            if lower(0, 5.0, 1).0 { "yes" } else { "no" }
         ),
     ];
     md.push_str(
         "\n## Against the issue\n\nThe targets' velocity is redrawn every step (2.14), so a constant-velocity \
          prediction has no persistent motion to follow: with exact measurements (xi = 0) the current position is \
-         already the best guess of the next, and a prediction can only add the noise of its velocity estimate.\n\n",
+         already the best guess of the next, the tracks learn a velocity of about zero, and prediction plans as the \
+         raw measurements do. Its gain is at xi > 0, where the tracks average the noise out.\n\n",
     );
     for c in &checks {
         md.push_str(&format!("- {c}\n"));
