@@ -14,7 +14,7 @@ const VALUES: [&str; 16] = [
 ];
 
 /// `(section, key)`: `section` empty for top-level keys.
-const SCENARIO_FIELDS: [(&str, &str); 46] = [
+const SCENARIO_FIELDS: [(&str, &str); 49] = [
     ("", "steps"),
     ("", "seed"),
     ("", "algorithm"),
@@ -61,6 +61,9 @@ const SCENARIO_FIELDS: [(&str, &str); 46] = [
     ("estimation", "ospa_cutoff"),
     ("estimation", "ospa_order"),
     ("estimation", "margin_sigmas"),
+    ("estimation", "acceleration_std"),
+    ("estimation", "association"),
+    ("estimation", "gate"),
 ];
 
 fn scenario_text(section: &str, key: &str, value: &str, model: &str) -> String {

@@ -111,6 +111,41 @@ impl Track {
         c.symmetric_eigenvalues().max().max(0.0).sqrt()
     }
 
+    /// The position block of the covariance.
+    fn position_covariance(&self) -> Matrix2<f64> {
+        let c = &self.covariance;
+        Matrix2::new(c[0], c[1], c[4], c[5])
+    }
+
+    /// Squared Mahalanobis distance of a measurement `z` of variance `r`
+    /// per axis from the track's position: `nu' S^-1 nu` with the
+    /// innovation `nu` and its covariance `S = P_pos + r I` (chi-squared
+    /// with 2 degrees of freedom when `z` is of this track's target).
+    /// Infinite when `S` is singular.
+    pub fn innovation_distance(&self, z: Vec2, r: f64) -> f64 {
+        let s = self.position_covariance() + Matrix2::from_diagonal_element(r.max(1e-12));
+        Self::mahalanobis(z - self.position(), &s)
+    }
+
+    /// Squared Mahalanobis distance between the positions of two tracks,
+    /// under the sum of their position covariances (track-to-track
+    /// association of a handed-over track).
+    pub fn track_distance(&self, other: &Track) -> f64 {
+        let s = self.position_covariance() + other.position_covariance();
+        Self::mahalanobis(other.position() - self.position(), &s)
+    }
+
+    fn mahalanobis(nu: Vec2, s: &Matrix2<f64>) -> f64 {
+        match s.try_inverse() {
+            Some(inv) => {
+                let v = Vector2::new(nu.x, nu.y);
+                let d = (v.transpose() * inv * v)[(0, 0)];
+                if d.is_finite() { d.max(0.0) } else { f64::INFINITY }
+            }
+            None => f64::INFINITY,
+        }
+    }
+
     /// One step of the model.
     pub fn predict(&mut self, m: &CvModel) {
         let f = m.f();
@@ -324,6 +359,32 @@ mod tests {
         assert!(rmse < 0.3 * sigma, "position error {rmse} per axis against sigma = {sigma}");
         assert!((rmse / own - 1.0).abs() < 0.2, "error {rmse}, the filter's own {own}");
         assert!(chasing > 1.5 * rmse, "a persistent-velocity model: {chasing} against {rmse}");
+    }
+
+    #[test]
+    fn the_gate_distances_are_chi_squared() {
+        // a track at the origin with covariance diag(3, 1) on the position:
+        // a measurement of variance 1 at (2, 0) is 2^2 / (3 + 1) = 1 away,
+        // at (0, 2) it is 2^2 / (1 + 1) = 2; over many draws of its own
+        // target the mean distance is 2 (chi-squared, 2 degrees of freedom)
+        let mut t = Track::start(0, Vec2::zeros(), 1.0, 1.0, 0);
+        t.covariance[0] = 3.0;
+        assert!((t.innovation_distance(Vec2::new(2.0, 0.0), 1.0) - 1.0).abs() < 1e-12);
+        assert!((t.innovation_distance(Vec2::new(0.0, 2.0), 1.0) - 2.0).abs() < 1e-12);
+        let mut rng = stream_rng(9, RngStream::Study);
+        let n = 20_000;
+        let total: f64 = (0..n)
+            .map(|_| {
+                let draw = |rng: &mut rand_chacha::ChaCha8Rng| -> f64 { StandardNormal.sample(rng) };
+                let truth = Vec2::new(draw(&mut rng) * 3f64.sqrt(), draw(&mut rng));
+                let z = truth + Vec2::new(draw(&mut rng), draw(&mut rng));
+                t.innovation_distance(z, 1.0)
+            })
+            .sum();
+        assert!((total / n as f64 - 2.0).abs() < 0.05, "mean {}", total / n as f64);
+        // two tracks: the sum of their covariances
+        let other = Track::start(1, Vec2::new(0.0, 3.0), 2.0, 1.0, 0);
+        assert!((t.track_distance(&other) - 9.0 / 3.0).abs() < 1e-12);
     }
 
     #[test]

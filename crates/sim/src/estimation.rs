@@ -12,10 +12,16 @@
 //! ospa_cutoff = 10.0  # c (m)
 //! ospa_order = 2.0    # p
 //! max_coast = 3       # steps a track lives without a measurement
+//! association = "identity"  # identity | nearest (gated, without identities)
+//! gate = 9.21         # nearest: largest squared Mahalanobis distance
 //! ```
 //!
 //! Association is by identity (each measurement carries its target's
-//! index, [`swarmtrack_core::Observation::target`]). Per step, after
+//! index, [`swarmtrack_core::Observation::target`]) or, with
+//! `association = "nearest"`, without it: gated nearest neighbour on the
+//! predicted tracks ([`Association::Nearest`]), the identities then used
+//! only to count identity switches; a handed-over track meets the
+//! receiver's nearest track inside the gate. Per step, after
 //! sensing: each agent predicts its tracks one step, takes in its
 //! measurement of each target it sees (variance `(xi d)^2` at distance
 //! `d`, at least a millimetre squared), starting a track for a target it has
@@ -57,6 +63,21 @@ pub enum EstimationMode {
     Predicted,
 }
 
+/// How measurements find their tracks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Association {
+    /// By the target's identity, which every measurement carries.
+    #[default]
+    Identity,
+    /// Without identities: each track takes the nearest measurement inside
+    /// its gate (squared Mahalanobis distance of the innovation at most
+    /// `gate`), nearest pairs first, one measurement per track; a
+    /// measurement no track takes starts a track. The identities are used
+    /// only to count the association errors.
+    Nearest,
+}
+
 /// The `[estimation]` table.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -77,6 +98,12 @@ pub struct EstimationSettings {
     /// White acceleration of the tracks' persistent velocity (m/s^2): 0 for
     /// the random walk (2.14), whose velocity has no memory.
     pub acceleration_std: f64,
+    /// How measurements are associated with tracks.
+    pub association: Association,
+    /// Gate of `nearest` association: the largest squared Mahalanobis
+    /// distance of an accepted pair (9.21: 99 % of a target's own
+    /// measurements, chi-squared with 2 degrees of freedom).
+    pub gate: f64,
 }
 
 impl Default for EstimationSettings {
@@ -89,6 +116,8 @@ impl Default for EstimationSettings {
             max_coast: 3,
             margin_sigmas: 1.0,
             acceleration_std: 0.0,
+            association: Association::Identity,
+            gate: 9.21,
         }
     }
 }
@@ -101,6 +130,7 @@ impl EstimationSettings {
         positive("ospa_order", self.ospa_order)?;
         non_negative("margin_sigmas", self.margin_sigmas)?;
         non_negative("acceleration_std", self.acceleration_std)?;
+        positive("gate", self.gate)?;
         if self.ospa_order > 100.0 {
             return Err(ConfigError::new("ospa_order", format!("must be at most 100, got {}", self.ospa_order)));
         }
@@ -121,6 +151,12 @@ pub struct EstimationStep {
     pub started: usize,
     /// Tracks dropped for want of measurements.
     pub lost: usize,
+    /// Measurements taken into a track (`nearest` association).
+    pub associations: usize,
+    /// Of those, identity switches: measurements of another target than
+    /// the track's previous one (the identities are known to the
+    /// simulator, not to the association).
+    pub association_errors: usize,
 }
 
 /// The agents' tracks and the hand-over network.
@@ -139,6 +175,11 @@ pub struct Estimator {
     inbox: Vec<Envelope>,
     step: EstimationStep,
     clip: Option<swarmtrack_core::Area>,
+    /// Per agent, per observation of the last sensing step: the key of its
+    /// track.
+    assoc: Vec<Vec<Option<usize>>>,
+    /// Next key of a track started under `nearest` association.
+    next_label: usize,
 }
 
 impl Estimator {
@@ -172,6 +213,8 @@ impl Estimator {
             inbox: Vec::new(),
             step: EstimationStep::default(),
             clip: None,
+            assoc: vec![Vec::new(); n],
+            next_label: 0,
         }
     }
 
@@ -197,6 +240,42 @@ impl Estimator {
         (xi * xi * (d * d + spread)).max(1e-6)
     }
 
+    /// Finds agent `i`'s track of each of its observations (`None`: a new
+    /// target). By identity, the track of the observed target; `nearest`,
+    /// gated nearest neighbour on the predicted tracks, nearest pairs first.
+    fn associate(&mut self, i: usize, at: &swarmtrack_core::Vec3, observations: &[swarmtrack_core::Observation]) {
+        let assoc = &mut self.assoc[i];
+        assoc.clear();
+        assoc.resize(observations.len(), None);
+        let tracks = &self.tracks[i];
+        match self.settings.association {
+            Association::Identity => {
+                for (slot, o) in assoc.iter_mut().zip(observations) {
+                    *slot = tracks.contains_key(&o.target).then_some(o.target);
+                }
+            }
+            Association::Nearest => {
+                let mut pairs = Vec::new();
+                for (key, t) in tracks {
+                    let r = Self::variance(self.xi, at, &t.position(), t.covariance[0] + t.covariance[5]);
+                    for (j, o) in observations.iter().enumerate() {
+                        let d = t.innovation_distance(o.position, r);
+                        if d <= self.settings.gate {
+                            pairs.push((d, *key, j));
+                        }
+                    }
+                }
+                pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+                let mut taken = BTreeSet::new();
+                for (_, key, j) in pairs {
+                    if assoc[j].is_none() && taken.insert(key) {
+                        assoc[j] = Some(key);
+                    }
+                }
+            }
+        }
+    }
+
     /// After sensing at step `k`: predict, take in, start and drop tracks,
     /// and put the estimates in place of the measurements (`observed` too,
     /// the assignment layer's copy).
@@ -214,20 +293,38 @@ impl Estimator {
                 t.predict(&self.model);
             }
             let at = agents[i].state.position();
-            for o in &agents[i].observations {
-                match self.tracks[i].get_mut(&o.target) {
+            let observations = &agents[i].observations;
+            self.associate(i, &at, observations);
+            for (j, o) in observations.iter().enumerate() {
+                match self.assoc[i][j].and_then(|key| self.tracks[i].get_mut(&key)) {
                     Some(t) => {
                         let spread = t.covariance[0] + t.covariance[5];
                         let r = Self::variance(self.xi, &at, &t.position(), spread);
                         t.update(o.position, r, k);
+                        if self.settings.association == Association::Nearest {
+                            // an identity switch: the track's last
+                            // measurement was of another target
+                            self.step.associations += 1;
+                            self.step.association_errors += usize::from(t.target != o.target);
+                            t.target = o.target;
+                        }
                     }
                     None => {
+                        let key = match self.settings.association {
+                            Association::Identity => o.target,
+                            Association::Nearest => {
+                                self.next_label += 1;
+                                self.next_label - 1
+                            }
+                        };
                         let r = Self::variance(self.xi, &at, &o.position, 0.0);
-                        self.tracks[i].insert(o.target, Track::start(o.target, o.position, r, v_var, k));
+                        self.tracks[i].insert(key, Track::start(o.target, o.position, r, v_var, k));
+                        self.assoc[i][j] = Some(key);
                         self.step.started += 1;
                     }
                 }
-                if let (Some(area), Some(t)) = (&self.clip, self.tracks[i].get_mut(&o.target)) {
+                let key = self.assoc[i][j];
+                if let (Some(area), Some(t)) = (&self.clip, key.and_then(|key| self.tracks[i].get_mut(&key))) {
                     // the target was seen, so it is in the sensed disc (and Q)
                     let p = swarmtrack_core::sensing::project_to_footprint(&at, agents[i].range, area, t.position());
                     t.state[0] = p.x;
@@ -256,8 +353,8 @@ impl Estimator {
         let tracks = &self.tracks[i];
         let a = &mut agents[i];
         a.estimates.clear();
-        for o in a.observations.iter_mut() {
-            match tracks.get(&o.target) {
+        for (j, o) in a.observations.iter_mut().enumerate() {
+            match self.assoc[i].get(j).copied().flatten().and_then(|key| tracks.get(&key)) {
                 Some(t) => {
                     o.position = t.position();
                     a.estimates.push(Some((t.velocity(), t.position_sigma())));
@@ -319,12 +416,32 @@ impl Estimator {
                 }
                 for env in &self.inbox {
                     let Ok(t) = serde_json::from_slice::<Track>(&env.payload) else { continue };
-                    let keep_mine = self.tracks[j].get(&t.target).is_some_and(|mine| {
-                        mine.covariance[0] + mine.covariance[5] <= t.covariance[0] + t.covariance[5]
-                    });
-                    if !keep_mine {
-                        self.tracks[j].insert(t.target, t);
+                    // the receiver's own track of the same target: by
+                    // identity, or the nearest inside the gate
+                    let key = match self.settings.association {
+                        Association::Identity => Some(t.target),
+                        Association::Nearest => self.tracks[j]
+                            .iter()
+                            .map(|(key, mine)| (mine.track_distance(&t), *key))
+                            .filter(|(d, _)| *d <= self.settings.gate)
+                            .min_by(|a, b| a.0.total_cmp(&b.0))
+                            .map(|(_, key)| key),
+                    };
+                    let mine = key.and_then(|key| self.tracks[j].get(&key));
+                    let keep_mine =
+                        mine.is_some_and(|m| m.covariance[0] + m.covariance[5] <= t.covariance[0] + t.covariance[5]);
+                    if keep_mine {
+                        continue;
                     }
+                    let key = match (key, mine.is_some()) {
+                        (Some(key), true) => key,
+                        (Some(key), false) if self.settings.association == Association::Identity => key,
+                        _ => {
+                            self.next_label += 1;
+                            self.next_label - 1
+                        }
+                    };
+                    self.tracks[j].insert(key, t);
                 }
             }
         }

@@ -97,6 +97,14 @@ pub struct StepRecord {
     /// Tracks dropped for want of measurements.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub tracks_lost: usize,
+    /// Measurements taken into a track (`estimation.association =
+    /// "nearest"`).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub associations: usize,
+    /// Of those, identity switches: measurements of another target than the
+    /// track's previous one.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub association_errors: usize,
 }
 
 fn is_zero(v: &usize) -> bool {

@@ -324,6 +324,8 @@ impl Simulation {
             r.handovers_lost = st.handovers_lost;
             r.tracks_started = st.started;
             r.tracks_lost = st.lost;
+            r.associations = st.associations;
+            r.association_errors = st.association_errors;
         }
         if self.scenario.estimation.metrics {
             let (rmse, ospa) = crate::estimation::metrics(

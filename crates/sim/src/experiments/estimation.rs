@@ -5,7 +5,7 @@
 //! and seeds ([`crate::estimation`]).
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, write};
-use crate::estimation::EstimationMode;
+use crate::estimation::{Association, EstimationMode};
 use crate::observer::{Progress, RecordCollector, run};
 use crate::plot::{Scale, Series, line_chart};
 use crate::record::mean;
@@ -15,8 +15,12 @@ use std::path::Path;
 
 const TABLE_9_3: &str = include_str!("../../../../scenarios/table-9-1-slow-quadrotor-gossip.toml");
 const NOISE: [f64; 5] = [0.0, 0.5, 1.0, 2.0, 5.0];
-const MODES: [(EstimationMode, &str); 3] =
-    [(EstimationMode::Raw, "raw"), (EstimationMode::Filtered, "filtered"), (EstimationMode::Predicted, "predicted")];
+const MODES: [(EstimationMode, Association, &str); 4] = [
+    (EstimationMode::Raw, Association::Identity, "raw"),
+    (EstimationMode::Filtered, Association::Identity, "filtered"),
+    (EstimationMode::Predicted, Association::Identity, "predicted"),
+    (EstimationMode::Predicted, Association::Nearest, "predicted, gated NN"),
+];
 
 #[derive(Default)]
 struct Cell {
@@ -25,6 +29,8 @@ struct Cell {
     ospa: Vec<f64>,
     handovers: usize,
     lost: usize,
+    associations: usize,
+    association_errors: usize,
     softened: usize,
     violations: usize,
     steps: usize,
@@ -41,7 +47,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         let mut by_xi = Vec::new();
         for &xi in &NOISE {
             let mut by_mode = Vec::new();
-            for &(mode, _) in &MODES {
+            for &(mode, association, _) in &MODES {
                 let mut cell = Cell::default();
                 for seed in 1..=seeds as u64 {
                     let mut s = Scenario::from_toml(TABLE_9_3)?;
@@ -52,6 +58,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
                     s.targets.w_max = w_max;
                     s.sensing.noise = xi;
                     s.estimation.mode = mode;
+                    s.estimation.association = association;
                     s.estimation.metrics = true;
                     s.validate()?;
                     let mut sim = crate::simulation::Simulation::new(&s)?;
@@ -63,6 +70,8 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
                     cell.ospa.push(mean(&half.iter().filter_map(|r| r.ospa).collect::<Vec<_>>()));
                     cell.handovers += records.records.iter().map(|r| r.handovers).sum::<usize>();
                     cell.lost += records.records.iter().map(|r| r.tracks_lost).sum::<usize>();
+                    cell.associations += records.records.iter().map(|r| r.associations).sum::<usize>();
+                    cell.association_errors += records.records.iter().map(|r| r.association_errors).sum::<usize>();
                     cell.softened += summary.softened_total;
                     cell.violations += summary.coverage_violations_total;
                     cell.steps += records.records.len();
@@ -83,27 +92,36 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
          (moved into the sensed disc, `sensing.clip`); filtered: each agent's constant-velocity Kalman track per \
          target it senses (estimates kept in the sensed disc), a target's track handed over when its estimate \
          leaves its owner's region; predicted: filtered, each horizon step aiming at the tracks' predictions and the \
-         worst case (7.8) widened by one standard deviation of each estimate (at most to the sensed disc's edge). \
+         worst case (7.8) widened by one standard deviation of each estimate (at most to the sensed disc's edge); \
+         gated NN: the measurements carry no identities, each track takes the nearest measurement inside its \
+         99 % gate (association errors: identity switches, measurements taken into a track whose previous \
+         measurement was of another target, per measurement taken in). \
          Stationary cost: mean J-bar over the second half; RMSE and OSPA (c = 10 m, p = 2) of the positions the \
          agents plan on, over the second half; tracks lost: tracks of own targets dropped unmeasured. A check is \
          met when the mean per-seed difference is below zero by more than twice its standard error (the same \
          seeds in every cell).\n\n\
          | targets | xi | mode | stationary cost | against raw | RMSE (m) | OSPA (m) | hand-overs per step | tracks lost | \
-         softened TPs | coverage violations |\n| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n"
+         association errors | softened TPs | coverage violations |\n\
+         | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n"
     );
     for (si, (label, _)) in settings.iter().enumerate() {
         for (xi_i, xi) in NOISE.iter().enumerate() {
             let raw = mean(&cells[si][xi_i][0].stationary);
-            for (mi, (_, name)) in MODES.iter().enumerate() {
+            for (mi, (_, _, name)) in MODES.iter().enumerate() {
                 let c = &cells[si][xi_i][mi];
                 let cost = mean(&c.stationary);
                 md.push_str(&format!(
-                    "| {label} | {xi} | {name} | {cost:.4e} | {:+.1} % | {:.2} | {:.2} | {:.1} | {} | {} | {} |\n",
+                    "| {label} | {xi} | {name} | {cost:.4e} | {:+.1} % | {:.2} | {:.2} | {:.1} | {} | {} | {} | {} |\n",
                     100.0 * (cost / raw - 1.0),
                     mean(&c.rmse),
                     mean(&c.ospa),
                     c.handovers as f64 / c.steps.max(1) as f64,
                     c.lost,
+                    if c.associations == 0 {
+                        "-".to_string()
+                    } else {
+                        format!("{:.2} %", 100.0 * c.association_errors as f64 / c.associations as f64)
+                    },
                     c.softened,
                     c.violations
                 ));
@@ -172,7 +190,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
             .map(|mi| NOISE.iter().enumerate().map(|(x, xi)| (*xi, mean(&cells[si][x][mi].stationary))).collect())
             .collect();
         let series: Vec<Series<'_>> =
-            MODES.iter().zip(&curves).map(|((_, name), c)| Series { label: name, points: c }).collect();
+            MODES.iter().zip(&curves).map(|((_, _, name), c)| Series { label: name, points: c }).collect();
         let path = dir.join(format!("estimation_{}.svg", if si == 0 { "slow" } else { "fast" }));
         line_chart(
             &path,
