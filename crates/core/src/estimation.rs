@@ -280,12 +280,15 @@ mod tests {
         // runs: after 20 steps the position error is the least-squares
         // line fit's (about sigma sqrt(4 / 20) = 0.45 sigma per axis; no
         // estimator does better from 20 measurements), and the filter's
-        // own covariance says so (consistent within 20 %)
+        // own covariance says so (consistent within 20 %); the velocity
+        // error is under 5 % of sigma (per second), and the position
+        // estimate is unbiased: its mean error over the runs is under 5 %
+        // of sigma
         let m = CvModel { dt: 1.0, sigma_a: 1e-3, sigma_p: 0.0 };
         let sigma = 2.0;
         let mut rng = stream_rng(3, RngStream::Study);
         let truth = |k: usize| Vec2::new(10.0 + k as f64, 50.0);
-        let (mut sq, mut predicted, mut vel) = (0.0, 0.0, 0.0);
+        let (mut sq, mut predicted, mut vel, mut bias) = (0.0, 0.0, 0.0, Vec2::zeros());
         let runs = 400;
         for _ in 0..runs {
             let mut noisy = |k: usize| {
@@ -298,6 +301,7 @@ mod tests {
                 t.update(noisy(k), sigma * sigma, k);
             }
             sq += (t.position() - truth(20)).norm_squared() / 2.0;
+            bias += (t.position() - truth(20)) / runs as f64;
             predicted += t.covariance[0];
             vel += (t.velocity() - Vec2::new(1.0, 0.0)).norm_squared() / 2.0;
         }
@@ -305,7 +309,10 @@ mod tests {
         let own = (predicted / runs as f64).sqrt();
         assert!(rmse < 0.5 * sigma, "position error {rmse} per axis against sigma = {sigma}");
         assert!((rmse / own - 1.0).abs() < 0.2, "error {rmse}, the filter's own {own}");
-        assert!((vel / runs as f64).sqrt() < 0.1, "velocity error");
+        let vel = (vel / runs as f64).sqrt();
+        assert!(vel < 0.05 * sigma, "velocity error {vel} against sigma = {sigma}");
+        assert!(bias.abs().max() < 0.05 * sigma, "mean error {bias:?} against sigma = {sigma}");
+        assert!(rmse > 0.4 * sigma, "{rmse}: no estimator beats the least-squares bound by this much");
         // without noise it locks on
         let mut t = Track::start(0, truth(0), 1e-6, 4.0, 0);
         for k in 1..=20 {
