@@ -148,3 +148,23 @@ fn departures_and_arrivals_under_every_algorithm() {
         }
     }
 }
+
+#[test]
+fn the_figures_mark_an_agent_that_is_away() {
+    // agent 2 departs at k = 40 and is still away at the end: paths.svg
+    // labels it "2 away", the replay page's last frame says so
+    let mut s = scenario("emergency-refuelling-quadrotor-gossip");
+    s.steps = 50;
+    s.events.retain(|e| e.step < 50);
+    let dir = std::env::temp_dir().join(format!("swarmtrack-away-{}", std::process::id()));
+    let (_, files) = swarmtrack::sim::run_to_dir(&s, &dir).expect("run");
+    let svg = std::fs::read_to_string(&files.paths_plot).expect("paths.svg");
+    assert!(svg.contains("2 away"), "paths.svg marks agent 2");
+    assert!(!svg.contains("1 away") && !svg.contains("0 away"));
+    let page = std::fs::read_to_string(swarmtrack::sim::write_replay(&dir).expect("replay")).expect("replay.html");
+    let last = page.rfind("\"away\":").expect("frames carry away");
+    assert!(page[last..].starts_with("\"away\":[false,false,true]"), "{}", &page[last..last + 40]);
+    let first = page.find("\"away\":").expect("frames carry away");
+    assert!(page[first..].starts_with("\"away\":[false,false,false]") || page[first..].starts_with("\"away\":[]"));
+    std::fs::remove_dir_all(&dir).ok();
+}

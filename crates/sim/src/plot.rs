@@ -219,12 +219,16 @@ pub struct PartitionFigure<'a> {
     pub targets: &'a [[f64; 2]],
     /// For each target, the region holding it (colours the marker).
     pub assignment: Option<&'a [Option<usize>]>,
+    /// For each agent, whether it is out of the team at the figure's step
+    /// (departed or not yet arrived); empty: every agent is in.
+    pub away: &'a [bool],
 }
 
 /// Agent paths over the regions: regions filled in distinct colours with
 /// their outlines, paths as lines (start: circle, end: triangle with the
-/// agent's index), targets as crosses in the colour of their region. SVG or
-/// PNG by `path`'s extension.
+/// agent's index), targets as crosses in the colour of their region. An
+/// agent away from the team ends in a hollow grey square, its path faded,
+/// and its label says "away". SVG or PNG by `path`'s extension.
 ///
 /// # Errors
 /// [`PlotError`] if the file cannot be written or its extension is neither.
@@ -281,12 +285,29 @@ fn draw_partition<DB: DrawingBackend>(
     }
     for (i, p) in fig.paths.iter().enumerate() {
         let c = colour(i);
+        let away = fig.away.get(i).copied().unwrap_or(false);
         let pts = thin(p.iter().map(|x| (x[0], x[1])), px);
-        chart.draw_series(segments(&pts, c.stroke_width(2))).map_err(|e| err(path, e))?;
+        let line = if away { c.mix(0.35).stroke_width(1) } else { c.stroke_width(2) };
+        chart.draw_series(segments(&pts, line)).map_err(|e| err(path, e))?;
         if let Some(s) = pts.first() {
             chart.draw_series(std::iter::once(Circle::new(*s, 5, c.stroke_width(2)))).map_err(|e| err(path, e))?;
         }
-        if let Some(e) = pts.last() {
+        if let (Some(e), true) = (pts.last(), away) {
+            let grey = RGBColor(110, 110, 110);
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(e.0 - 2.2 * px, e.1 - 2.2 * px), (e.0 + 2.2 * px, e.1 + 2.2 * px)],
+                    grey.stroke_width(2),
+                )))
+                .map_err(|e| err(path, e))?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("{i} away"),
+                    (e.0 + 0.012 * q.width(), e.1 + 0.012 * q.height()),
+                    ("sans-serif", 15).into_font().color(&grey),
+                )))
+                .map_err(|e| err(path, e))?;
+        } else if let Some(e) = pts.last() {
             // a black triangle under a smaller coloured one: an outline that
             // both backends draw alike
             chart

@@ -30,6 +30,8 @@ struct Frame {
     cost: f64,
     agents: Vec<[f64; 2]>,
     altitudes: Vec<f64>,
+    /// Per agent, whether it is out of the team (empty: everyone is in).
+    away: Vec<bool>,
     targets: Vec<[f64; 2]>,
     assignment: Vec<Option<usize>>,
     regions: Vec<Vec<Vec<[f64; 2]>>>,
@@ -94,6 +96,7 @@ pub fn write_replay(run_dir: &Path) -> Result<PathBuf, RunError> {
             cost: r.cost,
             agents: r.agents.iter().map(|a| [a[0], a[1]]).collect(),
             altitudes: r.agents.iter().map(|a| a[2]).collect(),
+            away: r.active.iter().map(|on| !on).collect(),
             targets: r.targets,
             assignment: r.assignment,
             regions: r.regions,
@@ -192,7 +195,7 @@ h1 { font-size: 18px; margin: 0 0 8px 0; }
 <text id="cost-label" x="8" y="16" font-size="12"></text>
 </svg>
 <p class="caption">Regions filled per agent; targets (small dots) in the colour of the region holding them
-(black: in none); agents as large circles with their index. Below: cost J-bar (2.8) against k, the marker at the
+(black: in none); agents as large circles with their index (hollow, dashed and "away" while out of the team). Below: cost J-bar (2.8) against k, the marker at the
 shown step. East to the right, North up, metres.</p>
 <script id="data" type="application/json">{{DATA}}</script>
 <script>
@@ -225,7 +228,7 @@ shown step. East to the right, North up, metres.</p>
   function clear(g) { while (g.firstChild) { g.removeChild(g.firstChild); } }
   function el(name, attrs) {
     const e = document.createElementNS(NS, name);
-    for (const [k, v] of Object.entries(attrs)) { e.setAttribute(k, v); }
+    for (const [k, v] of Object.entries(attrs)) { if (v !== null && v !== undefined) { e.setAttribute(k, v); } }
     return e;
   }
 
@@ -255,14 +258,16 @@ shown step. East to the right, North up, metres.</p>
     const agents = document.getElementById("agents");
     clear(agents);
     f.agents.forEach((p, j) => {
-      const c = el("circle", { class: "agent", cx: p[0], cy: -p[1], r: unit * 2.2, fill: colour(j),
+      const away = !!(f.away && f.away[j]);
+      const c = el("circle", { class: away ? "agent away" : "agent", cx: p[0], cy: -p[1], r: unit * 2.2,
+        fill: away ? "none" : colour(j), stroke: away ? "#6e6e6e" : null, "stroke-dasharray": away ? unit + "," + unit : null,
         "stroke-width": unit * 0.4, "data-agent": j });
       const tip = el("title", {});
-      tip.textContent = "agent " + j + ": E " + p[0].toFixed(2) + ", N " + p[1].toFixed(2) + ", h " + Number(f.altitudes[j]).toFixed(2);
+      tip.textContent = "agent " + j + (away ? " (away, where it left)" : "") + ": E " + p[0].toFixed(2) + ", N " + p[1].toFixed(2) + ", h " + Number(f.altitudes[j]).toFixed(2);
       c.appendChild(tip);
       agents.appendChild(c);
       const t = el("text", { x: p[0] + unit * 2.6, y: -p[1] - unit * 2.6, "font-size": unit * 4, class: "agent-label" });
-      t.textContent = String(j);
+      t.textContent = away ? j + " away" : String(j);
       agents.appendChild(t);
     });
     const m = document.getElementById("marker");

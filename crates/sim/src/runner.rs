@@ -129,6 +129,7 @@ pub fn run_sim_to_dir(
         p.push([x.x, x.y, x.z]);
     }
     let last = figures.last.unwrap_or_default();
+    let away: Vec<bool> = last.active.iter().map(|on| !on).collect();
     let title = format!("{}: agent paths over the final partition (k = {})", scenario.name, last.k);
     let figure = PartitionFigure {
         title: &title,
@@ -137,6 +138,7 @@ pub fn run_sim_to_dir(
         paths: &paths,
         targets: &last.targets,
         assignment: Some(&last.assignment),
+        away: &away,
     };
     for path in [&files.paths_plot, &files.paths_png] {
         partition_figure(path, &figure)?;

@@ -184,6 +184,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
                     paths: &paths,
                     targets: &rec.targets,
                     assignment: Some(&rec.assignment),
+                    away: &rec.active.iter().map(|on| !on).collect::<Vec<_>>(),
                 },
             )?;
             artifacts.push(Artifact {
