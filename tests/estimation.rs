@@ -124,13 +124,21 @@ fn tracks_average_the_sensing_noise_out_in_the_closed_loop() {
 
 #[test]
 fn gated_nearest_neighbour_tracks_well_separated_targets_without_identities() {
-    // the border crossing with identities withheld from the association:
-    // targets 20 m and more apart, noise 0.1 (1-3 m): no identity switch,
-    // and the estimates stay on the targets
-    let text = "steps = 40\nalgorithm = \"sync\"\nseed = 4\n[sensing]\nrange = 30.0\nnoise = 0.1\n\
+    // the border crossing with identities withheld from the association,
+    // nearest pairs first and globally: targets 20 m and more apart, noise
+    // 0.1 (1-3 m): no identity switch, and the estimates stay on the targets
+    for association in ["nearest", "global"] {
+        well_separated(association);
+    }
+}
+
+fn well_separated(association: &str) {
+    let text = &format!(
+        "steps = 40\nalgorithm = \"sync\"\nseed = 4\n[sensing]\nrange = 30.0\nnoise = 0.1\n\
          [agents]\npositions = [[25.0, 50.0, 10.0], [75.0, 50.0, 10.0]]\n\
          [targets]\nmotion = \"random_walk\"\nw_max = 1.0\nvelocity_std = 0.001\npositions = [[35.0, 50.0], [20.0, 30.0], [20.0, 70.0], [80.0, 30.0], [80.0, 70.0]]\n\
-         [estimation]\nmode = \"filtered\"\nmetrics = true\nassociation = \"nearest\"\n";
+         [estimation]\nmode = \"filtered\"\nmetrics = true\nassociation = \"{association}\"\n"
+    );
     let s = Scenario::from_toml(text).expect("scenario");
     let mut sim = Simulation::new(&s).expect("set up");
     let (mut associations, mut switches, mut handovers) = (0, 0, 0);
@@ -146,8 +154,8 @@ fn gated_nearest_neighbour_tracks_well_separated_targets_without_identities() {
         }
         sim.targets.positions[0].x += 1.0;
     }
-    assert!(associations > 100, "{associations} associations");
-    assert_eq!(switches, 0, "identity switches");
-    assert!(handovers >= 1, "target 0 was handed over");
-    assert!(worst < 3.0, "estimates within {worst} m of the targets");
+    assert!(associations > 100, "{association}: {associations} associations");
+    assert_eq!(switches, 0, "{association}: identity switches");
+    assert!(handovers >= 1, "{association}: target 0 was handed over");
+    assert!(worst < 3.0, "{association}: estimates within {worst} m of the targets");
 }

@@ -213,9 +213,15 @@ pub fn ospa(x: &[Vec2], y: &[Vec2], c: f64, p: f64) -> f64 {
 /// columns) to a distinct column: the Hungarian method with potentials,
 /// `O(n^2 m)`.
 pub fn min_cost_assignment(cost: &[Vec<f64>]) -> f64 {
+    let columns = assignment(cost);
+    columns.iter().enumerate().map(|(r, c)| cost[r][*c]).sum()
+}
+
+/// The assignment [`min_cost_assignment`] finds: the column of each row.
+pub fn assignment(cost: &[Vec<f64>]) -> Vec<usize> {
     let n = cost.len();
     if n == 0 {
-        return 0.0;
+        return Vec::new();
     }
     let m = cost[0].len();
     // 1-based arrays, column 0 the virtual start
@@ -265,7 +271,11 @@ pub fn min_cost_assignment(cost: &[Vec<f64>]) -> f64 {
             }
         }
     }
-    (1..=m).filter(|&j| owner[j] != 0).map(|j| cost[owner[j] - 1][j - 1]).sum()
+    let mut columns = vec![0; n];
+    for j in (1..=m).filter(|&j| owner[j] != 0) {
+        columns[owner[j] - 1] = j - 1;
+    }
+    columns
 }
 
 #[cfg(test)]
@@ -414,5 +424,10 @@ mod tests {
         assert_eq!(min_cost_assignment(&cost), 5.0);
         let wide = vec![vec![9.0, 1.0, 8.0, 7.0], vec![1.0, 9.0, 8.0, 7.0]];
         assert_eq!(min_cost_assignment(&wide), 2.0);
+        assert_eq!(assignment(&wide), vec![1, 0]);
+        assert_eq!(assignment(&cost), vec![1, 0, 2]);
+        // where nearest-first would take the shared best pair and lose
+        let greedy_trap = vec![vec![1.0, 2.0], vec![1.5, 10.0]];
+        assert_eq!(assignment(&greedy_trap), vec![1, 0]);
     }
 }

@@ -12,14 +12,15 @@
 //! ospa_cutoff = 10.0  # c (m)
 //! ospa_order = 2.0    # p
 //! max_coast = 3       # steps a track lives without a measurement
-//! association = "identity"  # identity | nearest (gated, without identities)
+//! association = "identity"  # identity | nearest | global (gated, without identities)
 //! gate = 9.21         # nearest: largest squared Mahalanobis distance
 //! ```
 //!
 //! Association is by identity (each measurement carries its target's
 //! index, [`swarmtrack_core::Observation::target`]) or, with
 //! `association = "nearest"`, without it: gated nearest neighbour on the
-//! predicted tracks ([`Association::Nearest`]), the identities then used
+//! predicted tracks ([`Association::Nearest`], nearest pairs first, or
+//! [`Association::Global`], the least total distance), the identities then used
 //! only to count identity switches; a handed-over track meets the
 //! receiver's nearest track inside the gate. Per step, after
 //! sensing: each agent predicts its tracks one step, takes in its
@@ -76,6 +77,10 @@ pub enum Association {
     /// measurement no track takes starts a track. The identities are used
     /// only to count the association errors.
     Nearest,
+    /// As `nearest`, but the pairs are the least-total-distance one-to-one
+    /// assignment inside the gates (global nearest neighbour: the Hungarian
+    /// method, a track left without a measurement costing `gate`).
+    Global,
 }
 
 /// The `[estimation]` table.
@@ -254,6 +259,35 @@ impl Estimator {
                     *slot = tracks.contains_key(&o.target).then_some(o.target);
                 }
             }
+            Association::Global => {
+                // rows: tracks; columns: the measurements, then one "no
+                // measurement" per track at the gate's cost (a pair beyond
+                // the gate costs more and is never taken)
+                let keys: Vec<usize> = tracks.keys().copied().collect();
+                let (n, m) = (keys.len(), observations.len());
+                let gate = self.settings.gate;
+                let cost: Vec<Vec<f64>> = keys
+                    .iter()
+                    .map(|key| {
+                        let t = &tracks[key];
+                        let r = Self::variance(self.xi, at, &t.position(), t.covariance[0] + t.covariance[5]);
+                        let mut row: Vec<f64> = observations
+                            .iter()
+                            .map(|o| {
+                                let d = t.innovation_distance(o.position, r);
+                                if d <= gate { d } else { gate + 1.0 }
+                            })
+                            .collect();
+                        row.resize(m + n, gate);
+                        row
+                    })
+                    .collect();
+                for (row, j) in swarmtrack_core::estimation::assignment(&cost).into_iter().enumerate() {
+                    if j < m && cost[row][j] <= gate {
+                        assoc[j] = Some(keys[row]);
+                    }
+                }
+            }
             Association::Nearest => {
                 let mut pairs = Vec::new();
                 for (key, t) in tracks {
@@ -301,7 +335,7 @@ impl Estimator {
                         let spread = t.covariance[0] + t.covariance[5];
                         let r = Self::variance(self.xi, &at, &t.position(), spread);
                         t.update(o.position, r, k);
-                        if self.settings.association == Association::Nearest {
+                        if self.settings.association != Association::Identity {
                             // an identity switch: the track's last
                             // measurement was of another target
                             self.step.associations += 1;
@@ -312,7 +346,7 @@ impl Estimator {
                     None => {
                         let key = match self.settings.association {
                             Association::Identity => o.target,
-                            Association::Nearest => {
+                            Association::Nearest | Association::Global => {
                                 self.next_label += 1;
                                 self.next_label - 1
                             }
@@ -420,7 +454,7 @@ impl Estimator {
                     // identity, or the nearest inside the gate
                     let key = match self.settings.association {
                         Association::Identity => Some(t.target),
-                        Association::Nearest => self.tracks[j]
+                        Association::Nearest | Association::Global => self.tracks[j]
                             .iter()
                             .map(|(key, mine)| (mine.track_distance(&t), *key))
                             .filter(|(d, _)| *d <= self.settings.gate)

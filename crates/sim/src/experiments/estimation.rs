@@ -15,11 +15,12 @@ use std::path::Path;
 
 const TABLE_9_3: &str = include_str!("../../../../scenarios/table-9-1-slow-quadrotor-gossip.toml");
 const NOISE: [f64; 5] = [0.0, 0.5, 1.0, 2.0, 5.0];
-const MODES: [(EstimationMode, Association, &str); 4] = [
+const MODES: [(EstimationMode, Association, &str); 5] = [
     (EstimationMode::Raw, Association::Identity, "raw"),
     (EstimationMode::Filtered, Association::Identity, "filtered"),
     (EstimationMode::Predicted, Association::Identity, "predicted"),
     (EstimationMode::Predicted, Association::Nearest, "predicted, gated NN"),
+    (EstimationMode::Predicted, Association::Global, "predicted, gated GNN"),
 ];
 
 #[derive(Default)]
@@ -94,8 +95,9 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
          leaves its owner's region; predicted: filtered, each horizon step aiming at the tracks' predictions and the \
          worst case (7.8) widened by one standard deviation of each estimate (at most to the sensed disc's edge); \
          gated NN: the measurements carry no identities, each track takes the nearest measurement inside its \
-         99 % gate (association errors: identity switches, measurements taken into a track whose previous \
-         measurement was of another target, per measurement taken in). \
+         99 % gate, nearest pairs first; gated GNN: the one-to-one pairing of least total distance inside the gates \
+         (association errors: identity switches, measurements taken into a track whose previous measurement was of \
+         another target, per measurement taken in). \
          Stationary cost: mean J-bar over the second half; RMSE and OSPA (c = 10 m, p = 2) of the positions the \
          agents plan on, over the second half; tracks lost: tracks of own targets dropped unmeasured. A check is \
          met when the mean per-seed difference is below zero by more than twice its standard error (the same \
