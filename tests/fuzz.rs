@@ -14,7 +14,7 @@ const VALUES: [&str; 16] = [
 ];
 
 /// `(section, key)`: `section` empty for top-level keys.
-const SCENARIO_FIELDS: [(&str, &str); 49] = [
+const SCENARIO_FIELDS: [(&str, &str); 51] = [
     ("", "steps"),
     ("", "seed"),
     ("", "algorithm"),
@@ -44,6 +44,8 @@ const SCENARIO_FIELDS: [(&str, &str); 49] = [
     ("targets", "count"),
     ("targets", "w_max"),
     ("targets", "velocity_std"),
+    ("targets", "motion"),
+    ("targets", "persistence"),
     ("solver", "soft_penalty"),
     ("solver", "qp_facets"),
     ("solver.scp", "tau"),

@@ -6,10 +6,17 @@
 //! Model, per axis, state `(p, v)` and time step `dt`:
 //!
 //! ```text
-//! x' = F x + w,   F = [1 dt; 0 1],   w ~ N(0, Q),
-//! Q  = sigma_a^2 G G^T + diag(sigma_p^2, 0),   G = [dt^2 / 2; dt]
+//! x' = F x + w,   F = [1 a dt; 0 a],   w ~ N(0, Q),
+//! Q  = sigma_a^2 G G^T + sigma_v^2 H H^T + diag(sigma_p^2, 0),
+//! G  = [dt^2 / 2; dt],   H = [dt; 1]
 //! z  = p + e,     e ~ N(0, r)
 //! ```
+//!
+//! `v` is the velocity of the last step, `a` its decay (1: constant
+//! velocity). For the persistent targets of [`crate::TargetMotion`]
+//! (`w_k = a w_{k-1} + sqrt(1 - a^2) s e_k`, then `p_k = p_{k-1} + w_k dt`)
+//! the model is exact with `a` their persistence, `sigma_v = s sqrt(1 - a^2)`
+//! and `sigma_p = 0` (up to the clip at `W_max` and the bounces).
 //!
 //! Two sources of process noise. `sigma_p` is the random walk's own
 //! step: (2.14) redraws the velocity every step (per-axis standard
@@ -35,6 +42,12 @@ pub struct CvModel {
     pub sigma_a: f64,
     /// Standard deviation of the memoryless position step `sigma_p` (m).
     pub sigma_p: f64,
+    /// Decay `a` of the velocity from one step to the next (1: constant
+    /// velocity).
+    pub decay: f64,
+    /// Standard deviation of the velocity's fresh part each step,
+    /// `sigma_v` (m/s).
+    pub sigma_v: f64,
 }
 
 impl CvModel {
@@ -42,18 +55,39 @@ impl CvModel {
     /// standard deviation `velocity_std`, with a persistent velocity of
     /// white acceleration `sigma_a` on top (module docs).
     pub fn for_random_walk(velocity_std: f64, dt: f64, sigma_a: f64) -> Self {
-        Self { dt, sigma_a, sigma_p: velocity_std * dt }
+        Self { dt, sigma_a, sigma_p: velocity_std * dt, decay: 1.0, sigma_v: 0.0 }
+    }
+
+    /// The model of targets moving as `targets` says (static: no process
+    /// noise; random walk: [`CvModel::for_random_walk`]; persistent: the
+    /// exact Gauss-Markov model of the module docs), with white
+    /// acceleration `sigma_a` on top.
+    pub fn for_motion(targets: &crate::TargetParams, dt: f64, sigma_a: f64) -> Self {
+        match targets.motion {
+            crate::TargetMotion::Static => Self::for_random_walk(0.0, dt, sigma_a),
+            crate::TargetMotion::RandomWalk => Self::for_random_walk(targets.std(), dt, sigma_a),
+            crate::TargetMotion::Persistent => {
+                let a = targets.persistence;
+                Self { dt, sigma_a, sigma_p: 0.0, decay: a, sigma_v: targets.std() * (1.0 - a * a).max(0.0).sqrt() }
+            }
+        }
+    }
+
+    /// The mean velocity of the next step from the current one, `a v`.
+    pub fn next_velocity(&self, v: Vec2) -> Vec2 {
+        v * self.decay
     }
 
     fn f(&self) -> Matrix4<f64> {
-        let dt = self.dt;
-        Matrix4::new(1.0, 0.0, dt, 0.0, 0.0, 1.0, 0.0, dt, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+        let (dt, a) = (self.dt, self.decay);
+        Matrix4::new(1.0, 0.0, a * dt, 0.0, 0.0, 1.0, 0.0, a * dt, 0.0, 0.0, a, 0.0, 0.0, 0.0, 0.0, a)
     }
 
     fn q(&self) -> Matrix4<f64> {
-        let (dt, s2) = (self.dt, self.sigma_a * self.sigma_a);
-        let (a, b, c) = (dt.powi(4) / 4.0 * s2, dt.powi(3) / 2.0 * s2, dt * dt * s2);
-        let a = a + self.sigma_p * self.sigma_p;
+        let (dt, s2, v2) = (self.dt, self.sigma_a * self.sigma_a, self.sigma_v * self.sigma_v);
+        let a = dt.powi(4) / 4.0 * s2 + dt * dt * v2 + self.sigma_p * self.sigma_p;
+        let b = dt.powi(3) / 2.0 * s2 + dt * v2;
+        let c = dt * dt * s2 + v2;
         Matrix4::new(a, 0.0, b, 0.0, 0.0, a, 0.0, b, b, 0.0, c, 0.0, 0.0, b, 0.0, c)
     }
 }
@@ -99,7 +133,7 @@ impl Track {
         Vec2::new(self.state[2], self.state[3])
     }
 
-    /// The position `t` seconds ahead under the model.
+    /// The position `t` seconds ahead under a constant velocity.
     pub fn predicted(&self, t: f64) -> Vec2 {
         self.position() + self.velocity() * t
     }
@@ -294,7 +328,7 @@ mod tests {
         // error is under 5 % of sigma (per second), and the position
         // estimate is unbiased: its mean error over the runs is under 5 %
         // of sigma
-        let m = CvModel { dt: 1.0, sigma_a: 1e-3, sigma_p: 0.0 };
+        let m = CvModel::for_random_walk(0.0, 1.0, 1e-3);
         let sigma = 2.0;
         let mut rng = stream_rng(3, RngStream::Study);
         let truth = |k: usize| Vec2::new(10.0 + k as f64, 50.0);
@@ -344,7 +378,7 @@ mod tests {
         let s = 0.5;
         let sigma = 10.0;
         let walk = CvModel::for_random_walk(s, 1.0, 0.0);
-        let chasing = CvModel { dt: 1.0, sigma_a: std::f64::consts::SQRT_2 * s, sigma_p: 0.0 };
+        let chasing = CvModel::for_random_walk(0.0, 1.0, std::f64::consts::SQRT_2 * s);
         let mut rng = stream_rng(5, RngStream::Study);
         let runs = 400;
         let (mut sq, mut own, mut sq_chasing) = (0.0, 0.0, 0.0);
@@ -376,6 +410,63 @@ mod tests {
         assert!(rmse < 0.3 * sigma, "position error {rmse} per axis against sigma = {sigma}");
         assert!((rmse / own - 1.0).abs() < 0.2, "error {rmse}, the filter's own {own}");
         assert!(chasing > 1.5 * rmse, "a persistent-velocity model: {chasing} against {rmse}");
+    }
+
+    #[test]
+    fn on_persistent_targets_the_gauss_markov_model_predicts() {
+        // persistent targets (a = 0.9, per-axis 1.5 m/s, no clip, no
+        // border within reach) measured with sigma = 2 m per axis, 400
+        // targets, 40 steps: the exact model of `for_motion` predicts the
+        // next position (p + a v dt) better than the random walk's model
+        // predicts it (p: the walk has no memory) and its own covariance
+        // says how well (within 20 %)
+        let params = crate::TargetParams {
+            motion: crate::TargetMotion::Persistent,
+            w_max: 100.0,
+            velocity_std: Some(1.5),
+            persistence: 0.9,
+        };
+        let area = crate::Area { e_min: -1e6, e_max: 1e6, n_min: -1e6, n_max: 1e6 };
+        let markov = CvModel::for_motion(&params, 1.0, 0.0);
+        let walk =
+            CvModel::for_motion(&crate::TargetParams { motion: crate::TargetMotion::RandomWalk, ..params }, 1.0, 0.0);
+        let sigma = 2.0;
+        let mut rng = stream_rng(7, RngStream::Study);
+        let mut targets = crate::TargetSet::new(vec![Vec2::zeros(); 400], params);
+        targets.step(&area, 1.0, &mut rng);
+        let noisy = |t: &Vec2, rng: &mut rand_chacha::ChaCha8Rng| {
+            let (a, b): (f64, f64) = (StandardNormal.sample(&mut *rng), StandardNormal.sample(&mut *rng));
+            t + Vec2::new(a, b) * sigma
+        };
+        let mut tracks: Vec<(Track, Track)> = targets
+            .positions
+            .iter()
+            .map(|p| {
+                let t = Track::start(0, noisy(p, &mut rng), sigma * sigma, 4.5, 0);
+                (t.clone(), t)
+            })
+            .collect();
+        let (mut sq_markov, mut sq_walk, mut own) = (0.0, 0.0, 0.0);
+        let mut count = 0.0;
+        for k in 1..=40 {
+            targets.step(&area, 1.0, &mut rng);
+            for ((m, w), p) in tracks.iter_mut().zip(&targets.positions) {
+                m.predict(&markov);
+                w.predict(&walk);
+                if k > 20 {
+                    sq_markov += (m.position() - p).norm_squared() / 2.0;
+                    sq_walk += (w.position() - p).norm_squared() / 2.0;
+                    own += m.covariance[0];
+                    count += 1.0;
+                }
+                let z = noisy(p, &mut rng);
+                m.update(z, sigma * sigma, k);
+                w.update(z, sigma * sigma, k);
+            }
+        }
+        let (markov, walk, own) = ((sq_markov / count).sqrt(), (sq_walk / count).sqrt(), (own / count).sqrt());
+        assert!(markov < 0.8 * walk, "one-step prediction error {markov} m against {walk} m per axis");
+        assert!((markov / own - 1.0).abs() < 0.2, "error {markov}, the filter's own {own}");
     }
 
     #[test]

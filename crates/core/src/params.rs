@@ -99,6 +99,13 @@ pub enum TargetMotion {
     /// Bounded random walk (2.14), reflected at the borders of `Q`.
     #[default]
     RandomWalk,
+    /// Beyond the thesis: a bounded random walk whose velocity persists,
+    /// a first-order Gauss-Markov process per axis,
+    /// `w_k = a w_{k-1} + sqrt(1 - a^2) sigma e_k` with `a` the
+    /// `persistence`, clipped to `W_max` and mirrored with the position at
+    /// the borders of `Q` (a target keeps a heading for about
+    /// `1 / (1 - a)` steps). `a = 0` is (2.14).
+    Persistent,
 }
 
 /// Target motion parameters.
@@ -113,11 +120,14 @@ pub struct TargetParams {
     /// Per-axis standard deviation of the random-walk velocity before
     /// clipping to `W_max` (m/s). `None` means `W_max / 2` (DESIGN.md).
     pub velocity_std: Option<f64>,
+    /// Correlation `a` in `[0, 1]` of a `persistent` target's velocity from
+    /// one step to the next (unused by the other motions).
+    pub persistence: f64,
 }
 
 impl Default for TargetParams {
     fn default() -> Self {
-        Self { motion: TargetMotion::RandomWalk, w_max: 1.0, velocity_std: None }
+        Self { motion: TargetMotion::RandomWalk, w_max: 1.0, velocity_std: None, persistence: 0.9 }
     }
 }
 
@@ -126,7 +136,16 @@ impl TargetParams {
     pub fn worst_case_speed(&self) -> f64 {
         match self.motion {
             TargetMotion::Static => 0.0,
-            TargetMotion::RandomWalk => self.w_max,
+            TargetMotion::RandomWalk | TargetMotion::Persistent => self.w_max,
+        }
+    }
+
+    /// The velocity's correlation from one step to the next: the
+    /// `persistence` of `persistent` targets, 0 otherwise.
+    pub fn correlation(&self) -> f64 {
+        match self.motion {
+            TargetMotion::Persistent => self.persistence,
+            _ => 0.0,
         }
     }
 
@@ -141,6 +160,10 @@ impl TargetParams {
         non_negative("w_max", self.w_max)?;
         if let Some(s) = self.velocity_std {
             non_negative("velocity_std", s)?;
+        }
+        non_negative("persistence", self.persistence)?;
+        if self.persistence > 1.0 {
+            return Err(ConfigError::new("persistence", format!("must be at most 1, got {}", self.persistence)));
         }
         Ok(())
     }

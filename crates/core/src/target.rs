@@ -1,9 +1,20 @@
-//! Ground targets: static (2.13) or bounded random walk (2.14).
+//! Ground targets: static (2.13) or bounded random walk (2.14), and,
+//! beyond the thesis, a random walk whose velocity persists.
 //!
 //! Random walk: each step every target draws a velocity
 //! `w ~ N(0, sigma^2 I_2)` (per-axis `sigma = W_max / 2` unless set), clipped
 //! to `||w|| <= W_max`, moves by `w dt`, and is reflected at the borders of
 //! `Q` so it stays inside.
+//!
+//! Persistent: the velocity is a first-order Gauss-Markov process,
+//! `w_k = a w_{k-1} + sqrt(1 - a^2) sigma e_k` with `e_k ~ N(0, I_2)`, so
+//! its stationary per-axis deviation is `sigma` as in (2.14) but it keeps
+//! its direction for about `1 / (1 - a)` steps; the first step draws it
+//! from that stationary law. Clipped to `W_max` as above; a component that
+//! carries the target across a border of `Q` is mirrored with the
+//! position, so the target bounces off the border instead of pressing
+//! against it. The same two normal draws per target and step as the random
+//! walk.
 
 use crate::geometry::{Area, Vec2};
 use crate::params::{TargetMotion, TargetParams};
@@ -19,13 +30,16 @@ pub struct TargetSet {
     pub velocities: Vec<Vec2>,
     /// Motion parameters.
     pub params: TargetParams,
+    /// Whether a step has been taken (a persistent velocity is drawn from
+    /// its stationary law on the first step).
+    pub started: bool,
 }
 
 impl TargetSet {
     /// Targets at the given positions.
     pub fn new(positions: Vec<Vec2>, params: TargetParams) -> Self {
         let velocities = vec![Vec2::zeros(); positions.len()];
-        Self { positions, velocities, params }
+        Self { positions, velocities, params, started: false }
     }
 
     /// `m` targets drawn uniformly in `area`.
@@ -65,7 +79,32 @@ impl TargetSet {
                     *p = area.reflect(*p + w * dt);
                 }
             }
+            TargetMotion::Persistent => {
+                let sigma = self.params.std();
+                let w_max = self.params.w_max;
+                let a = self.params.persistence;
+                let (keep, fresh) = if self.started { (a, (1.0 - a * a).max(0.0).sqrt()) } else { (0.0, 1.0) };
+                for (p, v) in self.positions.iter_mut().zip(self.velocities.iter_mut()) {
+                    let ze: f64 = StandardNormal.sample(rng);
+                    let zn: f64 = StandardNormal.sample(rng);
+                    let mut w = *v * keep + Vec2::new(ze, zn) * (sigma * fresh);
+                    let norm = w.norm();
+                    if norm > w_max {
+                        w *= w_max / norm;
+                    }
+                    let to = *p + w * dt;
+                    if to.x < area.e_min || to.x > area.e_max {
+                        w.x = -w.x;
+                    }
+                    if to.y < area.n_min || to.y > area.n_max {
+                        w.y = -w.y;
+                    }
+                    *v = w;
+                    *p = area.reflect(to);
+                }
+            }
         }
+        self.started = true;
     }
 }
 
@@ -77,7 +116,12 @@ mod tests {
     #[test]
     fn random_walk_is_bounded_and_stays_in_q() {
         let area = Area::default();
-        let params = TargetParams { motion: TargetMotion::RandomWalk, w_max: 3.0, velocity_std: Some(10.0) };
+        let params = TargetParams {
+            motion: TargetMotion::RandomWalk,
+            w_max: 3.0,
+            velocity_std: Some(10.0),
+            ..Default::default()
+        };
         let mut rng = stream_rng(3, RngStream::Targets);
         let mut t = TargetSet::uniform(200, &area, params, &mut rng);
         for _ in 0..50 {
@@ -88,6 +132,52 @@ mod tests {
                 assert!(area.contains(b));
                 assert!((a - b).norm() <= 3.0 + 1e-9);
             }
+        }
+    }
+
+    /// The persistent velocity's lag-one correlation is `a` (0 for the
+    /// random walk) and its spread that of (2.14), away from the clip and
+    /// the borders; in `Q` with the clip at `W_max` the targets stay in `Q`
+    /// within `W_max dt` a step, and the bounces and the clip lower the
+    /// correlation a little.
+    #[test]
+    fn persistent_velocity_keeps_its_heading() {
+        let lag_one = |motion: TargetMotion, area: &Area, w_max: f64| {
+            let params = TargetParams { motion, w_max, velocity_std: Some(1.5), persistence: 0.9 };
+            let mut rng = stream_rng(5, RngStream::Targets);
+            let mut t = TargetSet::uniform(400, area, params, &mut rng);
+            t.step(area, 1.0, &mut rng);
+            let (mut cross, mut square) = (0.0, 0.0);
+            for _ in 0..40 {
+                let before = t.velocities.clone();
+                let from = t.positions.clone();
+                t.step(area, 1.0, &mut rng);
+                for ((w0, w1), (a, b)) in before.iter().zip(&t.velocities).zip(from.iter().zip(&t.positions)) {
+                    assert!(w1.norm() <= w_max + 1e-12);
+                    assert!(area.contains(b));
+                    assert!((a - b).norm() <= w_max + 1e-9);
+                    cross += w0.dot(w1);
+                    square += w0.norm_squared();
+                }
+            }
+            (cross / square, square / (40.0 * 400.0 * 2.0))
+        };
+        let open = Area { e_min: -1e6, e_max: 1e6, n_min: -1e6, n_max: 1e6 };
+        let (walk, walk_var) = lag_one(TargetMotion::RandomWalk, &open, 1e3);
+        let (kept, kept_var) = lag_one(TargetMotion::Persistent, &open, 1e3);
+        assert!(walk.abs() < 0.03, "random walk lag-one correlation {walk}");
+        assert!((kept - 0.9).abs() < 0.02, "persistent lag-one correlation {kept}");
+        assert!((kept_var / 1.5f64.powi(2) - 1.0).abs() < 0.05, "persistent variance {kept_var}");
+        assert!((walk_var / 1.5f64.powi(2) - 1.0).abs() < 0.05, "random walk variance {walk_var}");
+        let (in_q, _) = lag_one(TargetMotion::Persistent, &Area::default(), 3.0);
+        assert!(in_q > 0.75 && in_q < kept, "persistent lag-one correlation in Q {in_q}");
+    }
+
+    #[test]
+    fn persistence_outside_the_unit_interval_is_refused() {
+        for a in [-0.1, 1.5, f64::NAN] {
+            let params = TargetParams { motion: TargetMotion::Persistent, persistence: a, ..Default::default() };
+            assert_eq!(params.validate().unwrap_err().field, "persistence");
         }
     }
 

@@ -200,15 +200,17 @@ impl Estimator {
         network: &NetworkSettings,
         rng: rand_chacha::ChaCha8Rng,
     ) -> Self {
-        // the memoryless step of (2.14), and the speed bound as the spread
-        // of a new track's persistent velocity (none for static targets)
-        let (step_std, speed) = match targets.worst_case_speed() {
-            w if w > 0.0 => (targets.std(), w),
-            _ => (0.0, 0.0),
+        // the model of the targets' motion, and the speed bound as the
+        // spread of a new track's velocity (none for static targets)
+        let speed = targets.worst_case_speed();
+        let model = if speed > 0.0 {
+            CvModel::for_motion(targets, dt, settings.acceleration_std)
+        } else {
+            CvModel::for_random_walk(0.0, dt, settings.acceleration_std)
         };
         Self {
             settings,
-            model: CvModel::for_random_walk(step_std, dt, settings.acceleration_std),
+            model,
             speed,
             xi,
             tracks: vec![BTreeMap::new(); n],
@@ -391,7 +393,9 @@ impl Estimator {
             match self.assoc[i].get(j).copied().flatten().and_then(|key| tracks.get(&key)) {
                 Some(t) => {
                     o.position = t.position();
-                    a.estimates.push(Some((t.velocity(), t.position_sigma())));
+                    // the velocity the horizon extrapolates: the next
+                    // step's mean (the current one for constant velocity)
+                    a.estimates.push(Some((self.model.next_velocity(t.velocity()), t.position_sigma())));
                 }
                 None => a.estimates.push(None),
             }

@@ -180,26 +180,41 @@ pub struct TargetsSpec {
     pub count: Option<usize>,
     /// Explicit start positions `[E, N]`; otherwise uniform in `Q`.
     pub positions: Option<Vec<[f64; 2]>>,
-    /// Static or random walk.
+    /// Static, random walk (2.14), or persistent (beyond the thesis).
     pub motion: TargetMotion,
     /// Speed bound `W_max` (m/s).
     pub w_max: f64,
     /// Per-axis standard deviation of the random-walk velocity (default
     /// `W_max / 2`).
     pub velocity_std: Option<f64>,
+    /// Step-to-step correlation of a `persistent` target's velocity, in
+    /// `[0, 1]` (default 0.9).
+    pub persistence: f64,
 }
 
 impl Default for TargetsSpec {
     fn default() -> Self {
         let p = TargetParams::default();
-        Self { count: None, positions: None, motion: p.motion, w_max: p.w_max, velocity_std: p.velocity_std }
+        Self {
+            count: None,
+            positions: None,
+            motion: p.motion,
+            w_max: p.w_max,
+            velocity_std: p.velocity_std,
+            persistence: p.persistence,
+        }
     }
 }
 
 impl TargetsSpec {
     /// The motion parameters.
     pub fn params(&self) -> TargetParams {
-        TargetParams { motion: self.motion, w_max: self.w_max, velocity_std: self.velocity_std }
+        TargetParams {
+            motion: self.motion,
+            w_max: self.w_max,
+            velocity_std: self.velocity_std,
+            persistence: self.persistence,
+        }
     }
 
     /// Number of targets.
@@ -604,6 +619,8 @@ mod tests {
             ("[quadrotor]\nv_max = nan", "quadrotor.v_max"),
             ("[quadrotor]\nh_min = inf", "quadrotor.h_min"),
             ("[targets]\nw_max = -1.0", "targets.w_max"),
+            ("[targets]\nmotion = \"persistent\"\npersistence = 1.5", "targets.persistence"),
+            ("[targets]\nmotion = \"sideways\"", "targets.motion"),
             ("algorithm = \"magic\"", "algorithm"),
             ("[agents]\npositions = [[1.0, 2.0]]", "agents.positions[0]"),
             ("[fixed_wing]\nu_max = 0.0", "fixed_wing.u_max"),
