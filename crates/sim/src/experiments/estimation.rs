@@ -1,8 +1,9 @@
 //! Beyond the thesis: raw measurements (the thesis) against per-agent
 //! Kalman tracks, and tracks with prediction in the tracking problem, on
 //! Table 9.3's setting (gossip, 10 quadrotors, 100 slow targets, R = 40,
-//! 60 steps) and with fast targets (W_max = 3), over sensing noise levels
-//! and seeds ([`crate::estimation`]).
+//! 60 steps), with fast targets (W_max = 3), and with fast targets whose
+//! velocity persists (`targets.motion = "persistent"`, beyond the thesis),
+//! over sensing noise levels and seeds ([`crate::estimation`]).
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, write};
 use crate::estimation::{Association, EstimationMode};
@@ -12,6 +13,7 @@ use crate::record::mean;
 use crate::runner::RunError;
 use crate::scenario::Scenario;
 use std::path::Path;
+use swarmtrack_core::TargetMotion;
 
 const TABLE_9_3: &str = include_str!("../../../../scenarios/table-9-1-slow-quadrotor-gossip.toml");
 const NOISE: [f64; 5] = [0.0, 0.5, 1.0, 2.0, 5.0];
@@ -26,6 +28,8 @@ const MODES: [(EstimationMode, Association, &str); 5] = [
 #[derive(Default)]
 struct Cell {
     stationary: Vec<f64>,
+    /// Mean J (2.7) at the agents' positions over the second half.
+    realised: Vec<f64>,
     rmse: Vec<f64>,
     ospa: Vec<f64>,
     handovers: usize,
@@ -39,12 +43,16 @@ struct Cell {
 
 pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
     let seeds = options.seeds.unwrap_or(5).max(1);
-    let settings: [(&str, f64); 2] = [("slow (W_max = 1)", 1.0), ("fast (W_max = 3)", 3.0)];
+    let settings: [(&str, f64, TargetMotion); 3] = [
+        ("slow (W_max = 1)", 1.0, TargetMotion::RandomWalk),
+        ("fast (W_max = 3)", 3.0, TargetMotion::RandomWalk),
+        ("fast persistent (W_max = 3, a = 0.9)", 3.0, TargetMotion::Persistent),
+    ];
     let progress =
         Progress::for_study(options, "estimation", (settings.len() * NOISE.len() * MODES.len() * seeds) as u64);
     // cells[setting][xi][mode]
     let mut cells: Vec<Vec<Vec<Cell>>> = Vec::new();
-    for &(_, w_max) in &settings {
+    for &(_, w_max, motion) in &settings {
         let mut by_xi = Vec::new();
         for &xi in &NOISE {
             let mut by_mode = Vec::new();
@@ -57,6 +65,8 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
                         s.steps = k;
                     }
                     s.targets.w_max = w_max;
+                    s.targets.motion = motion;
+                    s.targets.persistence = 0.9;
                     s.sensing.noise = xi;
                     s.estimation.mode = mode;
                     s.estimation.association = association;
@@ -67,6 +77,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
                     let summary = run(&mut sim, &mut [&mut records]);
                     let half = &records.records[records.records.len() / 2..];
                     cell.stationary.push(summary.stationary_cost);
+                    cell.realised.push(mean(&half.iter().map(|r| r.cost_single_step).collect::<Vec<_>>()));
                     cell.rmse.push(mean(&half.iter().filter_map(|r| r.estimate_rmse).collect::<Vec<_>>()));
                     cell.ospa.push(mean(&half.iter().filter_map(|r| r.ospa).collect::<Vec<_>>()));
                     cell.handovers += records.records.iter().map(|r| r.handovers).sum::<usize>();
@@ -89,7 +100,9 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
     let mut md = format!(
         "# estimation: raw measurements, Kalman tracks, and prediction ({seeds} seeds per cell)\n\n\
          Table 9.3's setting (`scenarios/table-9-1-slow-quadrotor-gossip.toml`: gossip, 10 quadrotors, 100 targets, \
-         R = 40, N = 3, 60 steps) with slow and fast targets. raw: the thesis, planning on (2.15)'s measurements \
+         R = 40, N = 3, 60 steps) with slow and fast targets, and fast targets whose velocity persists \
+         (beyond the thesis: `targets.motion = \"persistent\"`, step-to-step correlation a = 0.9, the same spread \
+         as (2.14)'s, the tracks on the matching Gauss-Markov model). raw: the thesis, planning on (2.15)'s measurements \
          (moved into the sensed disc, `sensing.clip`); filtered: each agent's constant-velocity Kalman track per \
          target it senses (estimates kept in the sensed disc), a target's track handed over when its estimate \
          leaves its owner's region; predicted: filtered, each horizon step aiming at the tracks' predictions and the \
@@ -98,23 +111,30 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
          99 % gate, nearest pairs first; gated GNN: the one-to-one pairing of least total distance inside the gates \
          (association errors: identity switches, measurements taken into a track whose previous measurement was of \
          another target, per measurement taken in). \
-         Stationary cost: mean J-bar over the second half; RMSE and OSPA (c = 10 m, p = 2) of the positions the \
+         Stationary cost: mean J-bar (2.8) over the second half, every horizon step scored against the targets' \
+         positions at k as the thesis does; J (2.7): mean of the cost at the agents' positions at each step \
+         against the targets there, over the second half (what the agents achieved; it does not charge a plan for \
+         aiming where the targets will be). RMSE and OSPA (c = 10 m, p = 2) of the positions the \
          agents plan on, over the second half; tracks lost: tracks of own targets dropped unmeasured. A check is \
          met when the mean per-seed difference is below zero by more than twice its standard error (the same \
          seeds in every cell).\n\n\
-         | targets | xi | mode | stationary cost | against raw | RMSE (m) | OSPA (m) | hand-overs per step | tracks lost | \
+         | targets | xi | mode | stationary cost | against raw | J (2.7) | against raw | RMSE (m) | OSPA (m) | hand-overs per step | tracks lost | \
          association errors | softened TPs | coverage violations |\n\
-         | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n"
+         | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n"
     );
-    for (si, (label, _)) in settings.iter().enumerate() {
+    for (si, (label, _, _)) in settings.iter().enumerate() {
         for (xi_i, xi) in NOISE.iter().enumerate() {
             let raw = mean(&cells[si][xi_i][0].stationary);
+            let raw_realised = mean(&cells[si][xi_i][0].realised);
             for (mi, (_, _, name)) in MODES.iter().enumerate() {
                 let c = &cells[si][xi_i][mi];
                 let cost = mean(&c.stationary);
+                let realised = mean(&c.realised);
                 md.push_str(&format!(
-                    "| {label} | {xi} | {name} | {cost:.4e} | {:+.1} % | {:.2} | {:.2} | {:.1} | {} | {} | {} | {} |\n",
+                    "| {label} | {xi} | {name} | {cost:.4e} | {:+.1} % | {realised:.4e} | {:+.1} % | {:.2} | {:.2} | \
+                     {:.1} | {} | {} | {} | {} |\n",
                     100.0 * (cost / raw - 1.0),
+                    100.0 * (realised / raw_realised - 1.0),
                     mean(&c.rmse),
                     mean(&c.ospa),
                     c.handovers as f64 / c.steps.max(1) as f64,
@@ -130,24 +150,21 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
             }
         }
     }
-    let cost = |si: usize, xi: f64, mi: usize| {
-        let x = NOISE.iter().position(|v| *v == xi).unwrap_or(0);
-        mean(&cells[si][x][mi].stationary)
-    };
+    let j_bar = |c: &Cell| c.stationary.clone();
+    let j_now = |c: &Cell| c.realised.clone();
     // paired over the seeds: lower when the mean difference is below zero
     // by more than two standard errors
-    let lower = |si: usize, xi: f64, mi: usize| {
+    let lower = |si: usize, xi: f64, mi: usize, metric: &dyn Fn(&Cell) -> Vec<f64>| {
         let x = NOISE.iter().position(|v| *v == xi).unwrap_or(0);
-        let d: Vec<f64> =
-            cells[si][x][mi].stationary.iter().zip(&cells[si][x][0].stationary).map(|(a, b)| a - b).collect();
+        let (a, b) = (metric(&cells[si][x][mi]), metric(&cells[si][x][0]));
+        let d: Vec<f64> = a.iter().zip(&b).map(|(a, b)| a - b).collect();
         let m = mean(&d);
         let var = d.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (d.len().max(2) - 1) as f64;
         let se = (var / d.len().max(1) as f64).sqrt();
-        (m < -2.0 * se, m, se)
+        (m < -2.0 * se, m, se, mean(&a), mean(&b))
     };
-    let versus = |si: usize, xi: f64| {
-        let (raw, pred) = (cost(si, xi, 0), cost(si, xi, 2));
-        let (yes, m, se) = lower(si, xi, 2);
+    let versus = |si: usize, xi: f64, metric: &dyn Fn(&Cell) -> Vec<f64>| {
+        let (yes, m, se, pred, raw) = lower(si, xi, 2, metric);
         format!(
             "{} ({:.4e} against {raw:.4e}, {:+.2} %; per-seed difference {m:.3e} +- {se:.1e})",
             if yes {
@@ -162,20 +179,26 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         )
     };
     let checks = [
-        format!("prediction beats raw measurements, slow targets, xi = 2: {}", versus(0, 2.0)),
-        format!("prediction beats raw measurements, slow targets, xi = 5: {}", versus(0, 5.0)),
-        format!("prediction beats raw measurements, fast targets, xi = 0: {}", versus(1, 0.0)),
+        format!("prediction beats raw measurements, slow targets, xi = 2: {}", versus(0, 2.0, &j_bar)),
+        format!("prediction beats raw measurements, slow targets, xi = 5: {}", versus(0, 5.0, &j_bar)),
+        format!("prediction beats raw measurements, fast targets, xi = 0: {}", versus(1, 0.0, &j_bar)),
         format!(
             "filtering (no prediction) beats raw, slow targets, xi = 2 and 5: {} and {}",
-            if lower(0, 2.0, 1).0 { "yes" } else { "no" },
-            if lower(0, 5.0, 1).0 { "yes" } else { "no" }
+            if lower(0, 2.0, 1, &j_bar).0 { "yes" } else { "no" },
+            if lower(0, 5.0, 1, &j_bar).0 { "yes" } else { "no" }
+        ),
+        format!(
+            "beyond the issue, fast persistent targets, xi = 0: prediction beats raw in J-bar: {}; in J (2.7): {}",
+            versus(2, 0.0, &j_bar),
+            versus(2, 0.0, &j_now)
         ),
     ];
     md.push_str(
         "\n## Against the issue\n\nThe targets' velocity is redrawn every step (2.14), so a constant-velocity \
          prediction has no persistent motion to follow: with exact measurements (xi = 0) the current position is \
          already the best guess of the next, the tracks learn a velocity of about zero, and prediction plans as the \
-         raw measurements do. Its gain is at xi > 0, where the tracks average the noise out.\n\n",
+         raw measurements do. Its gain is at xi > 0, where the tracks average the noise out. Targets that keep \
+         their heading (the persistent rows) give prediction something to follow at every noise level.\n\n",
     );
     for c in &checks {
         md.push_str(&format!("- {c}\n"));
@@ -187,13 +210,13 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         caption: "stationary cost, RMSE, OSPA, hand-overs per noise level and mode".into(),
         reproduces: None,
     }];
-    for (si, (label, _)) in settings.iter().enumerate() {
+    for (si, (label, _, _)) in settings.iter().enumerate() {
         let curves: Vec<Vec<(f64, f64)>> = (0..MODES.len())
             .map(|mi| NOISE.iter().enumerate().map(|(x, xi)| (*xi, mean(&cells[si][x][mi].stationary))).collect())
             .collect();
         let series: Vec<Series<'_>> =
             MODES.iter().zip(&curves).map(|((_, _, name), c)| Series { label: name, points: c }).collect();
-        let path = dir.join(format!("estimation_{}.svg", if si == 0 { "slow" } else { "fast" }));
+        let path = dir.join(format!("estimation_{}.svg", ["slow", "fast", "persistent"][si]));
         line_chart(
             &path,
             &format!("estimation, {label}: mean stationary cost against xi"),
