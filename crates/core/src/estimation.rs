@@ -58,18 +58,20 @@ impl CvModel {
         Self { dt, sigma_a, sigma_p: velocity_std * dt, decay: 1.0, sigma_v: 0.0 }
     }
 
-    /// The model of targets moving as `targets` says (static: no process
-    /// noise; random walk: [`CvModel::for_random_walk`]; persistent: the
-    /// exact Gauss-Markov model of the module docs), with white
-    /// acceleration `sigma_a` on top.
+    /// The model of targets moving as `targets` says (static, or a speed
+    /// bound of 0: no process noise; random walk:
+    /// [`CvModel::for_random_walk`]; persistent: the exact Gauss-Markov
+    /// model of the module docs), with white acceleration `sigma_a` on top.
     pub fn for_motion(targets: &crate::TargetParams, dt: f64, sigma_a: f64) -> Self {
+        let moving = targets.worst_case_speed() > 0.0;
         match targets.motion {
-            crate::TargetMotion::Static => Self::for_random_walk(0.0, dt, sigma_a),
-            crate::TargetMotion::RandomWalk => Self::for_random_walk(targets.std(), dt, sigma_a),
-            crate::TargetMotion::Persistent => {
+            crate::TargetMotion::RandomWalk if moving => Self::for_random_walk(targets.std(), dt, sigma_a),
+            crate::TargetMotion::Persistent if moving => {
                 let a = targets.persistence;
                 Self { dt, sigma_a, sigma_p: 0.0, decay: a, sigma_v: targets.std() * (1.0 - a * a).max(0.0).sqrt() }
             }
+            // static, or a speed bound of 0: nothing moves
+            _ => Self::for_random_walk(0.0, dt, sigma_a),
         }
     }
 

@@ -140,15 +140,6 @@ impl TargetParams {
         }
     }
 
-    /// The velocity's correlation from one step to the next: the
-    /// `persistence` of `persistent` targets, 0 otherwise.
-    pub fn correlation(&self) -> f64 {
-        match self.motion {
-            TargetMotion::Persistent => self.persistence,
-            _ => 0.0,
-        }
-    }
-
     /// The per-axis standard deviation actually used.
     pub fn std(&self) -> f64 {
         self.velocity_std.unwrap_or(0.5 * self.w_max)

@@ -55,15 +55,20 @@ pub fn clip_to_footprint(agent: &Vec3, range: f64, area: &crate::Area, out: &mut
     }
 }
 
+/// Radius of the ground disc an agent at `agent` with range `range` sees
+/// (`sqrt(R^2 - h^2)`; 0 when it flies above its range).
+pub fn footprint_radius(agent: &Vec3, range: f64) -> f64 {
+    (range * range - agent.z * agent.z).max(0.0).sqrt()
+}
+
 /// The point of the sensed ground disc of an agent at `agent` with range
 /// `range`, intersected with `area`, that [`clip_to_footprint`] moves `p`
 /// to (`p` itself when the disc is empty).
 pub fn project_to_footprint(agent: &Vec3, range: f64, area: &crate::Area, p: Vec2) -> Vec2 {
-    let ground2 = range * range - agent.z * agent.z;
-    if ground2 <= 0.0 {
+    let radius = footprint_radius(agent, range);
+    if radius <= 0.0 {
         return p;
     }
-    let radius = ground2.sqrt();
     let centre = Vec2::new(agent.x, agent.y);
     let d = p - centre;
     let n = d.norm();

@@ -64,26 +64,15 @@ impl TargetSet {
     pub fn step<R: Rng + ?Sized>(&mut self, area: &Area, dt: f64, rng: &mut R) {
         match self.params.motion {
             TargetMotion::Static => {}
-            TargetMotion::RandomWalk => {
+            motion @ (TargetMotion::RandomWalk | TargetMotion::Persistent) => {
                 let sigma = self.params.std();
                 let w_max = self.params.w_max;
-                for (p, v) in self.positions.iter_mut().zip(self.velocities.iter_mut()) {
-                    let ze: f64 = StandardNormal.sample(rng);
-                    let zn: f64 = StandardNormal.sample(rng);
-                    let mut w = Vec2::new(ze, zn) * sigma;
-                    let norm = w.norm();
-                    if norm > w_max {
-                        w *= w_max / norm;
-                    }
-                    *v = w;
-                    *p = area.reflect(*p + w * dt);
-                }
-            }
-            TargetMotion::Persistent => {
-                let sigma = self.params.std();
-                let w_max = self.params.w_max;
+                // the share of the last velocity kept, and of a fresh draw:
+                // (0, 1) for the random walk and a persistent first step
+                let persistent = motion == TargetMotion::Persistent;
                 let a = self.params.persistence;
-                let (keep, fresh) = if self.started { (a, (1.0 - a * a).max(0.0).sqrt()) } else { (0.0, 1.0) };
+                let (keep, fresh) =
+                    if persistent && self.started { (a, (1.0 - a * a).max(0.0).sqrt()) } else { (0.0, 1.0) };
                 for (p, v) in self.positions.iter_mut().zip(self.velocities.iter_mut()) {
                     let ze: f64 = StandardNormal.sample(rng);
                     let zn: f64 = StandardNormal.sample(rng);
@@ -93,11 +82,14 @@ impl TargetSet {
                         w *= w_max / norm;
                     }
                     let to = *p + w * dt;
-                    if to.x < area.e_min || to.x > area.e_max {
-                        w.x = -w.x;
-                    }
-                    if to.y < area.n_min || to.y > area.n_max {
-                        w.y = -w.y;
+                    if persistent {
+                        // the velocity bounces with the position
+                        if to.x < area.e_min || to.x > area.e_max {
+                            w.x = -w.x;
+                        }
+                        if to.y < area.n_min || to.y > area.n_max {
+                            w.y = -w.y;
+                        }
                     }
                     *v = w;
                     *p = area.reflect(to);

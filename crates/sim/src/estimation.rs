@@ -202,16 +202,10 @@ impl Estimator {
     ) -> Self {
         // the model of the targets' motion, and the speed bound as the
         // spread of a new track's velocity (none for static targets)
-        let speed = targets.worst_case_speed();
-        let model = if speed > 0.0 {
-            CvModel::for_motion(targets, dt, settings.acceleration_std)
-        } else {
-            CvModel::for_random_walk(0.0, dt, settings.acceleration_std)
-        };
         Self {
             settings,
-            model,
-            speed,
+            model: CvModel::for_motion(targets, dt, settings.acceleration_std),
+            speed: targets.worst_case_speed(),
             xi,
             tracks: vec![BTreeMap::new(); n],
             owned: vec![BTreeSet::new(); n],

@@ -292,33 +292,30 @@ fn draw_partition<DB: DrawingBackend>(
         if let Some(s) = pts.first() {
             chart.draw_series(std::iter::once(Circle::new(*s, 5, c.stroke_width(2)))).map_err(|e| err(path, e))?;
         }
-        if let (Some(e), true) = (pts.last(), away) {
+        if let Some(e) = pts.last() {
             let grey = RGBColor(110, 110, 110);
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(e.0 - 2.2 * px, e.1 - 2.2 * px), (e.0 + 2.2 * px, e.1 + 2.2 * px)],
-                    grey.stroke_width(2),
-                )))
-                .map_err(|e| err(path, e))?;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    format!("{i} away"),
-                    (e.0 + 0.012 * q.width(), e.1 + 0.012 * q.height()),
-                    ("sans-serif", 15).into_font().color(&grey),
-                )))
-                .map_err(|e| err(path, e))?;
-        } else if let Some(e) = pts.last() {
-            // a black triangle under a smaller coloured one: an outline that
-            // both backends draw alike
-            chart
-                .draw_series(std::iter::once(TriangleMarker::new(*e, 11, BLACK.filled())))
-                .map_err(|e| err(path, e))?;
-            chart.draw_series(std::iter::once(TriangleMarker::new(*e, 8, c.filled()))).map_err(|e| err(path, e))?;
+            let (label, colour) = if away {
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(e.0 - 2.2 * px, e.1 - 2.2 * px), (e.0 + 2.2 * px, e.1 + 2.2 * px)],
+                        grey.stroke_width(2),
+                    )))
+                    .map_err(|e| err(path, e))?;
+                (format!("{i} away"), grey)
+            } else {
+                // a black triangle under a smaller coloured one: an outline
+                // that both backends draw alike
+                chart
+                    .draw_series(std::iter::once(TriangleMarker::new(*e, 11, BLACK.filled())))
+                    .map_err(|e| err(path, e))?;
+                chart.draw_series(std::iter::once(TriangleMarker::new(*e, 8, c.filled()))).map_err(|e| err(path, e))?;
+                (format!("{i}"), BLACK)
+            };
             chart
                 .draw_series(std::iter::once(Text::new(
-                    format!("{i}"),
+                    label,
                     (e.0 + 0.012 * q.width(), e.1 + 0.012 * q.height()),
-                    ("sans-serif", 15).into_font().color(&BLACK),
+                    ("sans-serif", 15).into_font().color(&colour),
                 )))
                 .map_err(|e| err(path, e))?;
         }

@@ -772,7 +772,7 @@ fn track_one(i: usize, a: &mut AgentRuntime, x: &TrackingInputs<'_>) {
                 // the target was seen, so it is no farther than the sensed
                 // disc's edge whatever the estimate's spread
                 let at = a.state.position();
-                let edge = (a.range * a.range - at.z * at.z).max(0.0).sqrt();
+                let edge = swarmtrack_core::sensing::footprint_radius(&at, a.range);
                 let off = ((o.position.x - at.x).powi(2) + (o.position.y - at.y).powi(2)).sqrt();
                 a.problem.margins.push((kappa * sigma).min((edge - off).max(0.0)));
             }

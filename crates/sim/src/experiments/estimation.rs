@@ -25,6 +25,16 @@ const MODES: [(EstimationMode, Association, &str); 5] = [
     (EstimationMode::Predicted, Association::Global, "predicted, gated GNN"),
 ];
 
+/// The mean J-bar per seed.
+fn j_bar(c: &Cell) -> &[f64] {
+    &c.stationary
+}
+
+/// The mean J (2.7) per seed.
+fn j_now(c: &Cell) -> &[f64] {
+    &c.realised
+}
+
 #[derive(Default)]
 struct Cell {
     stationary: Vec<f64>,
@@ -150,20 +160,18 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
             }
         }
     }
-    let j_bar = |c: &Cell| c.stationary.clone();
-    let j_now = |c: &Cell| c.realised.clone();
     // paired over the seeds: lower when the mean difference is below zero
     // by more than two standard errors
-    let lower = |si: usize, xi: f64, mi: usize, metric: &dyn Fn(&Cell) -> Vec<f64>| {
+    let lower = |si: usize, xi: f64, mi: usize, metric: fn(&Cell) -> &[f64]| {
         let x = NOISE.iter().position(|v| *v == xi).unwrap_or(0);
         let (a, b) = (metric(&cells[si][x][mi]), metric(&cells[si][x][0]));
-        let d: Vec<f64> = a.iter().zip(&b).map(|(a, b)| a - b).collect();
+        let d: Vec<f64> = a.iter().zip(b).map(|(a, b)| a - b).collect();
         let m = mean(&d);
         let var = d.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (d.len().max(2) - 1) as f64;
         let se = (var / d.len().max(1) as f64).sqrt();
-        (m < -2.0 * se, m, se, mean(&a), mean(&b))
+        (m < -2.0 * se, m, se, mean(a), mean(b))
     };
-    let versus = |si: usize, xi: f64, metric: &dyn Fn(&Cell) -> Vec<f64>| {
+    let versus = |si: usize, xi: f64, metric: fn(&Cell) -> &[f64]| {
         let (yes, m, se, pred, raw) = lower(si, xi, 2, metric);
         format!(
             "{} ({:.4e} against {raw:.4e}, {:+.2} %; per-seed difference {m:.3e} +- {se:.1e})",
@@ -179,18 +187,18 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         )
     };
     let checks = [
-        format!("prediction beats raw measurements, slow targets, xi = 2: {}", versus(0, 2.0, &j_bar)),
-        format!("prediction beats raw measurements, slow targets, xi = 5: {}", versus(0, 5.0, &j_bar)),
-        format!("prediction beats raw measurements, fast targets, xi = 0: {}", versus(1, 0.0, &j_bar)),
+        format!("prediction beats raw measurements, slow targets, xi = 2: {}", versus(0, 2.0, j_bar)),
+        format!("prediction beats raw measurements, slow targets, xi = 5: {}", versus(0, 5.0, j_bar)),
+        format!("prediction beats raw measurements, fast targets, xi = 0: {}", versus(1, 0.0, j_bar)),
         format!(
             "filtering (no prediction) beats raw, slow targets, xi = 2 and 5: {} and {}",
-            if lower(0, 2.0, 1, &j_bar).0 { "yes" } else { "no" },
-            if lower(0, 5.0, 1, &j_bar).0 { "yes" } else { "no" }
+            if lower(0, 2.0, 1, j_bar).0 { "yes" } else { "no" },
+            if lower(0, 5.0, 1, j_bar).0 { "yes" } else { "no" }
         ),
         format!(
             "beyond the issue, fast persistent targets, xi = 0: prediction beats raw in J-bar: {}; in J (2.7): {}",
-            versus(2, 0.0, &j_bar),
-            versus(2, 0.0, &j_now)
+            versus(2, 0.0, j_bar),
+            versus(2, 0.0, j_now)
         ),
     ];
     md.push_str(
