@@ -147,6 +147,12 @@ impl Track {
         c.symmetric_eigenvalues().max().max(0.0).sqrt()
     }
 
+    /// Sum of the two position variances (the trace of the position
+    /// block of the covariance).
+    pub fn position_variance(&self) -> f64 {
+        self.covariance[0] + self.covariance[5]
+    }
+
     /// The position block of the covariance.
     fn position_covariance(&self) -> Matrix2<f64> {
         let c = &self.covariance;

@@ -241,6 +241,12 @@ impl Estimator {
         (xi * xi * (d * d + spread)).max(1e-6)
     }
 
+    /// [`Estimator::variance`] of the next measurement of track `t`, from
+    /// its prior.
+    fn track_variance(xi: f64, agent: &swarmtrack_core::Vec3, t: &Track) -> f64 {
+        Self::variance(xi, agent, &t.position(), t.position_variance())
+    }
+
     /// Finds agent `i`'s track of each of its observations (`None`: a new
     /// target). By identity, the track of the observed target; `nearest`,
     /// gated nearest neighbour on the predicted tracks, nearest pairs first.
@@ -266,7 +272,7 @@ impl Estimator {
                     .iter()
                     .map(|key| {
                         let t = &tracks[key];
-                        let r = Self::variance(self.xi, at, &t.position(), t.covariance[0] + t.covariance[5]);
+                        let r = Self::track_variance(self.xi, at, t);
                         let mut row: Vec<f64> = observations
                             .iter()
                             .map(|o| {
@@ -287,7 +293,7 @@ impl Estimator {
             Association::Nearest => {
                 let mut pairs = Vec::new();
                 for (key, t) in tracks {
-                    let r = Self::variance(self.xi, at, &t.position(), t.covariance[0] + t.covariance[5]);
+                    let r = Self::track_variance(self.xi, at, t);
                     for (j, o) in observations.iter().enumerate() {
                         let d = t.innovation_distance(o.position, r);
                         if d <= self.settings.gate {
@@ -328,8 +334,7 @@ impl Estimator {
             for (j, o) in observations.iter().enumerate() {
                 match self.assoc[i][j].and_then(|key| self.tracks[i].get_mut(&key)) {
                     Some(t) => {
-                        let spread = t.covariance[0] + t.covariance[5];
-                        let r = Self::variance(self.xi, &at, &t.position(), spread);
+                        let r = Self::track_variance(self.xi, &at, t);
                         t.update(o.position, r, k);
                         if self.settings.association != Association::Identity {
                             // an identity switch: the track's last
@@ -460,8 +465,7 @@ impl Estimator {
                             .map(|(_, key)| key),
                     };
                     let mine = key.and_then(|key| self.tracks[j].get(&key));
-                    let keep_mine =
-                        mine.is_some_and(|m| m.covariance[0] + m.covariance[5] <= t.covariance[0] + t.covariance[5]);
+                    let keep_mine = mine.is_some_and(|m| m.position_variance() <= t.position_variance());
                     if keep_mine {
                         continue;
                     }
