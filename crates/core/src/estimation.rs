@@ -135,9 +135,13 @@ impl Track {
         Vec2::new(self.state[2], self.state[3])
     }
 
-    /// The position `t` seconds ahead under a constant velocity.
-    pub fn predicted(&self, t: f64) -> Vec2 {
-        self.position() + self.velocity() * t
+    /// The mean position `steps` steps of `model` ahead:
+    /// `p + dt v (a + a^2 + ... + a^steps)`, `a` the model's decay
+    /// (`p + steps dt v` at constant velocity). The position part of
+    /// `steps` calls of [`Track::predict`], without their covariance.
+    pub fn predicted(&self, model: &CvModel, steps: usize) -> Vec2 {
+        let factor: f64 = (1..=steps).map(|j| model.decay.powi(j as i32)).sum();
+        self.position() + self.velocity() * (factor * model.dt)
     }
 
     /// Standard deviation of the position along its worst axis (m).
@@ -475,6 +479,24 @@ mod tests {
         let (markov, walk, own) = ((sq_markov / count).sqrt(), (sq_walk / count).sqrt(), (own / count).sqrt());
         assert!(markov < 0.8 * walk, "one-step prediction error {markov} m against {walk} m per axis");
         assert!((markov / own - 1.0).abs() < 0.2, "error {markov}, the filter's own {own}");
+    }
+
+    #[test]
+    fn predicted_is_the_position_of_repeated_predict_steps() {
+        let mut t = Track::start(0, Vec2::new(3.0, -2.0), 4.0, 1.0, 0);
+        t.state[2] = 1.2;
+        t.state[3] = -0.4;
+        for model in [
+            CvModel::for_random_walk(0.5, 0.5, 0.1),
+            CvModel { dt: 1.0, sigma_a: 0.0, sigma_p: 0.0, decay: 0.8, sigma_v: 0.3 },
+        ] {
+            let mut stepped = t.clone();
+            for steps in 1..=4 {
+                stepped.predict(&model);
+                let d = (t.predicted(&model, steps) - stepped.position()).norm();
+                assert!(d < 1e-12, "decay {}: {d} m apart after {steps} steps", model.decay);
+            }
+        }
     }
 
     #[test]

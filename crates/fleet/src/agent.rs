@@ -223,6 +223,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             params: &scenario.tracking,
             active: &team.alive,
             prediction: None,
+            velocity_decay: 1.0,
         };
         sim.agents[id].plan_step(id, &inputs);
         let plan = &sim.agents[id].plan;

@@ -188,6 +188,11 @@ pub struct Estimator {
 }
 
 impl Estimator {
+    /// The motion model of every track.
+    pub fn model(&self) -> &CvModel {
+        &self.model
+    }
+
     /// Tracks for `n` agents of targets moving as `targets` says;
     /// hand-overs over a network with `network`'s faults drawing from
     /// `rng`.
@@ -392,8 +397,9 @@ impl Estimator {
             match self.assoc[i].get(j).copied().flatten().and_then(|key| tracks.get(&key)) {
                 Some(t) => {
                     o.position = t.position();
-                    // the velocity the horizon extrapolates: the next
-                    // step's mean (the current one for constant velocity)
+                    // the next step's mean velocity (the current one for
+                    // constant velocity); the horizon decays it by the
+                    // model's `a` (`LocalProblem::velocity_decay`)
                     a.estimates.push(Some((self.model.next_velocity(t.velocity()), t.position_sigma())));
                 }
                 None => a.estimates.push(None),

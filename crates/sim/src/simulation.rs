@@ -244,6 +244,7 @@ impl Simulation {
                         home: None,
                         altitude_floor: None,
                         velocities: Vec::new(),
+                        velocity_decay: 1.0,
                         margins: Vec::new(),
                     },
                     observations: Vec::new(),
@@ -513,6 +514,7 @@ impl Simulation {
             active: &self.active,
             prediction: (s.estimation.mode == crate::estimation::EstimationMode::Predicted)
                 .then_some(s.estimation.margin_sigmas),
+            velocity_decay: self.estimator.as_ref().map_or(1.0, |e| e.model().decay),
         };
         if let Some(solver) = &mut self.centralised {
             // the baseline plans every agent jointly with every target's
@@ -711,6 +713,9 @@ pub struct TrackingInputs<'a> {
     /// Plan on the tracks' predictions, with this many standard deviations
     /// of margin in the worst case (`estimation.mode = "predicted"`).
     pub prediction: Option<f64>,
+    /// How the tracks' predicted velocities decay from one horizon step to
+    /// the next (their model's `a`; 1 at constant velocity).
+    pub velocity_decay: f64,
 }
 
 impl AgentRuntime {
@@ -760,6 +765,7 @@ fn track_one(i: usize, a: &mut AgentRuntime, x: &TrackingInputs<'_>) {
     a.problem.targets.clear();
     a.problem.escort.clear();
     a.problem.velocities.clear();
+    a.problem.velocity_decay = x.velocity_decay;
     a.problem.margins.clear();
     let mut covered = Vec::with_capacity(a.covered_ids.len());
     for (q, o) in a.observations.iter().enumerate() {

@@ -481,6 +481,7 @@ impl CentralisedSolver {
                     home: None,
                     altitude_floor: None,
                     velocities: Vec::new(),
+                    velocity_decay: 1.0,
                     margins: Vec::new(),
                 };
                 let theta0 = FixedWingTracker::headings_of(&problem, current);

@@ -28,6 +28,7 @@ pub fn steady_state_quadrotor(m: usize, seed: u64) -> LocalProblem {
         home: None,
         altitude_floor: None,
         velocities: Vec::new(),
+        velocity_decay: 1.0,
         margins: Vec::new(),
     }
 }
@@ -73,6 +74,7 @@ pub fn fixed_wing(m: usize, seed: u64, heading: f64) -> LocalProblem {
         home: None,
         altitude_floor: None,
         velocities: Vec::new(),
+        velocity_decay: 1.0,
         margins: Vec::new(),
     }
 }

@@ -33,11 +33,17 @@ pub struct LocalProblem {
     /// (the collision-avoidance climb of Algorithm 6); `None` for none.
     /// `h_{k+1}` is fixed by the state and only checked against `h_min`.
     pub altitude_floor: Option<f64>,
-    /// Predicted velocity of each tracked target (same order as
-    /// `targets`), or empty: the horizon steps then aim at the targets'
-    /// current positions (the thesis). With velocities, step `t` aims at
-    /// `t_{k+t|k} = t_k + t dt v` (an estimator's prediction).
+    /// Predicted velocity of each tracked target over the next step (same
+    /// order as `targets`), or empty: the horizon steps then aim at the
+    /// targets' current positions (the thesis). With velocities, step `t`
+    /// aims at `t_{k+t|k} = t_k + dt v (1 + a + ... + a^(t-1))`, `a` the
+    /// [`LocalProblem::velocity_decay`] (an estimator's prediction).
     pub velocities: Vec<Vec2>,
+    /// Factor `a` in `[0, 1]` by which the predicted velocities shrink from
+    /// one horizon step to the next: 1 for constant velocity, a persistent
+    /// target's persistence for its Gauss-Markov mean (the velocity's mean
+    /// `j` steps on is `a^j` times today's). Unused without velocities.
+    pub velocity_decay: f64,
     /// Extra distance (m) added to each tracked target's worst case (7.8)
     /// (same order as `targets`), or empty: a margin for the position
     /// estimate's uncertainty.
@@ -73,6 +79,16 @@ impl LocalProblem {
             return Vec2::zeros();
         }
         self.velocities.iter().sum::<Vec2>() / self.velocities.len() as f64
+    }
+
+    /// How far the tracked targets' mean has moved by horizon step `t`
+    /// (`t = 1..N`): `dt v (1 + a + ... + a^(t-1))` with `v` the
+    /// [`LocalProblem::mean_velocity`] and `a` the
+    /// [`LocalProblem::velocity_decay`]; zero without velocities.
+    pub fn mean_drift(&self, t: usize) -> Vec2 {
+        let a = self.velocity_decay;
+        let steps: f64 = (0..t).map(|j| a.powi(j as i32)).sum();
+        self.mean_velocity() * (steps * self.params.dt)
     }
 
     /// The worst-case points (7.8) of the tracked targets (moved out by
@@ -153,6 +169,39 @@ impl LocalProblem {
         for (q, m) in self.margins.iter().enumerate() {
             non_negative(&format!("margins[{q}]"), *m)?;
         }
+        if !(0.0..=1.0).contains(&self.velocity_decay) {
+            return Err(ConfigError::new("velocity_decay", format!("must lie in [0, 1], got {}", self.velocity_decay)));
+        }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::fixtures::steady_state_quadrotor;
+    use swarmtrack_core::Vec2;
+
+    #[test]
+    fn the_mean_drifts_by_the_geometric_sum_of_the_decayed_velocity() {
+        let mut p = steady_state_quadrotor(3, 1);
+        p.params.dt = 0.5;
+        p.velocities = vec![Vec2::new(2.0, 0.0), Vec2::new(0.0, 1.0), Vec2::new(1.0, -1.0)];
+        assert_eq!(p.mean_drift(2), Vec2::new(1.0, 0.0) * (2.0 * 0.5));
+        p.velocity_decay = 0.5;
+        // dt v (1 + a + a^2) at t = 3: 0.5 (1, 0) 1.75
+        let d = p.mean_drift(3);
+        assert!((d - Vec2::new(0.875, 0.0)).norm() < 1e-15, "{d:?}");
+        p.velocities.clear();
+        assert_eq!(p.mean_drift(3), Vec2::zeros());
+    }
+
+    #[test]
+    fn a_decay_outside_the_unit_interval_is_refused() {
+        for bad in [-0.1, 1.5, f64::NAN] {
+            let mut p = steady_state_quadrotor(3, 1);
+            p.velocity_decay = bad;
+            let err = p.validate().expect_err("refused").to_string();
+            assert!(err.contains("velocity_decay"), "{err}");
+        }
     }
 }

@@ -147,9 +147,11 @@ impl QuadrotorTp {
         self.m = m;
         self.mean = Vec3::new(mean.x, mean.y, 0.0);
         self.sum = self.mean * m;
-        let drift = problem.mean_velocity();
         self.means.clear();
-        self.means.extend((1..=tp.horizon).map(|t| self.mean + Vec3::new(drift.x, drift.y, 0.0) * (t as f64 * tp.dt)));
+        self.means.extend((1..=tp.horizon).map(|t| {
+            let drift = problem.mean_drift(t);
+            self.mean + Vec3::new(drift.x, drift.y, 0.0)
+        }));
         let n = self.n;
         self.hessian.clear();
         self.hessian.resize(n * n, 0.0);

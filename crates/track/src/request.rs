@@ -260,6 +260,7 @@ impl SolveRequest {
             home: None,
             altitude_floor: None,
             velocities: Vec::new(),
+            velocity_decay: 1.0,
             margins: Vec::new(),
         };
         problem.validate()?;

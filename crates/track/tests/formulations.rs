@@ -64,6 +64,7 @@ prop_compose! {
             home: None,
             altitude_floor: None,
             velocities: Vec::new(),
+            velocity_decay: 1.0,
             margins: Vec::new(),
         }
     }
@@ -168,5 +169,35 @@ fn steady_state_problems_solve_on_every_pair() {
                 }
             }
         }
+    }
+}
+
+#[test]
+fn predicted_velocities_move_the_aim_by_their_decayed_drift() {
+    // targets drifting east: the further their predicted mean moves over
+    // the horizon (no velocities < decay 0 < decay 0.5 < decay 1), the
+    // further east the plan ends, on every formulation
+    // (the agent hovers over the targets' mean, so no vehicle limit binds)
+    let mut base = steady_state_quadrotor(10, 5);
+    base.w_max = 0.0;
+    let mean = base.targets.iter().sum::<Vec2>() / base.targets.len() as f64;
+    base.state =
+        AgentState::Quadrotor(QuadrotorState { position: Vec3::new(mean.x, mean.y, 12.0), velocity: Vec3::zeros() });
+    base.velocities = vec![Vec2::new(0.3, 0.0); base.targets.len()];
+    let mut still = base.clone();
+    still.velocities.clear();
+    for f in FormulationKind::ALL {
+        let east = |p: &LocalProblem| {
+            let plan = solve(p, *f, BackendKind::Clarabel, true);
+            assert_eq!(plan.status, PlanStatus::Solved, "{f}");
+            plan.positions.last().expect("a horizon").x
+        };
+        let mut ends = vec![east(&still)];
+        for decay in [0.0, 0.5, 1.0] {
+            let mut p = base.clone();
+            p.velocity_decay = decay;
+            ends.push(east(&p));
+        }
+        assert!(ends.windows(2).all(|w| w[1] > w[0] + 1e-3), "{f}: final east positions {ends:?}");
     }
 }
