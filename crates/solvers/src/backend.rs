@@ -91,6 +91,26 @@ pub struct Solution {
     pub solve_time_s: f64,
 }
 
+impl Solution {
+    /// The outcome of a solve that broke down inside the back-end before it
+    /// could end by its own criteria (a KKT factorisation or an
+    /// eigen-decomposition that failed on data of extreme scale): status
+    /// [`SolveStatus::NumericalError`] and no iterate (NaN, of `problem`'s
+    /// sizes). The caller handles it as any failed solve.
+    pub fn numerical_failure(problem: &crate::ConicProblem) -> Self {
+        let (n, m) = (problem.num_vars(), problem.num_rows());
+        Self {
+            status: SolveStatus::NumericalError,
+            x: vec![f64::NAN; n],
+            s: vec![f64::NAN; m],
+            z: vec![f64::NAN; m],
+            objective: f64::NAN,
+            iterations: 0,
+            solve_time_s: 0.0,
+        }
+    }
+}
+
 /// Malformed input or a problem the back-end cannot take. Detected before any
 /// solve.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

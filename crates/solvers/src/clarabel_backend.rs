@@ -186,10 +186,10 @@ impl ConicBackend for ClarabelBackend {
                 self.stored = None;
             }
         }
-        if self.stored.is_none() || !reuse {
-            self.setup(problem, false)?;
+        if (self.stored.is_none() || !reuse) && !self.setup(problem, false)? {
+            return Ok(Solution::numerical_failure(problem));
         }
-        let mut out = self.run();
+        let mut out = self.run(problem);
         if !out.status.is_solved() && !out.status.is_infeasible() && !out.status.is_unbounded() && self.native.is_none()
         {
             // iterative refinement of the KKT solves is off for speed (it
@@ -197,9 +197,10 @@ impl ConicBackend for ClarabelBackend {
             // nothing when they are well conditioned); a solve that did not
             // end cleanly is repeated with it on
             let first = out.iterations;
-            self.setup(problem, true)?;
-            out = self.run();
-            out.iterations += first;
+            if self.setup(problem, true)? {
+                out = self.run(problem);
+                out.iterations += first;
+            }
             self.stored = None;
         }
         Ok(out)
@@ -207,13 +208,21 @@ impl ConicBackend for ClarabelBackend {
 }
 
 impl ClarabelBackend {
-    fn setup(&mut self, problem: &ConicProblem, refine: bool) -> Result<(), SolverError> {
+    /// Sets up a solver for `problem`; `Ok(false)` when Clarabel broke
+    /// down numerically doing so (nothing is stored then).
+    fn setup(&mut self, problem: &ConicProblem, refine: bool) -> Result<bool, SolverError> {
         let settings = self.clarabel_settings(refine);
         let p = to_clarabel_csc(&problem.p);
         let a = to_clarabel_csc(&problem.a);
         let cones = to_clarabel_cones(&problem.cones);
-        let solver = DefaultSolver::new(&p, &problem.q, &a, &problem.b, &cones, settings)
-            .map_err(|e| SolverError::Setup { backend: "clarabel", message: e.to_string() })?;
+        // (a panic inside Clarabel is a numerical breakdown: see `run`)
+        let Ok(made) =
+            std::panic::catch_unwind(|| DefaultSolver::new(&p, &problem.q, &a, &problem.b, &cones, settings))
+        else {
+            self.stored = None;
+            return Ok(false);
+        };
+        let solver = made.map_err(|e| SolverError::Setup { backend: "clarabel", message: e.to_string() })?;
         self.stored = Some(Stored {
             p_colptr: problem.p.colptr.clone(),
             p_rowval: problem.p.rowval.clone(),
@@ -223,12 +232,21 @@ impl ClarabelBackend {
             cones: problem.cones.clone(),
             solver,
         });
-        Ok(())
+        Ok(true)
     }
 
-    fn run(&mut self) -> Solution {
+    fn run(&mut self, problem: &ConicProblem) -> Solution {
         let stored = self.stored.as_mut().expect("set up before running");
-        stored.solver.solve();
+        // Clarabel panics on a few numerical failures inside its cones (a
+        // LAPACK eigen-decomposition that fails on data of extreme scale,
+        // e.g. weights of 1e300 in the SDP formulation): that is a
+        // numerical error of this solve, not a crash of the caller. The
+        // solver is dropped, as its state is unknown.
+        let solved = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| stored.solver.solve()));
+        if solved.is_err() {
+            self.stored = None;
+            return Solution::numerical_failure(problem);
+        }
         let sol = &stored.solver.solution;
         Solution {
             status: map_status(sol.status),

@@ -53,17 +53,30 @@ impl DenseQpBackend {
     }
 }
 
+/// How a Cholesky factorisation ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Factor {
+    Done,
+    /// A relative pivot below the tolerance: `P` is not positive definite.
+    NotPositiveDefinite,
+    /// A pivot overflowed (data of a scale whose squares exceed `f64`).
+    Overflow,
+}
+
 /// In-place Cholesky `A = L L'` of an `n x n` row-major matrix (lower part
-/// used); false if not positive definite (relative pivot below `tol`).
-fn cholesky(a: &mut [f64], n: usize, tol: f64) -> bool {
+/// used).
+fn cholesky(a: &mut [f64], n: usize, tol: f64) -> Factor {
     let scale = (0..n).map(|i| a[i * n + i].abs()).fold(0.0, f64::max).max(f64::MIN_POSITIVE);
     for j in 0..n {
         let mut d = a[j * n + j];
         for k in 0..j {
             d -= a[j * n + k] * a[j * n + k];
         }
-        if d.is_nan() || d <= tol * scale {
-            return false;
+        if !d.is_finite() || !scale.is_finite() {
+            return Factor::Overflow;
+        }
+        if d <= tol * scale {
+            return Factor::NotPositiveDefinite;
         }
         let d = d.sqrt();
         a[j * n + j] = d;
@@ -78,7 +91,7 @@ fn cholesky(a: &mut [f64], n: usize, tol: f64) -> bool {
             a[j * n + k] = 0.0;
         }
     }
-    true
+    Factor::Done
 }
 
 /// Solves `L y = b` in place (`L` lower, row-major).
@@ -144,10 +157,15 @@ impl ConicBackend for DenseQpBackend {
                 }
             }
         }
-        if n > 0 && !cholesky(&mut self.l, n, 1e-14) {
-            return Err(SolverError::InvalidProblem(
-                "the dense_qp back-end needs P positive definite (use clarabel or osqp for a semidefinite P)".into(),
-            ));
+        match if n > 0 { cholesky(&mut self.l, n, 1e-14) } else { Factor::Done } {
+            Factor::Done => {}
+            Factor::NotPositiveDefinite => {
+                return Err(SolverError::InvalidProblem(
+                    "the dense_qp back-end needs P positive definite (use clarabel or osqp for a semidefinite P)"
+                        .into(),
+                ));
+            }
+            Factor::Overflow => return Ok(Solution::numerical_failure(problem)),
         }
 
         // constraints as n_i . x >= c_i (Nonneg: -A_i x >= -b_i) or = b_i
@@ -247,7 +265,7 @@ impl ConicBackend for DenseQpBackend {
                         }
                         r[a] = dot(&self.y[a * n..(a + 1) * n], &yp);
                     }
-                    if !cholesky(&mut self.m, k_act, 1e-13) {
+                    if cholesky(&mut self.m, k_act, 1e-13) != Factor::Done {
                         status = SolveStatus::NumericalError;
                         break 'outer;
                     }

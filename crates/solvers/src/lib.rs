@@ -19,7 +19,10 @@
 //! and reports how the solve ended as a [`SolveStatus`]: an infeasible problem
 //! is a status, not an error; only malformed input (dimension mismatch,
 //! non-finite data, a cone the back-end cannot take) is an `Err`
-//! ([`SolverError`]), and it is detected before any solve.
+//! ([`SolverError`]), and it is detected before any solve. A back-end whose
+//! numerics break down on valid data of extreme scale (a factorisation or
+//! eigen-decomposition that fails, a panic inside the solver library) ends
+//! with [`SolveStatus::NumericalError`] ([`Solution::numerical_failure`]).
 //!
 //! Back-ends, one file each behind a cargo feature:
 //! * `ClarabelBackend` (feature `clarabel`): interior point, every cone

@@ -114,10 +114,20 @@ impl OsqpBackend {
 }
 
 impl OsqpBackend {
-    fn setup(&mut self, problem: &ConicProblem, scaled: bool) -> Result<(), SolverError> {
+    /// Sets up `problem`; `Ok(false)` when OSQP's KKT factorisation failed
+    /// (it reports a matrix that lost positive definiteness to rounding as
+    /// `NonConvex`): a numerical breakdown of this solve, as the program
+    /// passed validation. Nothing is stored then.
+    fn setup(&mut self, problem: &ConicProblem, scaled: bool) -> Result<bool, SolverError> {
         let settings = self.osqp_settings(scaled);
-        let p = Problem::new(csc(&problem.p), &problem.q, csc(&problem.a), &self.lower, &self.upper, &settings)
-            .map_err(|e| SolverError::Setup { backend: "osqp", message: format!("{e:?}") })?;
+        let p = match Problem::new(csc(&problem.p), &problem.q, csc(&problem.a), &self.lower, &self.upper, &settings) {
+            Ok(p) => p,
+            Err(osqp::SetupError::NonConvex | osqp::SetupError::LinsysSolverInitFailed) => {
+                self.stored = None;
+                return Ok(false);
+            }
+            Err(e) => return Err(SolverError::Setup { backend: "osqp", message: format!("{e:?}") }),
+        };
         self.stored = Some(Stored {
             p_colptr: problem.p.colptr.clone(),
             p_rowval: problem.p.rowval.clone(),
@@ -126,7 +136,7 @@ impl OsqpBackend {
             nrows: problem.a.nrows,
             problem: p,
         });
-        Ok(())
+        Ok(true)
     }
 
     /// Solves the stored problem: (status, x, y, iterations, seconds).
@@ -183,15 +193,16 @@ impl ConicBackend for OsqpBackend {
                 s.problem.warm_start(&self.last_x, &self.last_y);
             }
             self.reuses += 1;
-        } else {
-            self.setup(problem, true)?;
+        } else if !self.setup(problem, true)? {
+            return Ok(Solution::numerical_failure(problem));
         }
         let (mut status, mut x, mut y, mut iterations, mut solve_time_s) = self.run();
-        if matches!(status, SolveStatus::MaxIterations | SolveStatus::AlmostSolved | SolveStatus::NumericalError) {
+        if matches!(status, SolveStatus::MaxIterations | SolveStatus::AlmostSolved | SolveStatus::NumericalError)
+            && self.setup(problem, false)?
+        {
             // Ruiz scaling can stall ADMM on problems with very large linear
             // costs (the exact penalty of a softened program); one retry
             // without it
-            self.setup(problem, false)?;
             let (s2, x2, y2, it2, t2) = self.run();
             iterations += it2;
             solve_time_s += t2;

@@ -219,6 +219,47 @@ fn check_repeated_solves(backend: &mut dyn ConicBackend) {
     }
 }
 
+/// Finite data of extreme scale (squares overflow `f64`): the back-end's
+/// numerics may break down, which is a status of the solve (or, for a back-end
+/// that needs `P` positive definite, a refusal), never a panic; the problem
+/// of ordinary scale solves again afterwards.
+fn check_extreme_scale(backend: &mut dyn ConicBackend) {
+    let huge = 1e300;
+    let psd = ConicProblem {
+        p: CscMatrix::zeros(1, 1),
+        q: vec![huge],
+        a: csc(3, 1, &[(0, 0, -huge), (2, 0, -huge)]),
+        b: vec![0.0, huge, 0.0],
+        cones: vec![Cone::PsdTriangle(2)],
+    };
+    let qp = ConicProblem {
+        p: csc(2, 2, &[(0, 0, huge), (1, 1, 1e-300)]),
+        q: vec![-huge, 1.0],
+        a: csc(2, 2, &[(0, 0, huge), (0, 1, huge), (1, 0, -1.0)]),
+        b: vec![huge, 0.0],
+        cones: vec![Cone::Nonneg(2)],
+    };
+    for problem in [&psd, &qp] {
+        if !problem.cones.iter().all(|c| backend.supports(c)) {
+            continue;
+        }
+        match backend.solve(problem) {
+            Ok(sol) => {
+                assert_eq!(sol.x.len(), problem.num_vars(), "{}", backend.name());
+                if sol.status.is_solved() {
+                    assert!(sol.x.iter().all(|v| v.is_finite()), "{}: solved with {:?}", backend.name(), sol.x);
+                }
+            }
+            Err(e) => assert!(
+                !backend.takes_semidefinite_p() && matches!(e, SolverError::InvalidProblem(_)),
+                "{}: {e}",
+                backend.name()
+            ),
+        }
+    }
+    check_small_qp(backend);
+}
+
 fn run_suite(kind: BackendKind) {
     let mut b = kind.create(SolverSettings::default());
     check_small_qp(b.as_mut());
@@ -231,6 +272,7 @@ fn run_suite(kind: BackendKind) {
     check_bad_input(b.as_mut());
     check_unsupported_cones(b.as_mut());
     check_repeated_solves(b.as_mut());
+    check_extreme_scale(b.as_mut());
 }
 
 #[test]
