@@ -1,7 +1,8 @@
 //! 10,000 scenarios and 10,000 solve requests, each a valid one with one
-//! field set to a random, often extreme or non-finite value (seeded, so
-//! every run tries the same cases): no panic anywhere, and every refusal
-//! names the field that was changed.
+//! field set to a random, often extreme or non-finite value, and 2,000
+//! scenarios with several fields changed at once (seeded, so every run
+//! tries the same cases): no panic anywhere, and every refusal names a
+//! field that was changed.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -14,7 +15,7 @@ const VALUES: [&str; 16] = [
 ];
 
 /// `(section, key)`: `section` empty for top-level keys.
-const SCENARIO_FIELDS: [(&str, &str); 51] = [
+const SCENARIO_FIELDS: [(&str, &str); 53] = [
     ("", "steps"),
     ("", "seed"),
     ("", "algorithm"),
@@ -46,6 +47,8 @@ const SCENARIO_FIELDS: [(&str, &str); 51] = [
     ("targets", "velocity_std"),
     ("targets", "motion"),
     ("targets", "persistence"),
+    ("solver", "formulation"),
+    ("solver", "backend"),
     ("solver", "soft_penalty"),
     ("solver", "qp_facets"),
     ("solver.scp", "tau"),
@@ -69,6 +72,11 @@ const SCENARIO_FIELDS: [(&str, &str); 51] = [
 ];
 
 fn scenario_text(section: &str, key: &str, value: &str, model: &str) -> String {
+    scenario_with(&[(section, key, value.to_string())], model)
+}
+
+/// The base scenario with each `(section, key, value)` set in turn.
+fn scenario_with(changes: &[(&str, &str, String)], model: &str) -> String {
     let mut sections: Vec<(&str, Vec<(String, String)>)> = vec![
         ("", vec![("steps".into(), "2".into()), ("algorithm".into(), "\"gossip\"".into())]),
         (
@@ -82,12 +90,14 @@ fn scenario_text(section: &str, key: &str, value: &str, model: &str) -> String {
         ("targets", vec![("count".into(), "12".into())]),
         ("sensing", vec![("range".into(), "60.0".into())]),
     ];
-    match sections.iter_mut().find(|(s, _)| *s == section) {
-        Some((_, keys)) => match keys.iter_mut().find(|(k, _)| k == key) {
-            Some(kv) => kv.1 = value.into(),
-            None => keys.push((key.into(), value.into())),
-        },
-        None => sections.push((section, vec![(key.into(), value.into())])),
+    for (section, key, value) in changes {
+        match sections.iter_mut().find(|(s, _)| s == section) {
+            Some((_, keys)) => match keys.iter_mut().find(|(k, _)| k == key) {
+                Some(kv) => kv.1.clone_from(value),
+                None => keys.push((key.to_string(), value.clone())),
+            },
+            None => sections.push((section, vec![(key.to_string(), value.clone())])),
+        }
     }
     let mut text = String::new();
     for (s, keys) in &sections {
@@ -148,6 +158,79 @@ fn ten_thousand_scenarios_never_panic_and_refusals_name_the_field() {
     }
     println!("{accepted} accepted, {refused} refused");
     assert!(accepted > 1000 && refused > 1000);
+}
+
+/// Values a field takes beside [`VALUES`]: the names of its choices, or
+/// ordinary numbers, so that several changed fields meet in a scenario
+/// that runs.
+fn meaningful(section: &str, key: &str) -> &'static [&'static str] {
+    match (section, key) {
+        ("", "algorithm") => &["\"gossip\"", "\"sync\"", "\"lloyd\"", "\"centralised\""],
+        ("", "steps") => &["2", "3"],
+        ("targets", "motion") => &["\"static\"", "\"random_walk\"", "\"persistent\""],
+        ("estimation", "mode") => &["\"raw\"", "\"filtered\"", "\"predicted\""],
+        ("estimation", "association") => &["\"identity\"", "\"nearest\"", "\"global\""],
+        ("collision", "enabled") => &["true", "false"],
+        ("solver", "formulation") => &["\"socp\"", "\"sdp\"", "\"qp\""],
+        ("solver", "backend") => &["\"clarabel\"", "\"osqp\"", "\"dense_qp\""],
+        _ => &["1", "0.9", "10", "0.05"],
+    }
+}
+
+/// Several fields changed at once (two to five, half of them to a
+/// meaningful value): the rules across fields meet values they were not
+/// written against. Every accepted scenario runs to its end without a
+/// panic; every refusal names one of the changed fields (or `agents`, when
+/// no start covers the targets).
+#[test]
+fn scenarios_with_several_changed_fields_run_or_are_refused_naming_one() {
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let (mut ran, mut refused) = (0, 0);
+    for case in 0..2_000 {
+        let changes: Vec<(&str, &str, String)> = (0..rng.random_range(2..=5))
+            .map(|_| {
+                let (section, key) = SCENARIO_FIELDS[rng.random_range(0..SCENARIO_FIELDS.len())];
+                let choices = meaningful(section, key);
+                let value = if rng.random_bool(0.5) {
+                    choices[rng.random_range(0..choices.len())]
+                } else {
+                    VALUES[rng.random_range(0..VALUES.len())]
+                };
+                (section, key, value.to_string())
+            })
+            .collect();
+        let model = if case % 3 == 0 { "fixed_wing" } else { "quadrotor" };
+        let text = scenario_with(&changes, model);
+        let paths: Vec<String> =
+            changes.iter().map(|(s, k, _)| if s.is_empty() { k.to_string() } else { format!("{s}.{k}") }).collect();
+        let named = |field: &str| {
+            // a rule across fields may name its other field
+            let partners = [("area.e_", "area.e_"), ("area.n_", "area.n_"), ("fixed_wing.altitude", "sensing.range")];
+            paths.iter().any(|p| {
+                field.starts_with(p.as_str())
+                    || partners.iter().any(|(a, b)| {
+                        (p.starts_with(a) && field.starts_with(b)) || (p.starts_with(b) && field.starts_with(a))
+                    })
+            })
+        };
+        match Scenario::from_toml(&text) {
+            Ok(s) => match Simulation::new(&s) {
+                Ok(mut sim) => {
+                    while !sim.finished() {
+                        sim.step();
+                    }
+                    ran += 1;
+                }
+                Err(e) => assert_eq!(e.field, "agents", "case {case}:\n{text}{e}"),
+            },
+            Err(e) => {
+                refused += 1;
+                assert!(named(&e.field), "case {case}: refused naming `{}` ({}):\n{text}", e.field, e.message);
+            }
+        }
+    }
+    println!("{ran} ran to the end, {refused} refused");
+    assert!(ran > 200 && refused > 200);
 }
 
 const REQUEST_FIELDS: [&str; 14] = [

@@ -35,6 +35,12 @@ impl TrackingParams {
     /// Largest time step accepted (s): the condensed programs hold powers
     /// of `dt` up to the fourth, which overflow for astronomical steps.
     pub const MAX_DT: f64 = 1e4;
+    /// Largest weight `rho` or `phi` accepted (the thesis uses 0.01): the
+    /// weights set the spread of a program's data, and beyond it the
+    /// interior-point solves start to break down (measured on a Table 9.1
+    /// problem: the SDP formulation fails from `phi = 1e9` and
+    /// `rho = 1e12`; at 1e6 every formulation and back-end solves).
+    pub const MAX_WEIGHT: f64 = 1e6;
 
     /// # Errors
     /// A [`ConfigError`] naming the bad field.
@@ -55,8 +61,12 @@ impl TrackingParams {
         if self.dt > Self::MAX_DT {
             return Err(ConfigError::new("dt", format!("must be at most {} s, got {}", Self::MAX_DT, self.dt)));
         }
-        non_negative("rho", self.rho)?;
-        non_negative("phi", self.phi)?;
+        for (field, w) in [("rho", self.rho), ("phi", self.phi)] {
+            non_negative(field, w)?;
+            if w > Self::MAX_WEIGHT {
+                return Err(ConfigError::new(field, format!("must be at most {:e}, got {w}", Self::MAX_WEIGHT)));
+            }
+        }
         Ok(())
     }
 }

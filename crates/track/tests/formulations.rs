@@ -201,3 +201,32 @@ fn predicted_velocities_move_the_aim_by_their_decayed_drift() {
         assert!(ends.windows(2).all(|w| w[1] > w[0] + 1e-3), "{f}: final east positions {ends:?}");
     }
 }
+
+#[test]
+fn weights_up_to_the_bound_solve_on_every_pair_and_beyond_it_are_refused() {
+    let bound = swarmtrack_core::TrackingParams::MAX_WEIGHT;
+    for (rho, phi) in [(bound, 0.01), (0.01, bound), (bound, bound)] {
+        let mut p = steady_state_quadrotor(10, 3);
+        p.params.rho = rho;
+        p.params.phi = phi;
+        for f in FormulationKind::ALL {
+            for b in BackendKind::ALL {
+                if f.works_with(*b) {
+                    let plan = solve(&p, *f, *b, true);
+                    assert_eq!(plan.status, PlanStatus::Solved, "{f}+{b} rho={rho} phi={phi}");
+                    assert!(plan.positions.iter().all(|x| x.iter().all(|v| v.is_finite())), "{f}+{b}");
+                }
+            }
+        }
+    }
+    // beyond it (Clarabel's PSD cone panicked at 1e200 before the bound):
+    // refused, naming the weight
+    for (field, rho, phi) in [("rho", 1e300, 0.01), ("phi", 0.01, bound * 10.0)] {
+        let mut p = steady_state_quadrotor(10, 3);
+        p.params.rho = rho;
+        p.params.phi = phi;
+        let settings = TrackerSettings { formulation: FormulationKind::Sdp, ..TrackerSettings::default() };
+        let err = make_tracker(&settings).expect("valid pair").solve(&p).expect_err("refused").to_string();
+        assert!(err.contains(field), "{err}");
+    }
+}
