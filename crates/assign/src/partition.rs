@@ -198,8 +198,9 @@ impl Partition {
     /// `v^i = {g : ||g - y_i||^2 - w_i <= ||g - y_j||^2 - w_j for all j}`
     /// (Definition 12 with squared distances, DESIGN.md). Equal weights give
     /// the Voronoi partition. Coincident generators are separated by a tiny
-    /// deterministic nudge (1e-7 of the diagonal of `Q`, towards the inside
-    /// of `Q`) so every cell keeps an interior.
+    /// deterministic nudge (1e-7 of the diagonal of `Q`, or ten times the
+    /// snapping distance when `Q` lies far from the origin; towards the
+    /// inside of `Q`) so every cell keeps an interior.
     ///
     /// # Panics
     /// If `weights` and `generators` differ in length (a caller bug).
@@ -208,11 +209,16 @@ impl Partition {
         let eps = eps_for(area);
         let snap = snap_for(area);
         let mut ys: Vec<Vec2> = generators.to_vec();
-        let nudge = 1e-7 * area.diameter();
+        // (at least ten times the snapping distance, or the snap would
+        // merge the copies again: this bites only for a Q far from the
+        // origin, where the tolerances, relative to the coordinates, grow)
+        let nudge = (1e-7 * area.diameter()).max(10.0 * snap);
         let centre = area.centre();
         for i in 1..ys.len() {
             let mut turn = 0;
-            while (0..i).any(|j| (ys[j] - ys[i]).norm() <= 10.0 * eps) {
+            // (bounded: a nudge is at least ten times the test distance, so
+            // a few turns separate any copy)
+            while turn < 64 && (0..i).any(|j| (ys[j] - ys[i]).norm() <= 10.0 * eps) {
                 // towards the inside of Q (so the nudged cell is not empty),
                 // turned by up to 45 degrees so several copies separate
                 let inward = centre - ys[i];
@@ -558,6 +564,19 @@ mod tests {
         let p = Partition::voronoi(&q, &g);
         let c = p.check();
         assert!(c.is_valid(1e-9), "{c:?}");
+        // at the extremes of a valid Q too: five copies in the smallest,
+        // in one far from the origin (UTM-like), and in the largest
+        for q in [
+            Area { e_min: 0.0, e_max: Area::MIN_SIDE, n_min: 0.0, n_max: Area::MIN_SIDE },
+            Area { e_min: 5e5, e_max: 5e5 + 1000.0, n_min: 5e6, n_max: 5e6 + 1000.0 },
+            Area { e_min: -Area::MAX_COORDINATE, e_max: Area::MAX_COORDINATE, n_min: -1e5, n_max: 1e5 },
+        ] {
+            assert!(q.validate().is_ok());
+            let p = Partition::voronoi(&q, &[q.centre(); 5]);
+            assert_eq!(p.regions.iter().filter(|r| !r.is_empty()).count(), 5, "{q:?}");
+            let c = p.check();
+            assert!(c.is_valid(1e-6), "{q:?}: {c:?}");
+        }
     }
 
     #[test]

@@ -38,20 +38,61 @@ impl Default for Area {
 }
 
 impl Area {
-    /// Checks that the bounds are finite and span a non-empty rectangle.
+    /// Largest magnitude of a bound (m), a million kilometres: squared
+    /// distances across `Q` stay far from overflowing `f64`.
+    pub const MAX_COORDINATE: f64 = 1e9;
+    /// Smallest width and height (m): squared distances within `Q` stay far
+    /// from underflowing, and the partition's tolerances (1e-12 of `Q`'s
+    /// scale) from the subnormal range.
+    pub const MIN_SIDE: f64 = 1e-3;
+    /// Smallest width and height relative to the largest magnitude of a
+    /// bound: the partition's tolerances are fractions of that magnitude
+    /// (points closer than 1e-12 of it are one point, vertices within 1e-8
+    /// of it are snapped, coincident agents are separated by ten times
+    /// that), so they stay below a thousandth of `Q`'s side.
+    pub const MIN_RELATIVE_SIDE: f64 = 1e-4;
+
+    /// Checks that the bounds are finite, at most [`Area::MAX_COORDINATE`]
+    /// in magnitude, and span a rectangle at least [`Area::MIN_SIDE`] wide
+    /// and high.
     ///
     /// # Errors
     /// A [`ConfigError`] naming the bad bound.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        finite("e_min", self.e_min)?;
-        finite("e_max", self.e_max)?;
-        finite("n_min", self.n_min)?;
-        finite("n_max", self.n_max)?;
+        for (field, v) in [("e_min", self.e_min), ("e_max", self.e_max), ("n_min", self.n_min), ("n_max", self.n_max)] {
+            finite(field, v)?;
+            if v.abs() > Self::MAX_COORDINATE {
+                return Err(ConfigError::new(
+                    field,
+                    format!("must be at most {:e} m in magnitude, got {v}", Self::MAX_COORDINATE),
+                ));
+            }
+        }
         if self.e_max <= self.e_min {
             return Err(ConfigError::new("e_max", "must be greater than e_min"));
         }
         if self.n_max <= self.n_min {
             return Err(ConfigError::new("n_max", "must be greater than n_min"));
+        }
+        let magnitude = self.e_min.abs().max(self.e_max.abs()).max(self.n_min.abs()).max(self.n_max.abs());
+        for (field, side) in [("e_max", self.width()), ("n_max", self.height())] {
+            if side < Self::MIN_SIDE {
+                return Err(ConfigError::new(
+                    field,
+                    format!("spans {side} m; Q must be at least {:e} m wide and high", Self::MIN_SIDE),
+                ));
+            }
+            if side < Self::MIN_RELATIVE_SIDE * magnitude {
+                return Err(ConfigError::new(
+                    field,
+                    format!(
+                        "spans {side} m at coordinates of {magnitude:e} m: a side must be at least {:e} of the \
+                         coordinates' magnitude (the partition's tolerances scale with it); move the origin \
+                         closer to Q",
+                        Self::MIN_RELATIVE_SIDE
+                    ),
+                ));
+            }
         }
         Ok(())
     }
@@ -125,5 +166,24 @@ mod tests {
         assert_eq!(q.validate().unwrap_err().field, "e_max");
         let q = Area { n_min: f64::NAN, ..Area::default() };
         assert_eq!(q.validate().unwrap_err().field, "n_min");
+        // squared distances of a Q of 1e-300 m underflow to 0 (the
+        // partition's separation of coincident agents never ended); of
+        // 1e300 m they overflow
+        let q = Area { e_max: 1e-300, n_max: 1e-300, ..Area::default() };
+        assert_eq!(q.validate().unwrap_err().field, "e_max");
+        let q = Area { n_max: 1e-4, ..Area::default() };
+        assert_eq!(q.validate().unwrap_err().field, "n_max");
+        let q = Area { e_min: -1e300, ..Area::default() };
+        assert_eq!(q.validate().unwrap_err().field, "e_min");
+        // 10 m at 1e8 m from the origin: the tolerances would be metres
+        let q = Area { e_min: 1e8, e_max: 1e8 + 10.0, n_min: 0.0, n_max: 10.0 };
+        assert_eq!(q.validate().unwrap_err().field, "e_max");
+        let utm = Area { e_min: 5e5, e_max: 5e5 + 1000.0, n_min: 5e6, n_max: 5e6 + 1000.0 };
+        assert!(utm.validate().is_ok());
+        assert_eq!(Area { n_max: 5e6 + 100.0, ..utm }.validate().unwrap_err().field, "n_max");
+        let small = Area { e_max: Area::MIN_SIDE, n_max: Area::MIN_SIDE, ..Area::default() };
+        assert!(small.validate().is_ok());
+        let large = Area { e_min: -Area::MAX_COORDINATE, e_max: Area::MAX_COORDINATE, n_min: -1e5, n_max: 1e5 };
+        assert!(large.validate().is_ok());
     }
 }
