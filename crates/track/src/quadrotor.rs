@@ -240,7 +240,8 @@ impl<F: ConicFormulation> ConicTracker<F> {
     /// Hands hard programs that turn out to be quadratic programs (only zero
     /// and non-negative cones: for `socp`, when pruning left no coverage
     /// cone) to `qp_backend` instead (the same program, so the same
-    /// optimum); a program it refuses (a singular `P`) goes to the main
+    /// optimum); a program it refuses (a singular `P`) or does not end
+    /// with an optimum or an infeasibility certificate goes to the main
     /// back-end.
     pub fn with_qp_backend(mut self, qp_backend: Box<dyn ConicBackend>) -> Self {
         self.qp_backend = Some(qp_backend);
@@ -270,7 +271,14 @@ impl<F: ConicFormulation> ConicTracker<F> {
         self.formulation.build(&self.tp, soft, self.soft_penalty, &mut self.program);
         let is_qp = self.program.cones.iter().all(|c| matches!(c, Cone::Zero(_) | Cone::Nonneg(_)));
         let fast = match &mut self.qp_backend {
-            Some(b) if !soft && is_qp => b.solve(&self.program).ok().map(|sol| (sol, b.name())),
+            // kept when it ends with an answer (an optimum or a certificate
+            // of infeasibility); a refusal or a breakdown goes to the main
+            // back-end
+            Some(b) if !soft && is_qp => b
+                .solve(&self.program)
+                .ok()
+                .filter(|sol| sol.status.is_solved() || sol.status.is_infeasible())
+                .map(|sol| (sol, b.name())),
             _ => None,
         };
         let (sol, by) = match fast {
