@@ -264,6 +264,8 @@ pub fn min_cost_assignment(cost: &[Vec<f64>]) -> f64 {
 }
 
 /// The assignment [`min_cost_assignment`] finds: the column of each row.
+/// Meant for finite costs; NaN or infinite ones end the search with some
+/// one-to-one assignment instead of hanging it.
 pub fn assignment(cost: &[Vec<f64>]) -> Vec<usize> {
     let n = cost.len();
     if n == 0 {
@@ -293,6 +295,15 @@ pub fn assignment(cost: &[Vec<f64>]) -> Vec<usize> {
                         delta = min_to[j];
                         j1 = j;
                     }
+                }
+            }
+            if j1 == 0 {
+                // every reduced cost is NaN or infinite (non-finite costs):
+                // take the first free column, or stop when none is left
+                // (m < n), rather than search forever
+                match (1..=m).find(|&j| !used[j]) {
+                    Some(j) => (delta, j1) = (0.0, j),
+                    None => break,
                 }
             }
             for j in 0..=m {
@@ -550,5 +561,15 @@ mod tests {
         // where nearest-first would take the shared best pair and lose
         let greedy_trap = vec![vec![1.0, 2.0], vec![1.5, 10.0]];
         assert_eq!(assignment(&greedy_trap), vec![1, 0]);
+        // non-finite costs (the search used to loop forever on them): it
+        // ends, with distinct columns
+        for bad in [f64::NAN, f64::INFINITY] {
+            let odd = vec![vec![bad, bad, 1.0], vec![bad, bad, bad], vec![2.0, bad, bad]];
+            let mut cols = assignment(&odd);
+            assert_eq!(cols.len(), 3);
+            cols.sort_unstable();
+            cols.dedup();
+            assert_eq!(cols.len(), 3, "{bad}: {:?}", assignment(&odd));
+        }
     }
 }
