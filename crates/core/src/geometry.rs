@@ -54,7 +54,8 @@ impl Area {
 
     /// Checks that the bounds are finite, at most [`Area::MAX_COORDINATE`]
     /// in magnitude, and span a rectangle at least [`Area::MIN_SIDE`] wide
-    /// and high.
+    /// and high, and at least [`Area::MIN_RELATIVE_SIDE`] of the largest
+    /// bound's magnitude.
     ///
     /// # Errors
     /// A [`ConfigError`] naming the bad bound.

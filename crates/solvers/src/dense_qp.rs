@@ -67,12 +67,15 @@ enum Factor {
 /// used).
 fn cholesky(a: &mut [f64], n: usize, tol: f64) -> Factor {
     let scale = (0..n).map(|i| a[i * n + i].abs()).fold(0.0, f64::max).max(f64::MIN_POSITIVE);
+    if !scale.is_finite() {
+        return Factor::Overflow;
+    }
     for j in 0..n {
         let mut d = a[j * n + j];
         for k in 0..j {
             d -= a[j * n + k] * a[j * n + k];
         }
-        if !d.is_finite() || !scale.is_finite() {
+        if !d.is_finite() {
             return Factor::Overflow;
         }
         if d <= tol * scale {
