@@ -55,7 +55,6 @@ use argmin::solver::neldermead::NelderMead;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{PI, TAU};
 use std::time::Instant;
-use swarmtrack_core::cost::local_objective;
 use swarmtrack_core::error::{ConfigError, positive};
 use swarmtrack_core::{AgentModel, AgentState, FixedWingModel, FixedWingParams, FixedWingState, Vec2, Vec3};
 use swarmtrack_solvers::{Cone, ConicBackend, ConicProblem, CscMatrix, SolveStatus, TripletMatrix};
@@ -880,12 +879,7 @@ impl TrackingSolver for FixedWingTracker {
         let states = model.rollout(&state, &us);
         let positions: Vec<Vec3> = states.iter().map(|s| Vec3::new(s.position.x, s.position.y, altitude)).collect();
         let input_sq_sum: f64 = us.iter().map(|u| u * u).sum();
-        let objective =
-            local_objective(&positions, input_sq_sum, &problem.targets, problem.params.rho, problem.params.phi);
-        let p2 = positions[1];
-        let r_tol = problem.range * (1.0 + 1e-6);
-        let coverage_ok =
-            self.tp.worst.iter().all(|w| ((p2.x - w.x).powi(2) + (p2.y - w.y).powi(2) + p2.z * p2.z).sqrt() <= r_tol);
+        let (objective, coverage_ok) = problem.score_rollout(&positions, input_sq_sum, &self.tp.worst);
         Ok(Plan {
             status,
             solver_status,

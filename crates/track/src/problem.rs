@@ -91,6 +91,30 @@ impl LocalProblem {
         self.mean_velocity() * (steps * self.params.dt)
     }
 
+    /// What every formulation reports of a rollout `positions`
+    /// (`x_{k+1..k+N}`) with inputs of squared norms summing to
+    /// `input_sq_sum`: the local criterion (7.2) with its constants against
+    /// the tracked targets, and whether `x_{k+2}` is within range of every
+    /// point of `worst` (relative tolerance 1e-6).
+    pub(crate) fn score_rollout(
+        &self,
+        positions: &[swarmtrack_core::Vec3],
+        input_sq_sum: f64,
+        worst: &[Vec2],
+    ) -> (f64, bool) {
+        let objective = swarmtrack_core::cost::local_objective(
+            positions,
+            input_sq_sum,
+            &self.targets,
+            self.params.rho,
+            self.params.phi,
+        );
+        let p2 = positions[1];
+        let r_tol = self.range * (1.0 + 1e-6);
+        let covered = worst.iter().all(|w| ((p2.x - w.x).powi(2) + (p2.y - w.y).powi(2) + p2.z * p2.z).sqrt() <= r_tol);
+        (objective, covered)
+    }
+
     /// The worst-case points (7.8) of the tracked targets (moved out by
     /// their margins too) and of the escorted ones, seen from `agent`.
     pub fn worst_cases(&self, agent: &swarmtrack_core::Vec3, out: &mut Vec<Vec2>) {

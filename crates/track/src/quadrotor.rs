@@ -33,7 +33,6 @@ use crate::formulation::TrackingSolver;
 use crate::plan::{Plan, PlanStatus};
 use crate::problem::{LocalProblem, TrackError};
 use std::time::Instant;
-use swarmtrack_core::cost::local_objective;
 use swarmtrack_core::{AgentModel, AgentState, QuadrotorModel, QuadrotorParams, Vec2, Vec3};
 use swarmtrack_solvers::{Cone, ConicBackend, ConicProblem, SolveStatus};
 
@@ -346,12 +345,7 @@ impl<F: ConicFormulation> TrackingSolver for ConicTracker<F> {
         };
         let positions = model.rollout(&state, &us);
         let input_sq_sum: f64 = us.iter().map(|u| u.norm_squared()).sum();
-        let objective =
-            local_objective(&positions, input_sq_sum, &problem.targets, problem.params.rho, problem.params.phi);
-        let p2 = positions[1];
-        let r_tol = problem.range * (1.0 + 1e-6);
-        let coverage_ok =
-            self.tp.worst.iter().all(|w| ((p2.x - w.x).powi(2) + (p2.y - w.y).powi(2) + p2.z * p2.z).sqrt() <= r_tol);
+        let (objective, coverage_ok) = problem.score_rollout(&positions, input_sq_sum, &self.tp.worst);
         Ok(Plan {
             status,
             solver_status,
