@@ -537,8 +537,7 @@ pub fn snap_for(area: &Area) -> f64 {
 
 /// Length below which two points of `area` are the same.
 pub fn eps_for(area: &Area) -> f64 {
-    let scale = area.e_min.abs().max(area.e_max.abs()).max(area.n_min.abs()).max(area.n_max.abs()).max(area.diameter());
-    1e-12 * scale
+    1e-12 * area.magnitude().max(area.diameter())
 }
 
 #[cfg(test)]

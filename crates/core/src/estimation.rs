@@ -68,11 +68,18 @@ impl CvModel {
             crate::TargetMotion::RandomWalk if moving => Self::for_random_walk(targets.std(), dt, sigma_a),
             crate::TargetMotion::Persistent if moving => {
                 let a = targets.persistence;
-                Self { dt, sigma_a, sigma_p: 0.0, decay: a, sigma_v: targets.std() * (1.0 - a * a).max(0.0).sqrt() }
+                Self { dt, sigma_a, sigma_p: 0.0, decay: a, sigma_v: targets.std() * targets.fresh_share() }
             }
             // static, or a speed bound of 0: nothing moves
             _ => Self::for_random_walk(0.0, dt, sigma_a),
         }
+    }
+
+    /// `1 + a + ... + a^(steps - 1)` for the model's decay `a`: how many
+    /// steps' worth of the next step's mean velocity a target's mean moves
+    /// in `steps` steps.
+    pub fn drift_steps(&self, steps: usize) -> f64 {
+        decayed_steps(self.decay, steps)
     }
 
     /// The mean velocity of the next step from the current one, `a v`.
@@ -140,8 +147,7 @@ impl Track {
     /// (`p + steps dt v` at constant velocity). The position part of
     /// `steps` calls of [`Track::predict`], without their covariance.
     pub fn predicted(&self, model: &CvModel, steps: usize) -> Vec2 {
-        let factor: f64 = (1..=steps).map(|j| model.decay.powi(j as i32)).sum();
-        self.position() + self.velocity() * (factor * model.dt)
+        self.position() + model.next_velocity(self.velocity()) * (model.drift_steps(steps) * model.dt)
     }
 
     /// Standard deviation of the position along its worst axis (m).
@@ -226,6 +232,13 @@ impl Track {
             self.updates += 1;
         }
     }
+}
+
+/// `1 + a + ... + a^(steps - 1)` (`steps` at `a = 1`): the mean of a
+/// velocity that decays by `a` per step, summed over `steps` steps, in units
+/// of its first step.
+pub fn decayed_steps(a: f64, steps: usize) -> f64 {
+    (0..steps).map(|j| a.powi(j as i32)).sum()
 }
 
 fn to_array(m: &Matrix4<f64>) -> [f64; 16] {

@@ -75,7 +75,7 @@ impl Area {
         if self.n_max <= self.n_min {
             return Err(ConfigError::new("n_max", "must be greater than n_min"));
         }
-        let magnitude = self.e_min.abs().max(self.e_max.abs()).max(self.n_min.abs()).max(self.n_max.abs());
+        let magnitude = self.magnitude();
         for (field, side) in [("e_max", self.width()), ("n_max", self.height())] {
             if side < Self::MIN_SIDE {
                 return Err(ConfigError::new(
@@ -96,6 +96,11 @@ impl Area {
             }
         }
         Ok(())
+    }
+
+    /// Largest magnitude of a bound (m).
+    pub fn magnitude(&self) -> f64 {
+        self.e_min.abs().max(self.e_max.abs()).max(self.n_min.abs()).max(self.n_max.abs())
     }
 
     /// Width along East (m).

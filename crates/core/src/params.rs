@@ -150,6 +150,13 @@ impl TargetParams {
         }
     }
 
+    /// The share `sqrt(1 - a^2)` of a fresh draw in a persistent target's
+    /// next velocity (`a` the persistence), which keeps the velocity's
+    /// spread at [`TargetParams::std`].
+    pub fn fresh_share(&self) -> f64 {
+        (1.0 - self.persistence * self.persistence).max(0.0).sqrt()
+    }
+
     /// The per-axis standard deviation actually used.
     pub fn std(&self) -> f64 {
         self.velocity_std.unwrap_or(0.5 * self.w_max)

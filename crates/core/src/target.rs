@@ -72,7 +72,7 @@ impl TargetSet {
                 let persistent = motion == TargetMotion::Persistent;
                 let a = self.params.persistence;
                 let (keep, fresh) =
-                    if persistent && self.started { (a, (1.0 - a * a).max(0.0).sqrt()) } else { (0.0, 1.0) };
+                    if persistent && self.started { (a, self.params.fresh_share()) } else { (0.0, 1.0) };
                 for (p, v) in self.positions.iter_mut().zip(self.velocities.iter_mut()) {
                     let ze: f64 = StandardNormal.sample(rng);
                     let zn: f64 = StandardNormal.sample(rng);

@@ -215,7 +215,7 @@ impl Tp {
             (problem.targets.len() as f64, sum / problem.targets.len() as f64)
         };
         self.w = (1..=self.n).map(|t| m * if t == self.n { 1.0 + tp.phi } else { 1.0 }).collect();
-        self.means = (1..=self.n).map(|t| mean + problem.mean_drift(t)).collect();
+        self.means = problem.mean_drifts().map(|d| mean + d).collect();
         let x3 = Vec3::new(s.position.x, s.position.y, altitude);
         problem.worst_cases(&x3, &mut self.worst);
         let reach2 = problem.range * problem.range - altitude * altitude;

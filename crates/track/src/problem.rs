@@ -81,14 +81,14 @@ impl LocalProblem {
         self.velocities.iter().sum::<Vec2>() / self.velocities.len() as f64
     }
 
-    /// How far the tracked targets' mean has moved by horizon step `t`
-    /// (`t = 1..N`): `dt v (1 + a + ... + a^(t-1))` with `v` the
+    /// How far the tracked targets' mean has moved by each horizon step
+    /// `t = 1..N`: `dt v (1 + a + ... + a^(t-1))` with `v` the
     /// [`LocalProblem::mean_velocity`] and `a` the
     /// [`LocalProblem::velocity_decay`]; zero without velocities.
-    pub fn mean_drift(&self, t: usize) -> Vec2 {
-        let a = self.velocity_decay;
-        let steps: f64 = (0..t).map(|j| a.powi(j as i32)).sum();
-        self.mean_velocity() * (steps * self.params.dt)
+    pub fn mean_drifts(&self) -> impl Iterator<Item = Vec2> + '_ {
+        let v = self.mean_velocity();
+        (1..=self.params.horizon)
+            .map(move |t| v * (swarmtrack_core::estimation::decayed_steps(self.velocity_decay, t) * self.params.dt))
     }
 
     /// What every formulation reports of a rollout `positions`
@@ -210,13 +210,13 @@ mod tests {
         let mut p = steady_state_quadrotor(3, 1);
         p.params.dt = 0.5;
         p.velocities = vec![Vec2::new(2.0, 0.0), Vec2::new(0.0, 1.0), Vec2::new(1.0, -1.0)];
-        assert_eq!(p.mean_drift(2), Vec2::new(1.0, 0.0) * (2.0 * 0.5));
+        assert_eq!(p.mean_drifts().nth(1), Some(Vec2::new(1.0, 0.0) * (2.0 * 0.5)));
         p.velocity_decay = 0.5;
         // dt v (1 + a + a^2) at t = 3: 0.5 (1, 0) 1.75
-        let d = p.mean_drift(3);
+        let d = p.mean_drifts().nth(2).expect("a horizon of 3");
         assert!((d - Vec2::new(0.875, 0.0)).norm() < 1e-15, "{d:?}");
         p.velocities.clear();
-        assert_eq!(p.mean_drift(3), Vec2::zeros());
+        assert!(p.mean_drifts().all(|d| d == Vec2::zeros()));
     }
 
     #[test]

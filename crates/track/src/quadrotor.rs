@@ -146,11 +146,9 @@ impl QuadrotorTp {
         self.m = m;
         self.mean = Vec3::new(mean.x, mean.y, 0.0);
         self.sum = self.mean * m;
+        let mean = self.mean;
         self.means.clear();
-        self.means.extend((1..=tp.horizon).map(|t| {
-            let drift = problem.mean_drift(t);
-            self.mean + Vec3::new(drift.x, drift.y, 0.0)
-        }));
+        self.means.extend(problem.mean_drifts().map(|d| mean + Vec3::new(d.x, d.y, 0.0)));
         let n = self.n;
         self.hessian.clear();
         self.hessian.resize(n * n, 0.0);
