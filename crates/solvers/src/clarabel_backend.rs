@@ -14,7 +14,7 @@
 
 use crate::backend::{ConicBackend, Solution, SolveStatus, SolverError, SolverSettings, UpdateData};
 use crate::csc::CscMatrix;
-use crate::problem::{Cone, ConicProblem};
+use crate::problem::{Cone, ConicProblem, Pattern};
 use clarabel::algebra as ca;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -33,23 +33,14 @@ pub enum ClarabelLinearSolver {
 }
 
 struct Stored {
-    p_colptr: Vec<usize>,
-    p_rowval: Vec<usize>,
-    a_colptr: Vec<usize>,
-    a_rowval: Vec<usize>,
-    nrows: usize,
+    pattern: Pattern,
     cones: Vec<Cone>,
     solver: DefaultSolver<f64>,
 }
 
 impl Stored {
     fn matches(&self, problem: &ConicProblem) -> bool {
-        self.nrows == problem.a.nrows
-            && self.cones == problem.cones
-            && self.p_colptr == problem.p.colptr
-            && self.p_rowval == problem.p.rowval
-            && self.a_colptr == problem.a.colptr
-            && self.a_rowval == problem.a.rowval
+        self.cones == problem.cones && self.pattern.matches(problem)
     }
 }
 
@@ -223,15 +214,7 @@ impl ClarabelBackend {
             return Ok(false);
         };
         let solver = made.map_err(|e| SolverError::Setup { backend: "clarabel", message: e.to_string() })?;
-        self.stored = Some(Stored {
-            p_colptr: problem.p.colptr.clone(),
-            p_rowval: problem.p.rowval.clone(),
-            a_colptr: problem.a.colptr.clone(),
-            a_rowval: problem.a.rowval.clone(),
-            nrows: problem.a.nrows,
-            cones: problem.cones.clone(),
-            solver,
-        });
+        self.stored = Some(Stored { pattern: Pattern::of(problem), cones: problem.cones.clone(), solver });
         Ok(true)
     }
 

@@ -55,4 +55,4 @@ pub use csc::{CscMatrix, TripletMatrix};
 pub use dense_qp::DenseQpBackend;
 #[cfg(feature = "osqp")]
 pub use osqp_backend::OsqpBackend;
-pub use problem::{Cone, ConicProblem};
+pub use problem::{Cone, ConicProblem, Pattern};

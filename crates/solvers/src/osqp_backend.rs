@@ -14,7 +14,7 @@
 
 use crate::backend::{ConicBackend, Solution, SolveStatus, SolverError, SolverSettings, UpdateData};
 use crate::csc::CscMatrix;
-use crate::problem::{Cone, ConicProblem};
+use crate::problem::{Cone, ConicProblem, Pattern};
 use osqp::{CscMatrix as OsqpCsc, Problem, Settings, Status};
 use std::borrow::Cow;
 
@@ -22,11 +22,7 @@ use std::borrow::Cow;
 const OSQP_INFINITY: f64 = 1e30;
 
 struct Stored {
-    p_colptr: Vec<usize>,
-    p_rowval: Vec<usize>,
-    a_colptr: Vec<usize>,
-    a_rowval: Vec<usize>,
-    nrows: usize,
+    pattern: Pattern,
     problem: Problem,
 }
 
@@ -128,14 +124,7 @@ impl OsqpBackend {
             }
             Err(e) => return Err(SolverError::Setup { backend: "osqp", message: format!("{e:?}") }),
         };
-        self.stored = Some(Stored {
-            p_colptr: problem.p.colptr.clone(),
-            p_rowval: problem.p.rowval.clone(),
-            a_colptr: problem.a.colptr.clone(),
-            a_rowval: problem.a.rowval.clone(),
-            nrows: problem.a.nrows,
-            problem: p,
-        });
+        self.stored = Some(Stored { pattern: Pattern::of(problem), problem: p });
         Ok(true)
     }
 
@@ -177,13 +166,7 @@ impl ConicBackend for OsqpBackend {
         problem.validate()?;
         self.check_cones(problem)?;
         self.bounds(problem);
-        let same = self.stored.as_ref().is_some_and(|s| {
-            s.nrows == problem.a.nrows
-                && s.p_colptr == problem.p.colptr
-                && s.p_rowval == problem.p.rowval
-                && s.a_colptr == problem.a.colptr
-                && s.a_rowval == problem.a.rowval
-        });
+        let same = self.stored.as_ref().is_some_and(|s| s.pattern.matches(problem));
         if same {
             let s = self.stored.as_mut().expect("checked");
             s.problem.update_P_A(csc(&problem.p), csc(&problem.a));

@@ -161,3 +161,55 @@ impl ConicProblem {
         worst
     }
 }
+
+/// The sparsity of a program's `P` and `A`: what a back-end's symbolic
+/// set-up depends on. A back-end keeps the pattern it was set up for, and a
+/// program that [`matches`](Self::matches) it only changes values, so the
+/// stored workspace is updated instead of rebuilt.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Pattern {
+    p: CscMatrix,
+    a: CscMatrix,
+}
+
+impl Pattern {
+    /// The pattern of `problem` (its values are not kept).
+    pub fn of(problem: &ConicProblem) -> Self {
+        let shape = |m: &CscMatrix| CscMatrix { nzval: Vec::new(), ..m.clone() };
+        Self { p: shape(&problem.p), a: shape(&problem.a) }
+    }
+
+    /// Whether `problem` has this pattern (same shapes, same stored
+    /// positions; the values may differ).
+    pub fn matches(&self, problem: &ConicProblem) -> bool {
+        self.p.same_pattern(&problem.p) && self.a.same_pattern(&problem.a)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_pattern_matches_new_values_and_not_a_new_entry() {
+        let problem = ConicProblem {
+            p: CscMatrix { nrows: 2, ncols: 2, colptr: vec![0, 1, 2], rowval: vec![0, 1], nzval: vec![1.0, 2.0] },
+            q: vec![0.0, 0.0],
+            a: CscMatrix { nrows: 1, ncols: 2, colptr: vec![0, 1, 1], rowval: vec![0], nzval: vec![1.0] },
+            b: vec![1.0],
+            cones: vec![Cone::Nonneg(1)],
+        };
+        let pattern = Pattern::of(&problem);
+        assert!(pattern.matches(&problem));
+        let mut values = problem.clone();
+        values.p.nzval = vec![5.0, 6.0];
+        values.a.nzval = vec![-3.0];
+        assert!(pattern.matches(&values));
+        let mut entry = problem.clone();
+        entry.a = CscMatrix { nrows: 1, ncols: 2, colptr: vec![0, 1, 2], rowval: vec![0, 0], nzval: vec![1.0, 1.0] };
+        assert!(!pattern.matches(&entry));
+        let mut taller = problem;
+        taller.a.nrows = 2;
+        assert!(!pattern.matches(&taller));
+    }
+}
