@@ -134,15 +134,7 @@ impl QuadrotorTp {
         self.limits = params;
         self.h_floor = problem.altitude_floor.map_or(params.h_min, |f| f.max(params.h_min));
         self.range = problem.range;
-        let (m, mean) = if problem.targets.is_empty() {
-            match problem.home {
-                Some(h) => (1.0, h),
-                None => (0.0, Vec2::zeros()),
-            }
-        } else {
-            let sum: Vec2 = problem.targets.iter().sum();
-            (problem.targets.len() as f64, sum / problem.targets.len() as f64)
-        };
+        let (m, mean) = problem.aim();
         self.m = m;
         self.mean = Vec3::new(mean.x, mean.y, 0.0);
         self.sum = self.mean * m;
@@ -360,23 +352,43 @@ impl<F: ConicFormulation> TrackingSolver for ConicTracker<F> {
     }
 }
 
-/// Exact pruning of ball constraints: the worst-case points that some
-/// reachable `p_{k+2}` could push out of range (see [`crate::pruning`]),
-/// reduced to the vertices of their convex hull. Filtering first is exact:
-/// the dropped points can never bind, and among the rest the farthest from
-/// any `p` is a hull vertex. Appends to `kept`; `order` and `hull` are work
-/// buffers.
-pub fn prune_balls(tp: &QuadrotorTp, order: &mut Vec<usize>, hull: &mut Vec<usize>, kept: &mut Vec<Vec2>) {
-    let start = kept.len();
-    for w in &tp.worst {
-        if tp.reach_empty || !crate::pruning::never_binds(w, &tp.reach_lo, &tp.reach_hi, tp.range) {
-            kept.push(*w);
+/// The ball constraints `||p_{k+2} - w|| <= R` a conic formulation emits,
+/// one per worst-case point `w` of `tp.worst`. With exact pruning, only the
+/// points that some reachable `p_{k+2}` could push out of range (see
+/// [`crate::pruning`]), reduced to the vertices of their convex hull.
+/// Filtering first is exact: the dropped points can never bind, and among
+/// the rest the farthest from any `p` is a hull vertex.
+#[derive(Debug, Default)]
+pub struct BallConstraints {
+    order: Vec<usize>,
+    hull: Vec<usize>,
+    kept: Vec<Vec2>,
+}
+
+impl BallConstraints {
+    /// Chooses the points of `tp.worst` to constrain (all of them without
+    /// `prune`); buffers are reused.
+    pub fn select(&mut self, tp: &QuadrotorTp, prune: bool) {
+        self.kept.clear();
+        if !prune {
+            self.kept.extend_from_slice(&tp.worst);
+            return;
+        }
+        self.kept.extend(
+            tp.worst
+                .iter()
+                .filter(|w| tp.reach_empty || !crate::pruning::never_binds(w, &tp.reach_lo, &tp.reach_hi, tp.range)),
+        );
+        if self.kept.len() > 3 {
+            crate::pruning::convex_hull_indices(&self.kept, &mut self.order, &mut self.hull);
+            let vertices: Vec<Vec2> = self.hull.iter().map(|&i| self.kept[i]).collect();
+            self.kept.clear();
+            self.kept.extend(vertices);
         }
     }
-    if kept.len() - start > 3 {
-        crate::pruning::convex_hull_indices(&kept[start..], order, hull);
-        let vertices: Vec<Vec2> = hull.iter().map(|&i| kept[start + i]).collect();
-        kept.truncate(start);
-        kept.extend(vertices);
+
+    /// The points selected, in emission order.
+    pub fn kept(&self) -> &[Vec2] {
+        &self.kept
     }
 }

@@ -40,8 +40,7 @@
 //! # References
 //! Thesis, Problem 6 (7.9)-(7.10), (7.3)-(7.7), Section 7.1.5, (2.20).
 
-use crate::quadrotor::{ConicFormulation, QuadrotorTp, prune_balls};
-use swarmtrack_core::Vec2;
+use crate::quadrotor::{BallConstraints, ConicFormulation, QuadrotorTp};
 use swarmtrack_solvers::{Cone, ConicProblem, TripletMatrix};
 
 const SQRT2: f64 = std::f64::consts::SQRT_2;
@@ -49,9 +48,7 @@ const SQRT2: f64 = std::f64::consts::SQRT_2;
 /// The SDP formulation and its buffers.
 #[derive(Debug, Default)]
 pub struct QuadrotorSdp {
-    order: Vec<usize>,
-    hull: Vec<usize>,
-    kept: Vec<Vec2>,
+    balls: BallConstraints,
     a: TripletMatrix,
 }
 
@@ -92,21 +89,16 @@ impl ConicFormulation for QuadrotorSdp {
     }
 
     fn select(&mut self, tp: &QuadrotorTp, prune: bool) {
-        self.kept.clear();
-        if prune {
-            prune_balls(tp, &mut self.order, &mut self.hull, &mut self.kept);
-        } else {
-            self.kept.extend_from_slice(&tp.worst);
-        }
+        self.balls.select(tp, prune);
     }
 
     fn selected(&self) -> usize {
-        self.kept.len()
+        self.balls.kept().len()
     }
 
     fn build(&mut self, tp: &QuadrotorTp, soft: bool, penalty: f64, pr: &mut ConicProblem) {
         let n = tp.n;
-        let k = self.kept.len();
+        let k = self.balls.kept().len();
         let l = &tp.limits;
         let with_x = tp.m > 0.0;
         let with_u = tp.rho > 0.0;
@@ -210,7 +202,7 @@ impl ConicFormulation for QuadrotorSdp {
         // [I3, d / R; d' / R, 1] >= 0; softened [(1 + s) I3, d / R; .., 1 + s]
         // with s = sigma / R
         let inv_r = 1.0 / tp.range;
-        for (c, w) in self.kept.iter().enumerate() {
+        for (c, w) in self.balls.kept().iter().enumerate() {
             let base = r_cov + 10 * c;
             let wv = [w.x, w.y, 0.0];
             for ax in 0..3 {

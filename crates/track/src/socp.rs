@@ -24,16 +24,13 @@
 //! # References
 //! Thesis, Problem 6 (7.10), (7.3)-(7.8), (2.20).
 
-use crate::quadrotor::{ConicFormulation, QuadrotorTp, prune_balls};
-use swarmtrack_core::Vec2;
+use crate::quadrotor::{BallConstraints, ConicFormulation, QuadrotorTp};
 use swarmtrack_solvers::{Cone, ConicProblem};
 
 /// The SOCP formulation and its buffers.
 #[derive(Debug, Default)]
 pub struct QuadrotorSocp {
-    order: Vec<usize>,
-    hull: Vec<usize>,
-    kept: Vec<Vec2>,
+    balls: BallConstraints,
 }
 
 /// Writes the condensed `P` (upper triangle of `kron(hessian, I3)`) and `q`
@@ -128,21 +125,16 @@ impl ConicFormulation for QuadrotorSocp {
     }
 
     fn select(&mut self, tp: &QuadrotorTp, prune: bool) {
-        self.kept.clear();
-        if prune {
-            prune_balls(tp, &mut self.order, &mut self.hull, &mut self.kept);
-        } else {
-            self.kept.extend_from_slice(&tp.worst);
-        }
+        self.balls.select(tp, prune);
     }
 
     fn selected(&self) -> usize {
-        self.kept.len()
+        self.balls.kept().len()
     }
 
     fn build(&mut self, tp: &QuadrotorTp, soft: bool, penalty: f64, pr: &mut ConicProblem) {
         let n = tp.n;
-        let k = self.kept.len();
+        let k = self.balls.kept().len();
         let nu = 3 * n;
         let nvar = nu + if soft { k + 1 } else { 0 };
         let rows = StateRows::new(n);
@@ -161,7 +153,7 @@ impl ConicFormulation for QuadrotorSocp {
         pr.b.resize(m_rows, 0.0);
         state_rows_b(tp, &rows, &mut pr.b);
         let a2 = tp.free(2);
-        for (c, w) in self.kept.iter().enumerate() {
+        for (c, w) in self.balls.kept().iter().enumerate() {
             let row = base_c + 4 * c;
             pr.b[row] = tp.range;
             pr.b[row + 1] = a2.x - w.x;
