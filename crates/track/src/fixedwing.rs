@@ -205,15 +205,7 @@ impl Tp {
         self.u_max = p.u_max;
         self.theta_k = s.heading;
         self.x1 = s.position + Vec2::new(s.heading.cos(), s.heading.sin()) * self.r;
-        let (m, mean) = if problem.targets.is_empty() {
-            match problem.home {
-                Some(h) => (1.0, h),
-                None => (0.0, Vec2::zeros()),
-            }
-        } else {
-            let sum: Vec2 = problem.targets.iter().sum();
-            (problem.targets.len() as f64, sum / problem.targets.len() as f64)
-        };
+        let (m, mean) = problem.aim();
         self.w = (1..=self.n).map(|t| m * if t == self.n { 1.0 + tp.phi } else { 1.0 }).collect();
         self.means = problem.mean_drifts().map(|d| mean + d).collect();
         let x3 = Vec3::new(s.position.x, s.position.y, altitude);

@@ -81,6 +81,19 @@ impl LocalProblem {
         self.velocities.iter().sum::<Vec2>() / self.velocities.len() as f64
     }
 
+    /// What the cost pulls the agent towards: the number of tracked targets
+    /// and their mean, or, with none, the [`LocalProblem::home`] as one
+    /// virtual target (weight 1), or nothing (weight 0, at the origin).
+    /// Every formulation's sum of squared distances to the targets is this
+    /// weight times the squared distance to this mean, plus a constant.
+    pub fn aim(&self) -> (f64, Vec2) {
+        if self.targets.is_empty() {
+            return self.home.map_or((0.0, Vec2::zeros()), |h| (1.0, h));
+        }
+        let m = self.targets.len() as f64;
+        (m, self.targets.iter().sum::<Vec2>() / m)
+    }
+
     /// How far the tracked targets' mean has moved by each horizon step
     /// `t = 1..N`: `dt v (1 + a + ... + a^(t-1))` with `v` the
     /// [`LocalProblem::mean_velocity`] and `a` the
@@ -217,6 +230,25 @@ mod tests {
         assert!((d - Vec2::new(0.875, 0.0)).norm() < 1e-15, "{d:?}");
         p.velocities.clear();
         assert!(p.mean_drifts().all(|d| d == Vec2::zeros()));
+    }
+
+    #[test]
+    fn the_aim_is_the_targets_mean_or_home_or_nothing() {
+        let mut p = steady_state_quadrotor(3, 1);
+        p.targets = vec![Vec2::new(1.0, 2.0), Vec2::new(3.0, -2.0), Vec2::new(5.0, 3.0)];
+        p.home = Some(Vec2::new(-7.0, 7.0));
+        assert_eq!(p.aim(), (3.0, Vec2::new(3.0, 1.0)));
+        // the sum of squared distances is the weight times the squared
+        // distance to the mean, plus a constant
+        let (m, mean) = p.aim();
+        let spread: f64 = p.targets.iter().map(|t| (t - mean).norm_squared()).sum();
+        let at = Vec2::new(0.5, -4.0);
+        let sum: f64 = p.targets.iter().map(|t| (t - at).norm_squared()).sum();
+        assert!((sum - (m * (at - mean).norm_squared() + spread)).abs() < 1e-12);
+        p.targets.clear();
+        assert_eq!(p.aim(), (1.0, Vec2::new(-7.0, 7.0)));
+        p.home = None;
+        assert_eq!(p.aim(), (0.0, Vec2::zeros()));
     }
 
     #[test]
