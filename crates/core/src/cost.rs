@@ -66,13 +66,19 @@ pub struct PlannedPath<'a> {
 /// All paths must have the same length `N`; shorter paths are padded with
 /// their last position (an agent without a plan stays where it is).
 pub fn horizon_cost(paths: &[PlannedPath<'_>], targets: &[Vec2], rho: f64, phi: f64) -> f64 {
+    horizon_cost_by(paths, rho, phi, |at_t| closest_agent_sum(at_t, targets))
+}
+
+/// (2.8) with `closest(positions)` the sum over the targets of the squared
+/// distance to the closest of `positions` (one per agent, horizon step `t`).
+fn horizon_cost_by(paths: &[PlannedPath<'_>], rho: f64, phi: f64, closest: impl Fn(&[Vec3]) -> f64) -> f64 {
     let horizon = paths.iter().map(|p| p.positions.len()).max().unwrap_or(0);
     let mut total = rho * paths.iter().map(|p| p.input_sq_sum).sum::<f64>();
     let mut at_t = Vec::with_capacity(paths.len());
     for t in 0..horizon {
         at_t.clear();
         at_t.extend(paths.iter().filter_map(|p| p.positions.get(t).or(p.positions.last()).copied()));
-        let s = closest_agent_sum(&at_t, targets);
+        let s = closest(&at_t);
         total += if t + 1 == horizon { (1.0 + phi) * s } else { s };
     }
     total
@@ -87,16 +93,7 @@ pub fn horizon_cost_indexed(
     phi: f64,
     area: &crate::Area,
 ) -> f64 {
-    let horizon = paths.iter().map(|p| p.positions.len()).max().unwrap_or(0);
-    let mut total = rho * paths.iter().map(|p| p.input_sq_sum).sum::<f64>();
-    let mut at_t = Vec::with_capacity(paths.len());
-    for t in 0..horizon {
-        at_t.clear();
-        at_t.extend(paths.iter().filter_map(|p| p.positions.get(t).or(p.positions.last()).copied()));
-        let s = closest_agent_sum_indexed(&at_t, targets, area);
-        total += if t + 1 == horizon { (1.0 + phi) * s } else { s };
-    }
-    total
+    horizon_cost_by(paths, rho, phi, |at_t| closest_agent_sum_indexed(at_t, targets, area))
 }
 
 /// The local criterion (7.2) of one agent with its constant terms:

@@ -88,9 +88,23 @@ pub fn sense<R: Rng + ?Sized>(
     out: &mut Vec<Observation>,
 ) {
     out.clear();
+    observe(agent, targets, 0..targets.len(), params, rng, out);
+}
+
+/// Appends the observations of `targets[q]`, `q` from `indices` in order,
+/// that are within range of `agent`, drawing the noise of each.
+fn observe<R: Rng + ?Sized>(
+    agent: &Vec3,
+    targets: &[Vec2],
+    indices: impl Iterator<Item = usize>,
+    params: &SensingParams,
+    rng: &mut R,
+    out: &mut Vec<Observation>,
+) {
     let r2 = params.range * params.range;
     let bound = params.noise_bound * params.noise;
-    for (q, t) in targets.iter().enumerate() {
+    for q in indices {
+        let t = &targets[q];
         let de = agent.x - t.x;
         let dn = agent.y - t.y;
         let d2 = de * de + dn * dn + agent.z * agent.z;
@@ -121,18 +135,7 @@ pub fn sense_indexed<R: Rng + ?Sized>(
         return;
     }
     grid.within(&Vec2::new(agent.x, agent.y), ground.sqrt() * (1.0 + 1e-12), candidates);
-    let r2 = params.range * params.range;
-    let bound = params.noise_bound * params.noise;
-    for &q in candidates.iter() {
-        let t = &targets[q];
-        let de = agent.x - t.x;
-        let dn = agent.y - t.y;
-        let d2 = de * de + dn * dn + agent.z * agent.z;
-        if d2 > r2 {
-            continue;
-        }
-        out.push(Observation { target: q, position: measure(t, d2, params.noise, bound, rng) });
-    }
+    observe(agent, targets, candidates.iter().copied(), params, rng, out);
 }
 
 #[cfg(test)]
