@@ -4,7 +4,7 @@
 
 use crate::region::{HalfPlane, Region};
 use swarmtrack_core::cost::{energy, target_centroids};
-use swarmtrack_core::{Area, Vec2};
+use swarmtrack_core::{Area, GridFrame, Vec2};
 
 /// An ordered collection of regions, one per agent, whose union is `Q`.
 #[derive(Debug, Clone, PartialEq)]
@@ -20,10 +20,7 @@ pub struct Partition {
 /// bounding box meets it, in region order.
 #[derive(Debug, Clone)]
 pub struct RegionIndex {
-    origin: Vec2,
-    cell: f64,
-    cols: usize,
-    rows: usize,
+    frame: GridFrame,
     start: Vec<usize>,
     items: Vec<(u32, u32)>,
 }
@@ -38,10 +35,7 @@ impl RegionIndex {
         let rows = ((area.height() / cell).ceil() as usize).clamp(1, 4096);
         let cell = (area.width() / cols as f64).max(area.height() / rows as f64);
         let mut index = RegionIndex {
-            origin: Vec2::new(area.e_min, area.n_min),
-            cell,
-            cols,
-            rows,
+            frame: GridFrame { origin: Vec2::new(area.e_min, area.n_min), cell, cols, rows },
             start: vec![0; cols * rows + 1],
             items: Vec::new(),
         };
@@ -56,8 +50,8 @@ impl RegionIndex {
                     hi = hi.sup(&Vec2::new(c.x, c.y));
                 }
                 let eps = partition.eps();
-                let (x0, y0) = index.coords(&Vec2::new(lo.x - eps, lo.y - eps));
-                let (x1, y1) = index.coords(&Vec2::new(hi.x + eps, hi.y + eps));
+                let (x0, y0) = index.frame.coords(&Vec2::new(lo.x - eps, lo.y - eps));
+                let (x1, y1) = index.frame.coords(&Vec2::new(hi.x + eps, hi.y + eps));
                 spans.push((i as u32, j as u32, x0, y0, x1, y1));
             }
         }
@@ -85,17 +79,8 @@ impl RegionIndex {
         index
     }
 
-    fn coords(&self, p: &Vec2) -> (usize, usize) {
-        let cx = ((p.x - self.origin.x) / self.cell).floor();
-        let cy = ((p.y - self.origin.y) / self.cell).floor();
-        let cx = if cx.is_finite() { cx.clamp(0.0, (self.cols - 1) as f64) as usize } else { 0 };
-        let cy = if cy.is_finite() { cy.clamp(0.0, (self.rows - 1) as f64) as usize } else { 0 };
-        (cx, cy)
-    }
-
     fn candidates(&self, p: &Vec2) -> &[(u32, u32)] {
-        let (cx, cy) = self.coords(p);
-        let c = cy * self.cols + cx;
+        let c = self.frame.cell_of(p);
         &self.items[self.start[c]..self.start[c + 1]]
     }
 

@@ -50,5 +50,5 @@ pub use params::{QuadrotorParams, SensingParams, TargetMotion, TargetParams, Tra
 pub use quadrotor::{QuadrotorModel, QuadrotorState};
 pub use rng::{RngStream, stream_rng};
 pub use sensing::{Observation, sense, sense_indexed};
-pub use spatial::PointGrid;
+pub use spatial::{GridFrame, PointGrid};
 pub use target::TargetSet;

@@ -8,13 +8,57 @@
 
 use crate::geometry::{Area, Vec2};
 
+/// The cells of a uniform grid: `cols x rows` squares of side `cell`,
+/// the first with its lower-left corner at `origin`, numbered row by row.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct GridFrame {
+    /// Lower-left corner of cell 0.
+    pub origin: Vec2,
+    /// Side of a cell (m).
+    pub cell: f64,
+    /// Number of columns (at least 1).
+    pub cols: usize,
+    /// Number of rows (at least 1).
+    pub rows: usize,
+}
+
+impl GridFrame {
+    /// Column and row of the cell holding `p`; points outside the grid are
+    /// clamped into its border cells, and a non-finite coordinate goes to
+    /// the first column or row.
+    pub fn coords(&self, p: &Vec2) -> (usize, usize) {
+        let clamp = |v: f64, n: usize| if v.is_finite() { v.clamp(0.0, (n - 1) as f64) as usize } else { 0 };
+        let cx = ((p.x - self.origin.x) / self.cell).floor();
+        let cy = ((p.y - self.origin.y) / self.cell).floor();
+        (clamp(cx, self.cols), clamp(cy, self.rows))
+    }
+
+    /// Index of the cell at column `cx`, row `cy`.
+    pub fn index(&self, cx: usize, cy: usize) -> usize {
+        cy * self.cols + cx
+    }
+
+    /// Index of the cell holding `p` (as [`GridFrame::coords`] places it).
+    pub fn cell_of(&self, p: &Vec2) -> usize {
+        let (cx, cy) = self.coords(p);
+        self.index(cx, cy)
+    }
+
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.cols * self.rows
+    }
+
+    /// Whether the frame has no cell (only the default frame).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 /// Points of the ground plane bucketed by grid cell.
 #[derive(Debug, Clone, Default)]
 pub struct PointGrid {
-    origin: Vec2,
-    cell: f64,
-    cols: usize,
-    rows: usize,
+    frame: GridFrame,
     /// `start[c]..start[c + 1]` indexes `items` for cell `c`.
     start: Vec<usize>,
     /// Point indices, grouped by cell, increasing within a cell.
@@ -35,9 +79,7 @@ impl PointGrid {
     /// Rebuilds in place, reusing the buffers.
     pub fn rebuild(&mut self, area: &Area, cell: f64, points: &[Vec2]) {
         let size = area.width().max(area.height());
-        let cell = if cell.is_finite() && cell > 0.0 { cell.max(1e-9 * size) } else { size };
-        self.origin = Vec2::new(area.e_min, area.n_min);
-        self.cell = cell;
+        let mut cell = if cell.is_finite() && cell > 0.0 { cell.max(1e-9 * size) } else { size };
         // bound the cell count by the number of points (and at least 1)
         let max_cells = (4 * points.len()).max(1) as f64;
         let mut cols = (area.width() / cell).ceil().max(1.0);
@@ -46,17 +88,17 @@ impl PointGrid {
             let f = (cols * rows / max_cells).sqrt();
             cols = (cols / f).ceil().max(1.0);
             rows = (rows / f).ceil().max(1.0);
-            self.cell = (area.width() / cols).max(area.height() / rows);
+            cell = (area.width() / cols).max(area.height() / rows);
         }
-        self.cols = cols as usize;
-        self.rows = rows as usize;
-        let n_cells = self.cols * self.rows;
+        self.frame =
+            GridFrame { origin: Vec2::new(area.e_min, area.n_min), cell, cols: cols as usize, rows: rows as usize };
+        let n_cells = self.frame.len();
         self.start.clear();
         self.start.resize(n_cells + 1, 0);
         self.points.clear();
         self.points.extend_from_slice(points);
         for p in points {
-            let c = self.cell_of(p);
+            let c = self.frame.cell_of(p);
             self.start[c + 1] += 1;
         }
         for c in 0..n_cells {
@@ -66,23 +108,10 @@ impl PointGrid {
         self.items.resize(points.len(), 0);
         let mut fill = self.start.clone();
         for (i, p) in points.iter().enumerate() {
-            let c = self.cell_of(p);
+            let c = self.frame.cell_of(p);
             self.items[fill[c]] = i;
             fill[c] += 1;
         }
-    }
-
-    fn coords(&self, p: &Vec2) -> (usize, usize) {
-        let cx = ((p.x - self.origin.x) / self.cell).floor();
-        let cy = ((p.y - self.origin.y) / self.cell).floor();
-        let cx = if cx.is_finite() { cx.clamp(0.0, (self.cols - 1) as f64) as usize } else { 0 };
-        let cy = if cy.is_finite() { cy.clamp(0.0, (self.rows - 1) as f64) as usize } else { 0 };
-        (cx, cy)
-    }
-
-    fn cell_of(&self, p: &Vec2) -> usize {
-        let (cx, cy) = self.coords(p);
-        cy * self.cols + cx
     }
 
     /// Number of points held.
@@ -103,11 +132,11 @@ impl PointGrid {
             return;
         }
         let r2 = radius * radius;
-        let (x0, y0) = self.coords(&Vec2::new(centre.x - radius, centre.y - radius));
-        let (x1, y1) = self.coords(&Vec2::new(centre.x + radius, centre.y + radius));
+        let (x0, y0) = self.frame.coords(&Vec2::new(centre.x - radius, centre.y - radius));
+        let (x1, y1) = self.frame.coords(&Vec2::new(centre.x + radius, centre.y + radius));
         for cy in y0..=y1 {
             for cx in x0..=x1 {
-                let c = cy * self.cols + cx;
+                let c = self.frame.index(cx, cy);
                 for &i in &self.items[self.start[c]..self.start[c + 1]] {
                     if (self.points[i] - centre).norm_squared() <= r2 {
                         out.push(i);
@@ -127,22 +156,22 @@ impl PointGrid {
         if self.points.is_empty() {
             return None;
         }
-        let (cx, cy) = self.coords(centre);
+        let (cx, cy) = self.frame.coords(centre);
         let mut best: Option<(usize, f64)> = None;
-        let max_ring = self.cols.max(self.rows);
+        let max_ring = self.frame.cols.max(self.frame.rows);
         for ring in 0..=max_ring {
             // any point in this ring is at least (ring - 1) cells away
             if let Some((_, b)) = best {
-                let gap = (ring as f64 - 1.0).max(0.0) * self.cell;
+                let gap = (ring as f64 - 1.0).max(0.0) * self.frame.cell;
                 if gap * gap > b {
                     break;
                 }
             }
             let (lo_x, hi_x) = (cx as isize - ring as isize, cx as isize + ring as isize);
             let (lo_y, hi_y) = (cy as isize - ring as isize, cy as isize + ring as isize);
-            let (cols, rows) = (self.cols as isize, self.rows as isize);
+            let (cols, rows) = (self.frame.cols as isize, self.frame.rows as isize);
             let mut visit = |x: isize, y: isize| {
-                let c = y as usize * self.cols + x as usize;
+                let c = self.frame.index(x as usize, y as usize);
                 for &i in &self.items[self.start[c]..self.start[c + 1]] {
                     let d = cost(i, (self.points[i] - centre).norm_squared());
                     if best.is_none_or(|(bi, b)| d < b || (d == b && i < bi)) {
@@ -176,6 +205,20 @@ mod tests {
     use super::*;
     use crate::rng::{RngStream, stream_rng};
     use rand::Rng;
+
+    #[test]
+    fn a_frame_places_points_in_cells_and_clamps_the_rest_to_its_border() {
+        let f = GridFrame { origin: Vec2::new(-10.0, 0.0), cell: 5.0, cols: 4, rows: 3 };
+        assert_eq!(f.len(), 12);
+        assert_eq!(f.coords(&Vec2::new(-10.0, 0.0)), (0, 0));
+        assert_eq!(f.coords(&Vec2::new(-0.1, 14.9)), (1, 2));
+        assert_eq!(f.cell_of(&Vec2::new(-0.1, 14.9)), 9);
+        // a point on a cell's lower-left edge belongs to that cell
+        assert_eq!(f.coords(&Vec2::new(0.0, 5.0)), (2, 1));
+        assert_eq!(f.coords(&Vec2::new(-1e9, 1e9)), (0, 2));
+        assert_eq!(f.coords(&Vec2::new(1e300, -1e300)), (3, 0));
+        assert_eq!(f.coords(&Vec2::new(f64::NAN, f64::INFINITY)), (0, 0));
+    }
 
     #[test]
     fn queries_match_a_full_scan() {
