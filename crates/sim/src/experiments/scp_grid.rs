@@ -43,6 +43,25 @@ struct Case {
     path: Vec<(f64, f64)>,
 }
 
+impl Case {
+    /// A case with nothing measured yet.
+    fn new(label: String, method: ScpMethod, i_max: usize, tau: f64, thesis: Option<(f64, f64)>) -> Self {
+        Case {
+            label,
+            method,
+            i_max,
+            tau,
+            thesis,
+            stationary: Vec::new(),
+            tp_time: Vec::new(),
+            violations: 0,
+            softened: 0,
+            cost: Vec::new(),
+            path: Vec::new(),
+        }
+    }
+}
+
 /// The scenario of one case.
 pub fn case_scenario(method: ScpMethod, i_max: usize, tau: f64, seed: u64, steps: usize) -> Scenario {
     let mut s = Scenario {
@@ -73,34 +92,10 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
                 _ => format!("trust region, i_max = {i_max}, tau = {tau}"),
             };
             let thesis = (method == ScpMethod::ScpTrustRegion).then_some((time, cost));
-            cases.push(Case {
-                label,
-                method,
-                i_max,
-                tau,
-                thesis,
-                stationary: Vec::new(),
-                tp_time: Vec::new(),
-                violations: 0,
-                softened: 0,
-                cost: Vec::new(),
-                path: Vec::new(),
-            });
+            cases.push(Case::new(label, method, i_max, tau, thesis));
         }
     }
-    cases.push(Case {
-        label: "non-convex reference".into(),
-        method: ScpMethod::Nonlinear,
-        i_max: 1,
-        tau: 0.8,
-        thesis: None,
-        stationary: Vec::new(),
-        tp_time: Vec::new(),
-        violations: 0,
-        softened: 0,
-        cost: Vec::new(),
-        path: Vec::new(),
-    });
+    cases.push(Case::new("non-convex reference".into(), ScpMethod::Nonlinear, 1, 0.8, None));
     let progress = Progress::for_study(options, "scp-grid", (cases.len() * seeds) as u64);
     for case in &mut cases {
         for seed in 1..=seeds as u64 {
