@@ -149,6 +149,92 @@ fn departures_and_arrivals_under_every_algorithm() {
     }
 }
 
+/// The endurance model against an independent replay of its rule: an
+/// agent leaves at the start of the step after its charge runs out, comes
+/// back `turnaround` steps later with a full charge, and the last agent in
+/// the team never leaves. Every step the partition is valid and every
+/// target is in a region of an agent in the team.
+#[test]
+fn flight_time_triggers_departures_and_arrivals() {
+    let (flight, turnaround, n) = (9, 4, 4);
+    for (stagger, model) in [(true, "quadrotor"), (false, "quadrotor"), (true, "fixed_wing")] {
+        let text = format!(
+            "steps = 40\nalgorithm = \"gossip\"\n[agents]\ncount = {n}\nmodel = \"{model}\"\n[sensing]\nrange = 120.0\n\
+             [targets]\ncount = 60\nw_max = 1.0\n[collision]\nenabled = true\n\
+             [endurance]\nenabled = true\nflight_steps = {flight}\nturnaround_steps = {turnaround}\nstagger = {stagger}\n"
+        );
+        let s = Scenario::from_toml(&text).expect("valid");
+        let mut sim = Simulation::new(&s).expect("set up");
+        // the replay: charge left and the step each absent agent is due back
+        let mut charge: Vec<usize> = (0..n).map(|i| s.endurance.initial_charge(i, n)).collect();
+        let mut back: Vec<Option<usize>> = vec![None; n];
+        let (mut departures, mut arrivals, mut stayed) = (0, 0, 0);
+        while !sim.finished() {
+            let k = sim.k;
+            for j in 0..n {
+                if back[j].is_some_and(|b| b <= k) {
+                    back[j] = None;
+                    charge[j] = flight;
+                    arrivals += 1;
+                }
+            }
+            for j in 0..n {
+                let team = back.iter().filter(|b| b.is_none()).count();
+                if back[j].is_none() && charge[j] == 0 {
+                    if team > 1 {
+                        back[j] = Some(k + turnaround);
+                        departures += 1;
+                    } else {
+                        stayed += 1;
+                    }
+                }
+            }
+            for j in 0..n {
+                if back[j].is_none() {
+                    charge[j] = charge[j].saturating_sub(1);
+                }
+            }
+            let r = sim.step();
+            let expected: Vec<bool> = back.iter().map(|b| b.is_none()).collect();
+            assert_eq!(sim.active, expected, "{model} stagger = {stagger}, k = {k}: {:?}", r.events);
+            assert!(sim.team_size() >= 1);
+            assert_eq!(r.targets_unassigned, 0, "k = {k}");
+            let c = sim.partition.check();
+            let absent = expected.iter().filter(|a| !**a).count();
+            assert!(c.area_error < 1e-9 && c.max_overlap < 1e-9 && c.empty_regions == absent, "k = {k}: {c:?}");
+        }
+        assert!(
+            departures >= n && arrivals >= n,
+            "{model} stagger = {stagger}: {departures} departures, {arrivals} arrivals"
+        );
+        // without a stagger the whole team runs out at once and the last
+        // agent in it has to stay on
+        assert_eq!(stayed > 0, !stagger, "{model} stagger = {stagger}: {stayed} steps stayed");
+    }
+}
+
+#[test]
+fn the_endurance_scenario_staggers_its_departures() {
+    // five agents with 40-step charges, staggered: agent i first leaves at
+    // k = ceil(40 (i + 1) / 5) = 8 (i + 1) and is back 15 steps later
+    let mut s = scenario("emergency-endurance-quadrotor-gossip");
+    s.steps = 50;
+    let (sim, rs) = records(&s);
+    for (i, k) in [(0, 8), (1, 16), (2, 24), (3, 32), (4, 40)] {
+        assert!(
+            rs[k].events.iter().any(|e| e.starts_with(&format!("agent {i} departs"))),
+            "k = {k}: {:?}",
+            rs[k].events
+        );
+        assert!(!rs[k].is_active(i) && rs[k - 1].is_active(i), "agent {i} at k = {k}");
+        if k + 15 < 50 {
+            let back = &rs[k + 15];
+            assert!(back.events.iter().any(|e| e.starts_with(&format!("agent {i} arrives"))), "{:?}", back.events);
+        }
+    }
+    check_team(&rs, &sim);
+}
+
 #[test]
 fn the_figures_mark_an_agent_that_is_away() {
     // agent 2 departs at k = 40 and is still away at the end: paths.svg

@@ -15,7 +15,7 @@ const VALUES: [&str; 16] = [
 ];
 
 /// `(section, key)`: `section` empty for top-level keys.
-const SCENARIO_FIELDS: [(&str, &str); 53] = [
+const SCENARIO_FIELDS: [(&str, &str); 57] = [
     ("", "steps"),
     ("", "seed"),
     ("", "algorithm"),
@@ -62,6 +62,10 @@ const SCENARIO_FIELDS: [(&str, &str); 53] = [
     ("collision", "range"),
     ("collision", "climb_rate"),
     ("collision", "alert"),
+    ("endurance", "enabled"),
+    ("endurance", "flight_steps"),
+    ("endurance", "turnaround_steps"),
+    ("endurance", "stagger"),
     ("estimation", "mode"),
     ("estimation", "ospa_cutoff"),
     ("estimation", "ospa_order"),
@@ -170,7 +174,7 @@ fn meaningful(section: &str, key: &str) -> &'static [&'static str] {
         ("targets", "motion") => &["\"static\"", "\"random_walk\"", "\"persistent\""],
         ("estimation", "mode") => &["\"raw\"", "\"filtered\"", "\"predicted\""],
         ("estimation", "association") => &["\"identity\"", "\"nearest\"", "\"global\""],
-        ("collision", "enabled") => &["true", "false"],
+        ("collision", "enabled") | ("endurance", "enabled") | ("endurance", "stagger") => &["true", "false"],
         ("solver", "formulation") => &["\"socp\"", "\"sdp\"", "\"qp\""],
         ("solver", "backend") => &["\"clarabel\"", "\"osqp\"", "\"dense_qp\""],
         _ => &["1", "0.9", "10", "0.05"],

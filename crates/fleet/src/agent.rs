@@ -40,6 +40,13 @@ pub fn check_scenario(s: &Scenario) -> Result<(), FleetError> {
         )
         .into());
     }
+    if s.endurance.enabled {
+        return Err(swarmtrack_core::error::ConfigError::new(
+            "endurance.enabled",
+            "a fleet takes departures from its processes (liveliness), not from an endurance model",
+        )
+        .into());
+    }
     Ok(())
 }
 
@@ -294,5 +301,28 @@ fn depart(
         exchange.reset_region(merged.clone());
         team.regions[me] = merged;
         merged_since.push(j);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_fleet_refuses_what_only_the_simulator_can_script() {
+        let ok = Scenario::from_toml("algorithm = \"gossip\"").expect("valid");
+        assert!(check_scenario(&ok).is_ok());
+        for (text, field) in [
+            ("algorithm = \"sync\"", "algorithm"),
+            ("algorithm = \"gossip\"\n[estimation]\nmode = \"filtered\"", "estimation.mode"),
+            ("algorithm = \"gossip\"\n[[events]]\nstep = 3\nkind = \"depart\"\nagent = 1", "events"),
+            ("algorithm = \"gossip\"\n[endurance]\nenabled = true", "endurance.enabled"),
+        ] {
+            let s = Scenario::from_toml(text).expect("valid");
+            match check_scenario(&s) {
+                Err(FleetError::Config(e)) => assert_eq!(e.field, field, "{text}"),
+                other => panic!("{text}: {other:?}"),
+            }
+        }
     }
 }

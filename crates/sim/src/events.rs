@@ -21,6 +21,32 @@
 //! # position = [50.0, 0.0, 10.0]   # where it enters; default where it left
 //! ```
 //!
+//! ## Endurance
+//!
+//! Instead of scripted departures and arrivals, an `[endurance]` table lets
+//! the agents' flight time trigger them (the optional model of the issue;
+//! the thesis scripts its refuelling):
+//!
+//! ```toml
+//! [endurance]
+//! enabled = true
+//! flight_steps = 40      # steps an agent flies on a full charge
+//! turnaround_steps = 20  # steps away: to base, refuel, back
+//! stagger = true         # agent i starts with (i + 1) / n of a charge
+//! ```
+//!
+//! An agent in the team uses one step of charge per step. At the start of
+//! the step after its charge runs out it departs (Algorithm 7); it arrives
+//! again (Algorithm 8, where it left) `turnaround_steps` later with a full
+//! charge. Arrivals are applied before departures, in agent order, after
+//! the step's scripted events. An agent whose departure would leave the
+//! team empty, or whose region no agent can take, stays on (the trace says
+//! so) and departs at the first step it can; one whose arrival fails (the
+//! region it should split is too small) tries again the next step. Without
+//! `stagger` every agent starts full, so the whole team runs out together
+//! and all but one leave at once. A scenario with the table enabled takes
+//! no scripted `depart` or `arrive` events (a `swap_regions` is fine).
+//!
 //! ## Collision avoidance as built
 //!
 //! (8.8) calls two agents in danger when they are closer than `R_CA`; taken
@@ -92,6 +118,47 @@ impl CollisionSettings {
     /// climber gains height at `climb` (m/s), with time step `dt`.
     pub fn alert_radius(&self, si: f64, sj: f64, climb: f64, dt: f64) -> f64 {
         self.alert.unwrap_or(self.range + (si + sj) * (self.range / climb + dt))
+    }
+}
+
+/// The `[endurance]` table: flight time triggers departures and arrivals
+/// (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnduranceSettings {
+    /// Let flight time trigger departures and arrivals.
+    pub enabled: bool,
+    /// Steps an agent flies on a full charge (at least 1).
+    pub flight_steps: usize,
+    /// Steps between a departure and the arrival after it (at least 1).
+    pub turnaround_steps: usize,
+    /// Agent `i` of `n` starts with `ceil((i + 1) flight_steps / n)` steps
+    /// of charge rather than a full one, so the team's departures spread
+    /// over one flight.
+    pub stagger: bool,
+}
+
+impl Default for EnduranceSettings {
+    fn default() -> Self {
+        Self { enabled: false, flight_steps: 40, turnaround_steps: 20, stagger: true }
+    }
+}
+
+impl EnduranceSettings {
+    /// # Errors
+    /// A [`ConfigError`] naming the bad field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for (name, v) in [("flight_steps", self.flight_steps), ("turnaround_steps", self.turnaround_steps)] {
+            if v == 0 {
+                return Err(ConfigError::new(name, "must be at least 1 step"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Steps of charge agent `i` of a team of `n` starts with.
+    pub fn initial_charge(&self, i: usize, n: usize) -> usize {
+        if self.stagger && n > 0 { ((i + 1) * self.flight_steps).div_ceil(n) } else { self.flight_steps }
     }
 }
 
@@ -221,6 +288,19 @@ mod tests {
 
     fn ev(step: usize, kind: EventKind, agent: usize) -> Event {
         Event { step, kind, agent, with: None, position: None }
+    }
+
+    #[test]
+    fn staggered_charges_spread_over_one_flight() {
+        let e = EnduranceSettings { enabled: true, flight_steps: 40, turnaround_steps: 20, stagger: true };
+        let charges: Vec<usize> = (0..3).map(|i| e.initial_charge(i, 3)).collect();
+        assert_eq!(charges, [14, 27, 40]);
+        assert_eq!(e.initial_charge(0, 1), 40);
+        let full = EnduranceSettings { stagger: false, ..e };
+        assert!((0..3).all(|i| full.initial_charge(i, 3) == 40));
+        assert!(e.validate().is_ok());
+        assert_eq!(EnduranceSettings { flight_steps: 0, ..e }.validate().unwrap_err().field, "flight_steps");
+        assert_eq!(EnduranceSettings { turnaround_steps: 0, ..e }.validate().unwrap_err().field, "turnaround_steps");
     }
 
     #[test]

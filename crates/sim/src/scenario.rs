@@ -280,6 +280,9 @@ pub struct Scenario {
     pub collision: crate::events::CollisionSettings,
     /// Departures, arrivals and region swaps ([`crate::events`]).
     pub events: Vec<crate::events::Event>,
+    /// Departures and arrivals triggered by flight time instead of scripted
+    /// ([`crate::events`], "Endurance").
+    pub endurance: crate::events::EnduranceSettings,
     /// Target estimation ([`crate::estimation`]).
     pub estimation: crate::estimation::EstimationSettings,
 }
@@ -362,6 +365,7 @@ impl Default for Scenario {
             threads: 1,
             collision: crate::events::CollisionSettings::default(),
             events: Vec::new(),
+            endurance: crate::events::EnduranceSettings::default(),
             estimation: crate::estimation::EstimationSettings::default(),
         }
     }
@@ -544,7 +548,24 @@ impl Scenario {
         self.collision.validate().map_err(|e| e.within("collision"))?;
         self.estimation.validate().map_err(|e| e.within("estimation"))?;
         crate::events::validate_events(&self.events, n, self.steps, &self.area)?;
+        self.endurance.validate().map_err(|e| e.within("endurance"))?;
+        if self.endurance.enabled {
+            use crate::events::EventKind;
+            if let Some(i) = self.events.iter().position(|e| matches!(e.kind, EventKind::Depart | EventKind::Arrive)) {
+                return Err(ConfigError::new(
+                    format!("events[{i}].kind"),
+                    "with [endurance] enabled, flight time triggers departures and arrivals; remove the scripted \
+                     ones or disable endurance",
+                ));
+            }
+        }
         if self.algorithm == AssignmentKind::Centralised {
+            if self.endurance.enabled {
+                return Err(ConfigError::new(
+                    "endurance.enabled",
+                    "the centralised baseline plans a fixed team; departures and arrivals need an assignment layer",
+                ));
+            }
             if !self.events.is_empty() {
                 return Err(ConfigError::new(
                     "events",
@@ -655,6 +676,15 @@ mod tests {
             ("[[events]]\nstep = 3\nkind = \"depart\"", "events[0]"),
             ("[agents]\ncount = 1\n[[events]]\nstep = 3\nkind = \"depart\"\nagent = 0", "events[0].agent"),
             ("algorithm = \"centralised\"\n[[events]]\nstep = 3\nkind = \"depart\"\nagent = 0", "events"),
+            ("[endurance]\nflight_steps = 0", "endurance.flight_steps"),
+            ("[endurance]\nenabled = true\nturnaround_steps = 0", "endurance.turnaround_steps"),
+            ("[endurance]\nrange = 3", "endurance.range"),
+            (
+                "[endurance]\nenabled = true\n[[events]]\nstep = 3\nkind = \"swap_regions\"\nagent = 0\nwith = 1\n\
+                 [[events]]\nstep = 3\nkind = \"depart\"\nagent = 1",
+                "events[1].kind",
+            ),
+            ("algorithm = \"centralised\"\n[endurance]\nenabled = true", "endurance.enabled"),
         ];
         for (text, field) in cases {
             let err = Scenario::from_toml(text).unwrap_err();

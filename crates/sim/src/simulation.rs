@@ -104,6 +104,10 @@ pub struct Simulation {
     pub active: Vec<bool>,
     /// Each departed agent's state when it left.
     departed: Vec<Option<AgentState>>,
+    /// Endurance model: steps of charge each agent has left, and the step
+    /// each departed agent is due back (`[endurance]`).
+    charge: Vec<usize>,
+    due_back: Vec<Option<usize>>,
     /// Collision-avoidance manoeuvres in progress.
     pub manoeuvres: Vec<Manoeuvre>,
     rng_events: ChaCha8Rng,
@@ -279,6 +283,8 @@ impl Simulation {
                 .then(|| CentralisedSolver::new(s.centralised, stream_rng(s.seed, RngStream::Study))),
             active: vec![true; n],
             departed: vec![None; n],
+            charge: (0..n).map(|i| s.endurance.initial_charge(i, n)).collect(),
+            due_back: vec![None; n],
             manoeuvres: Vec::new(),
             rng_events: stream_rng(s.seed, RngStream::Events),
             verticals: Vec::new(),
@@ -347,92 +353,23 @@ impl Simulation {
         self.active.iter().filter(|a| **a).count()
     }
 
-    /// Applies the scenario's events due at step `k`, in file order, and
-    /// tells the assignment algorithm which regions changed. Returns what
-    /// happened, in words, for the trace.
+    /// Applies the scenario's events due at step `k`, in file order, then
+    /// the endurance model's arrivals and departures, and tells the
+    /// assignment algorithm which regions changed. Returns what happened,
+    /// in words, for the trace.
     fn apply_events(&mut self) -> Vec<String> {
         let k = self.k;
         let due: Vec<crate::events::Event> = self.scenario.events.iter().filter(|e| e.step == k).cloned().collect();
-        if due.is_empty() {
-            return Vec::new();
-        }
         let mut notes = Vec::new();
         let mut changed = Vec::new();
         for e in due {
             let j = e.agent;
             match e.kind {
                 EventKind::Depart if self.active[j] => {
-                    // Algorithm 7: a random neighbour takes the region
-                    let neighbours = self.partition.neighbours_of(j);
-                    let receiver = if neighbours.is_empty() {
-                        swarmtrack_assign::membership::fallback_receiver(&self.partition, j)
-                    } else {
-                        Some(neighbours[self.rng_events.random_range(0..neighbours.len())])
-                    };
-                    let Some(i) = receiver.filter(|&i| self.active[i]) else {
-                        notes.push(format!("agent {j} cannot depart: no agent can take its region"));
-                        continue;
-                    };
-                    swarmtrack_assign::membership::depart(&mut self.partition, j, i);
-                    self.active[j] = false;
-                    self.departed[j] = Some(self.agents[j].state);
-                    let a = &mut self.agents[j];
-                    a.plan = Plan::default();
-                    a.covered_ids.clear();
-                    a.observations.clear();
-                    self.observed[j].clear();
-                    self.manoeuvres.retain(|m| m.climber != j && m.holder != j);
-                    changed.extend([i, j]);
-                    notes.push(format!("agent {j} departs; agent {i} takes its region"));
+                    self.depart(j, &mut notes, &mut changed);
                 }
                 EventKind::Arrive if !self.active[j] => {
-                    // Algorithm 8: a random member's region is split in two
-                    let members: Vec<usize> = (0..self.agents.len()).filter(|&i| self.active[i]).collect();
-                    let i = members[self.rng_events.random_range(0..members.len())];
-                    let before = self.departed[j].unwrap_or(self.agents[j].state);
-                    let entry = match e.position {
-                        Some(p) => Vec3::new(p[0], p[1], p[2]),
-                        None => before.position(),
-                    };
-                    let ground_i = self.agents[i].state.position();
-                    let ok = swarmtrack_assign::membership::arrive(
-                        &mut self.partition,
-                        i,
-                        j,
-                        &self.observed[i],
-                        Vec2::new(ground_i.x, ground_i.y),
-                        Vec2::new(entry.x, entry.y),
-                    );
-                    if !ok {
-                        notes.push(format!("agent {j} cannot arrive: agent {i}'s region is too small to split"));
-                        continue;
-                    }
-                    let a = &mut self.agents[j];
-                    a.state = match (a.model, before) {
-                        (AgentModel::Quadrotor(p), _) => AgentState::Quadrotor(QuadrotorState {
-                            position: Vec3::new(entry.x, entry.y, entry.z.max(p.h_min)),
-                            velocity: Vec3::zeros(),
-                        }),
-                        (AgentModel::FixedWing(p), old) => {
-                            // heading for the centre of its new region
-                            let goal = self.partition.regions[j].area_centroid().unwrap_or(self.scenario.area.centre());
-                            let d = goal - Vec2::new(entry.x, entry.y);
-                            let heading = match old {
-                                AgentState::FixedWing { state, .. } if d.norm() == 0.0 => state.heading,
-                                _ => d.y.atan2(d.x),
-                            };
-                            AgentState::FixedWing {
-                                state: FixedWingState { position: Vec2::new(entry.x, entry.y), heading },
-                                altitude: p.altitude,
-                            }
-                        }
-                    };
-                    a.plan = Plan::default();
-                    a.covered_ids.clear();
-                    self.active[j] = true;
-                    self.departed[j] = None;
-                    changed.extend([i, j]);
-                    notes.push(format!("agent {j} arrives; it takes half of agent {i}'s region"));
+                    self.arrive(j, e.position, &mut notes, &mut changed);
                 }
                 EventKind::SwapRegions => {
                     let w = e.with.unwrap_or(j);
@@ -448,12 +385,139 @@ impl Simulation {
                 EventKind::Arrive => notes.push(format!("agent {j} cannot arrive: it is in the team")),
             }
         }
+        if self.scenario.endurance.enabled {
+            self.apply_endurance(&mut notes, &mut changed);
+        }
         if !changed.is_empty() {
             changed.sort_unstable();
             changed.dedup();
             self.assignment.membership_changed(&self.partition, &changed, &self.active);
         }
         notes
+    }
+
+    /// The endurance model at the start of step `k` (module docs of
+    /// [`crate::events`]): agents due back arrive with a full charge, then
+    /// agents out of charge depart; then every agent in the team uses one
+    /// step of charge.
+    fn apply_endurance(&mut self, notes: &mut Vec<String>, changed: &mut Vec<usize>) {
+        let k = self.k;
+        let e = self.scenario.endurance;
+        for j in 0..self.agents.len() {
+            if !self.active[j] && self.due_back[j].is_some_and(|b| b <= k) && self.arrive(j, None, notes, changed) {
+                self.charge[j] = e.flight_steps;
+                self.due_back[j] = None;
+                if let Some(note) = notes.last_mut() {
+                    note.push_str(" (refuelled)");
+                }
+            }
+        }
+        for j in 0..self.agents.len() {
+            if !self.active[j] || self.charge[j] > 0 {
+                continue;
+            }
+            if self.team_size() == 1 {
+                notes.push(format!("agent {j} is out of charge but stays: it is the last agent in the team"));
+            } else if self.depart(j, notes, changed) {
+                self.due_back[j] = Some(k + e.turnaround_steps);
+                if let Some(note) = notes.last_mut() {
+                    note.push_str(&format!(" (out of charge; back at k = {})", k + e.turnaround_steps));
+                }
+            }
+        }
+        for j in 0..self.agents.len() {
+            if self.active[j] {
+                self.charge[j] = self.charge[j].saturating_sub(1);
+            }
+        }
+    }
+
+    /// Algorithm 7 for agent `j` (in the team): a random neighbour takes its
+    /// region. Says what happened in `notes`, adds the changed regions to
+    /// `changed`; false when no agent can take the region (`j` stays).
+    fn depart(&mut self, j: usize, notes: &mut Vec<String>, changed: &mut Vec<usize>) -> bool {
+        let neighbours = self.partition.neighbours_of(j);
+        let receiver = if neighbours.is_empty() {
+            swarmtrack_assign::membership::fallback_receiver(&self.partition, j)
+        } else {
+            Some(neighbours[self.rng_events.random_range(0..neighbours.len())])
+        };
+        let Some(i) = receiver.filter(|&i| self.active[i]) else {
+            notes.push(format!("agent {j} cannot depart: no agent can take its region"));
+            return false;
+        };
+        swarmtrack_assign::membership::depart(&mut self.partition, j, i);
+        self.active[j] = false;
+        self.departed[j] = Some(self.agents[j].state);
+        let a = &mut self.agents[j];
+        a.plan = Plan::default();
+        a.covered_ids.clear();
+        a.observations.clear();
+        self.observed[j].clear();
+        self.manoeuvres.retain(|m| m.climber != j && m.holder != j);
+        changed.extend([i, j]);
+        notes.push(format!("agent {j} departs; agent {i} takes its region"));
+        true
+    }
+
+    /// Algorithm 8 for agent `j` (departed): it enters at `position` (default
+    /// where it left) and a random member's region is split in two. Says
+    /// what happened in `notes`, adds the changed regions to `changed`;
+    /// false when the region is too small to split (`j` stays away).
+    fn arrive(
+        &mut self,
+        j: usize,
+        position: Option<[f64; 3]>,
+        notes: &mut Vec<String>,
+        changed: &mut Vec<usize>,
+    ) -> bool {
+        let members: Vec<usize> = (0..self.agents.len()).filter(|&i| self.active[i]).collect();
+        let i = members[self.rng_events.random_range(0..members.len())];
+        let before = self.departed[j].unwrap_or(self.agents[j].state);
+        let entry = match position {
+            Some(p) => Vec3::new(p[0], p[1], p[2]),
+            None => before.position(),
+        };
+        let ground_i = self.agents[i].state.position();
+        let ok = swarmtrack_assign::membership::arrive(
+            &mut self.partition,
+            i,
+            j,
+            &self.observed[i],
+            Vec2::new(ground_i.x, ground_i.y),
+            Vec2::new(entry.x, entry.y),
+        );
+        if !ok {
+            notes.push(format!("agent {j} cannot arrive: agent {i}'s region is too small to split"));
+            return false;
+        }
+        let a = &mut self.agents[j];
+        a.state = match (a.model, before) {
+            (AgentModel::Quadrotor(p), _) => AgentState::Quadrotor(QuadrotorState {
+                position: Vec3::new(entry.x, entry.y, entry.z.max(p.h_min)),
+                velocity: Vec3::zeros(),
+            }),
+            (AgentModel::FixedWing(p), old) => {
+                // heading for the centre of its new region
+                let goal = self.partition.regions[j].area_centroid().unwrap_or(self.scenario.area.centre());
+                let d = goal - Vec2::new(entry.x, entry.y);
+                let heading = match old {
+                    AgentState::FixedWing { state, .. } if d.norm() == 0.0 => state.heading,
+                    _ => d.y.atan2(d.x),
+                };
+                AgentState::FixedWing {
+                    state: FixedWingState { position: Vec2::new(entry.x, entry.y), heading },
+                    altitude: p.altitude,
+                }
+            }
+        };
+        a.plan = Plan::default();
+        a.covered_ids.clear();
+        self.active[j] = true;
+        self.departed[j] = None;
+        changed.extend([i, j]);
+        notes.push(format!("agent {j} arrives; it takes half of agent {i}'s region"));
+        true
     }
 
     /// Runs step `k` and returns its record.
