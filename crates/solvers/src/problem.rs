@@ -175,7 +175,13 @@ pub struct Pattern {
 impl Pattern {
     /// The pattern of `problem` (its values are not kept).
     pub fn of(problem: &ConicProblem) -> Self {
-        let shape = |m: &CscMatrix| CscMatrix { nzval: Vec::new(), ..m.clone() };
+        let shape = |m: &CscMatrix| CscMatrix {
+            nrows: m.nrows,
+            ncols: m.ncols,
+            colptr: m.colptr.clone(),
+            rowval: m.rowval.clone(),
+            nzval: Vec::new(),
+        };
         Self { p: shape(&problem.p), a: shape(&problem.a) }
     }
 
