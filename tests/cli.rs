@@ -22,6 +22,16 @@ fn run_scenario(text: &str, name: &str) -> std::process::Output {
 }
 
 #[test]
+fn the_experiment_help_names_every_study() {
+    let out = bin().args(["experiment", "--help"]).output().unwrap();
+    assert!(out.status.success());
+    let help = String::from_utf8_lossy(&out.stdout);
+    for kind in swarmtrack::sim::ExperimentKind::ALL {
+        assert!(help.contains(kind.as_str()), "`experiment --help` should name `{kind}`: {help}");
+    }
+}
+
+#[test]
 fn bad_scenarios_exit_2_naming_the_problem() {
     let cases = [
         ("unknown", "steps = 5\nbogus_field = 3\n", "bogus_field"),

@@ -254,3 +254,34 @@ fn the_figures_mark_an_agent_that_is_away() {
     assert!(page[first..].starts_with("\"away\":[false,false,false]") || page[first..].starts_with("\"away\":[]"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_endurance_study_compares_the_rotations_with_a_team_that_stays() {
+    let dir = std::env::temp_dir().join(format!("swarmtrack-endurance-{}", std::process::id()));
+    let options = swarmtrack::sim::ExperimentOptions { steps: Some(60), seeds: Some(2), multi: None };
+    let report = swarmtrack::sim::ExperimentKind::Endurance.run(&dir, &options).expect("study");
+    let md = std::fs::read_to_string(dir.join("endurance.md")).expect("table");
+    let rows: Vec<Vec<&str>> = md
+        .lines()
+        .filter(|l| l.starts_with("| no refuelling") || l.starts_with("| staggered") || l.starts_with("| all at once"))
+        .map(|l| l.split('|').map(str::trim).collect())
+        .collect();
+    assert_eq!(rows.len(), 3, "{md}");
+    // cells after the leading empty one: variant, mean cost, against, peak,
+    // mean team, smallest team (6), departures, overdue, valid partition,
+    // targets in no region, coverage violations (11)
+    assert_eq!((rows[0][6], rows[0][7], rows[0][8]), ("5", "0", "0"), "no refuelling keeps the team: {md}");
+    assert!(rows[1][7].parse::<usize>().unwrap() > 0, "staggered agents depart: {md}");
+    assert_eq!(rows[1][8], "0", "a staggered rotation is never overdue: {md}");
+    assert_eq!(rows[2][6], "1", "all at once: the last agent stays alone: {md}");
+    assert!(rows[2][8].parse::<usize>().unwrap() > 0, "{md}");
+    for r in &rows {
+        assert_eq!(r[9], "120/120", "{md}");
+        assert_eq!((r[10], r[11]), ("0", "0"), "{md}");
+    }
+    // refuelling costs: fewer agents track
+    let cost = |r: &Vec<&str>| r[2].parse::<f64>().unwrap();
+    assert!(cost(&rows[1]) > cost(&rows[0]) && cost(&rows[2]) > cost(&rows[0]), "{md}");
+    assert!(report.summary.contains("valid") && report.summary.contains("coverage violations over all runs: 0"));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -379,3 +379,159 @@ pub(super) fn run_refuelling(dir: &Path, options: &ExperimentOptions) -> Result<
         summary: checks.join("; "),
     })
 }
+
+const ENDURANCE: &str = include_str!("../../../../scenarios/emergency-endurance-quadrotor-gossip.toml");
+
+/// One endurance variant over the seeds.
+struct Rotation {
+    label: &'static str,
+    /// Per seed: mean cost J-bar over the run.
+    mean_cost: Vec<f64>,
+    peak: f64,
+    team_mean: f64,
+    team_min: usize,
+    departures: usize,
+    overdue: usize,
+    valid_steps: usize,
+    steps: usize,
+    unassigned: usize,
+    violations: usize,
+    /// Seed 1: cost against k.
+    curve: Vec<(f64, f64)>,
+}
+
+/// Beyond the thesis: what the endurance model's refuelling rotation costs.
+/// The endurance scenario without refuelling, with staggered charges and
+/// with the whole team starting full.
+pub(super) fn run_endurance(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
+    let seeds = options.seeds.unwrap_or(5).max(1);
+    let mut base = Scenario::from_toml(ENDURANCE)?;
+    if let Some(k) = options.steps {
+        base.steps = k;
+    }
+    let e = base.endurance;
+    let variants: [(&'static str, &str, bool, bool); 3] = [
+        ("no refuelling", "none", false, true),
+        ("staggered", "staggered", true, true),
+        ("all at once", "together", true, false),
+    ];
+    let progress = Progress::for_study(options, "endurance", (variants.len() * seeds) as u64);
+    let mut rows = Vec::new();
+    for (label, slug, enabled, stagger) in variants {
+        let mut scenario = base.clone();
+        scenario.name = format!("{}-{slug}", base.name);
+        scenario.endurance.enabled = enabled;
+        scenario.endurance.stagger = stagger;
+        let mut row = Rotation {
+            label,
+            mean_cost: Vec::new(),
+            peak: f64::NAN,
+            team_mean: 0.0,
+            team_min: usize::MAX,
+            departures: 0,
+            overdue: 0,
+            valid_steps: 0,
+            steps: 0,
+            unassigned: 0,
+            violations: 0,
+            curve: Vec::new(),
+        };
+        let mut team_sum = 0usize;
+        for seed in 1..=seeds as u64 {
+            let rs = records_of(&dir.join(&scenario.name), &scenario, seed)?;
+            progress.bar().inc(1);
+            row.mean_cost.push(mean(&rs.iter().map(|r| r.cost).collect::<Vec<_>>()));
+            row.peak = rs.iter().map(|r| r.cost).fold(row.peak, f64::max);
+            for r in &rs {
+                let team = (0..r.agents.len()).filter(|&i| r.is_active(i)).count();
+                team_sum += team;
+                row.team_min = row.team_min.min(team);
+                row.departures += r.events.iter().filter(|n| n.contains(" departs;")).count();
+                row.overdue += r.events.iter().filter(|n| n.contains("out of charge but stays")).count();
+                row.valid_steps += usize::from(partition_valid(r, &scenario.area).0);
+                row.unassigned += r.targets_unassigned;
+                row.violations += r.coverage_violations;
+            }
+            row.steps += rs.len();
+            if seed == 1 {
+                row.curve = rs.iter().map(|r| (r.k as f64, r.cost)).collect();
+            }
+        }
+        row.team_mean = team_sum as f64 / row.steps.max(1) as f64;
+        rows.push(row);
+    }
+    progress.finish();
+    let reference = mean(&rows[0].mean_cost);
+    let n = base.agents.count();
+    let mut md = format!(
+        "# endurance: the cost of a refuelling rotation (beyond the thesis), {seeds} seeds\n\n\
+         `scenarios/emergency-endurance-quadrotor-gossip.toml`: {n} quadrotors, {m} slow targets (W_max = 1), \
+         R = {r}, gossip (Algorithm 5), collision avoidance on, {steps} steps. With `[endurance]` each agent flies \
+         {flight} steps on a charge, departs when it runs out (Algorithm 7) and is back where it left {turn} steps \
+         later (Algorithm 8); 'staggered' starts agent i with ceil({flight} (i + 1) / {n}) steps of charge, 'all at \
+         once' starts the whole team full (so it runs out together and the last agent in the team stays on: \
+         'overdue' counts those steps). Mean cost: J-bar over the whole run, averaged over the seeds.\n\n\
+         | variant | mean cost | against no refuelling | peak cost | mean team | smallest team | departures | \
+         overdue steps | valid partition (steps) | targets in no region | coverage violations |\n\
+         | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n",
+        m = base.targets.count(),
+        r = base.sensing.range,
+        steps = base.steps,
+        flight = e.flight_steps,
+        turn = e.turnaround_steps,
+    );
+    for row in &rows {
+        let c = mean(&row.mean_cost);
+        md.push_str(&format!(
+            "| {} | {:.4e} | {:+.1} % | {:.4e} | {:.2} | {} | {} | {} | {}/{} | {} | {} |\n",
+            row.label,
+            c,
+            100.0 * (c / reference - 1.0),
+            row.peak,
+            row.team_mean,
+            row.team_min,
+            row.departures,
+            row.overdue,
+            row.valid_steps,
+            row.steps,
+            row.unassigned,
+            row.violations
+        ));
+    }
+    let valid = rows.iter().all(|r| r.valid_steps == r.steps && r.unassigned == 0);
+    let violations: usize = rows.iter().map(|r| r.violations).sum();
+    let checks = [
+        format!(
+            "at every step of every run the partition is valid (departed agents hold nothing) and every target is in \
+             some region: {}",
+            if valid { "yes" } else { "no" }
+        ),
+        format!("the team never empties: smallest team {}", rows.iter().map(|r| r.team_min).min().unwrap_or(0)),
+        format!("coverage violations over all runs: {violations}"),
+    ];
+    push_checks(&mut md, "Checks", &checks);
+    let table = dir.join("endurance.md");
+    write(&table, &md)?;
+    let series: Vec<Series<'_>> = rows.iter().map(|r| Series { label: r.label, points: &r.curve }).collect();
+    let figure = dir.join("endurance.svg");
+    line_chart(
+        &figure,
+        "endurance: cost J-bar against k (seed 1)",
+        "time step k",
+        "cost J-bar (m^2)",
+        &series,
+        Scale::Linear,
+    )?;
+    Ok(ExperimentReport {
+        name: "endurance".into(),
+        artifacts: vec![
+            Artifact {
+                path: table,
+                caption: "cost, team size and partition validity per variant".into(),
+                reproduces: None,
+            },
+            Artifact { path: figure, caption: "cost against k, seed 1, per variant".into(), reproduces: None },
+        ],
+        summary: checks.join("; "),
+    })
+}

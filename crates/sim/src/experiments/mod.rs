@@ -89,6 +89,9 @@ pub enum ExperimentKind {
     /// Beyond the thesis: raw measurements against Kalman tracks and
     /// prediction, over sensing noise, slow and fast targets.
     Estimation,
+    /// Beyond the thesis: the endurance model's refuelling rotation against
+    /// a team that never refuels.
+    Endurance,
 }
 
 impl ExperimentKind {
@@ -104,6 +107,7 @@ impl ExperimentKind {
         ExperimentKind::ActuatorNoise,
         ExperimentKind::Collision,
         ExperimentKind::Refuelling,
+        ExperimentKind::Endurance,
         ExperimentKind::Estimation,
         ExperimentKind::Scaling,
     ];
@@ -123,6 +127,7 @@ impl ExperimentKind {
             ExperimentKind::Collision => "collision",
             ExperimentKind::Refuelling => "refuelling",
             ExperimentKind::Estimation => "estimation",
+            ExperimentKind::Endurance => "endurance",
         }
     }
 
@@ -156,6 +161,7 @@ impl ExperimentKind {
             ExperimentKind::Collision => emergency::run_collision(dir, options),
             ExperimentKind::Refuelling => emergency::run_refuelling(dir, options),
             ExperimentKind::Estimation => estimation::run_study(dir, options),
+            ExperimentKind::Endurance => emergency::run_endurance(dir, options),
         }
     }
 }
