@@ -94,6 +94,7 @@ fn refuelling_keeps_a_valid_partition_and_the_cost_recovers() {
         assert!(c.area_error < 1e-9 && c.max_overlap < 1e-9 && c.empty_regions == away, "k = {}: {c:?}", r.k);
         assert_eq!(r.is_active(2), away == 0, "k = {}", r.k);
         assert_eq!(r.targets_unassigned, 0);
+        assert!(r.charge.is_empty(), "no endurance model, no charges in the trace");
         rs.push(r);
     }
     assert!(rs[40].events[0].contains("agent 2 departs"), "{:?}", rs[40].events);
@@ -195,6 +196,7 @@ fn flight_time_triggers_departures_and_arrivals() {
                 }
             }
             let r = sim.step();
+            assert_eq!(r.charge, charge, "{model} stagger = {stagger}, k = {k}: the trace's charges");
             let expected: Vec<bool> = back.iter().map(|b| b.is_none()).collect();
             assert_eq!(sim.active, expected, "{model} stagger = {stagger}, k = {k}: {:?}", r.events);
             assert!(sim.team_size() >= 1);

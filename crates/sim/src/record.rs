@@ -65,6 +65,11 @@ pub struct StepRecord {
     /// swaps), in words.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub events: Vec<String>,
+    /// Endurance model (`[endurance]`): steps of charge each agent has left
+    /// after step `k` (0 for one away refuelling, or overdue). Empty
+    /// without the model.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub charge: Vec<usize>,
     /// Collision-avoidance manoeuvres in progress at `k`, as
     /// `[climber, holder]` (Algorithm 6).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]

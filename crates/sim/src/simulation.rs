@@ -724,6 +724,7 @@ impl Simulation {
             regions: if full { self.partition.regions.iter().map(|r| r.to_rings()).collect() } else { Vec::new() },
             active: if self.active.iter().all(|a| *a) { Vec::new() } else { self.active.clone() },
             events,
+            charge: if s.endurance.enabled { self.charge.clone() } else { Vec::new() },
             avoiding: self.manoeuvres.iter().map(|m| [m.climber, m.holder]).collect(),
             min_separation: crate::manoeuvre::min_separation(&positions, &self.active),
             ..StepRecord::default()
