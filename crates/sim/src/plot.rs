@@ -128,6 +128,15 @@ pub fn line_chart(
     on_backend!(path, (900, 560), draw_line_chart, title, x_label, y_label, series, scale)
 }
 
+/// The figure most runs and studies draw: [`line_chart`] of the cost J-bar
+/// (2.8) against the time step `k`, linear axes.
+///
+/// # Errors
+/// As [`line_chart`].
+pub fn cost_chart(path: &Path, title: &str, series: &[Series<'_>]) -> Result<(), PlotError> {
+    line_chart(path, title, "time step k", "cost J-bar (m^2)", series, Scale::Linear)
+}
+
 fn draw_line_chart<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     path: &Path,

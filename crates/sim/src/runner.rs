@@ -1,7 +1,7 @@
 //! `swarmtrack run`: one scenario to a directory of results.
 
 use crate::observer::{Observer, Progress, TraceWriter, run_with};
-use crate::plot::{PartitionFigure, Scale, Series, line_chart, partition_figure};
+use crate::plot::{PartitionFigure, Series, cost_chart, partition_figure};
 use crate::record::{StepRecord, Summary};
 use crate::scenario::Scenario;
 use crate::simulation::Simulation;
@@ -118,7 +118,7 @@ pub fn run_sim_to_dir(
     let title = format!("{}: cost J-bar (2.8) against k", scenario.name);
     let series = [Series { label: scenario.algorithm.as_str(), points: &figures.cost }];
     for path in [&files.cost_plot, &files.cost_png] {
-        line_chart(path, &title, "time step k", "cost J-bar (m^2)", &series, Scale::Linear)?;
+        cost_chart(path, &title, &series)?;
     }
     // the partition after the last step's assignment, and every path up to
     // the final state (the last record holds the state before the last

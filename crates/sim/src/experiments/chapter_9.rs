@@ -6,7 +6,7 @@
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, write};
 use crate::observer::{Progress, RecordCollector, run};
-use crate::plot::{Scale, Series, line_chart};
+use crate::plot::{Series, cost_chart};
 use crate::record::{mean, median};
 use crate::runner::RunError;
 use crate::scenario::Scenario;
@@ -222,14 +222,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         let series: Vec<Series<'_>> = of.iter().map(|c| Series { label: &c.algorithm, points: &c.cost }).collect();
         let path = dir.join(format!("cost_{model}_{speed}.svg"));
         let pretty = MODELS.iter().find(|m| m.0 == model).map_or(model, |m| m.1);
-        line_chart(
-            &path,
-            &format!("{speed} targets, {pretty}: cost J-bar against k (seed 1)"),
-            "time step k",
-            "cost J-bar (m^2)",
-            &series,
-            Scale::Linear,
-        )?;
+        cost_chart(&path, &format!("{speed} targets, {pretty}: cost J-bar against k (seed 1)"), &series)?;
         artifacts.push(Artifact {
             path,
             caption: format!("cost against k, {pretty}, {speed} targets"),

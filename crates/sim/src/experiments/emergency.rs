@@ -6,7 +6,7 @@
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, write};
 use crate::observer::{Progress, RecordCollector, run};
-use crate::plot::{Scale, Series, line_chart};
+use crate::plot::{Scale, Series, cost_chart, line_chart};
 use crate::record::{StepRecord, mean};
 use crate::replay::{read_trace, write_replay};
 use crate::runner::{RunError, run_to_dir};
@@ -83,11 +83,7 @@ fn opt(v: Option<usize>) -> String {
 }
 
 pub(super) fn run_collision(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
-    let seeds = options.seeds.unwrap_or(5).max(1);
-    let mut scenario = Scenario::from_toml(COLLISION)?;
-    if let Some(k) = options.steps {
-        scenario.steps = k;
-    }
+    let (seeds, scenario) = study_scenario(COLLISION, options)?;
     let mut off = scenario.clone();
     off.collision.enabled = false;
     let (r_ca, h_bar) = (scenario.collision.range, scenario.fixed_wing.altitude);
@@ -222,6 +218,48 @@ pub(super) fn run_collision(dir: &Path, options: &ExperimentOptions) -> Result<E
     })
 }
 
+/// A study's scenario from its file, with the options' steps, and the
+/// number of seeds (default 5).
+fn study_scenario(text: &str, options: &ExperimentOptions) -> Result<(usize, Scenario), RunError> {
+    let mut scenario = Scenario::from_toml(text)?;
+    if let Some(k) = options.steps {
+        scenario.steps = k;
+    }
+    Ok((options.seeds.unwrap_or(5).max(1), scenario))
+}
+
+/// How a changing team kept its partition and its targets over runs.
+#[derive(Default)]
+struct TeamHealth {
+    /// Steps whose regions partition `Q`, departed agents holding nothing.
+    valid_steps: usize,
+    steps: usize,
+    worst_area: f64,
+    worst_overlap: f64,
+    /// Targets in no region, summed over the steps.
+    unassigned: usize,
+    violations: usize,
+}
+
+impl TeamHealth {
+    fn count(&mut self, rs: &[StepRecord], area: &swarmtrack_core::Area) {
+        for r in rs {
+            let (ok, a, o) = partition_valid(r, area);
+            self.valid_steps += usize::from(ok);
+            self.worst_area = self.worst_area.max(a);
+            self.worst_overlap = self.worst_overlap.max(o);
+            self.unassigned += r.targets_unassigned;
+            self.violations += r.coverage_violations;
+        }
+        self.steps += rs.len();
+    }
+
+    /// Every step valid and no target in no region.
+    fn valid(&self) -> bool {
+        self.valid_steps == self.steps && self.unassigned == 0
+    }
+}
+
 /// Whether the regions of `r` form a partition of `Q` with an empty region
 /// exactly for each agent out of the team: `(valid, area error, overlap)`.
 fn partition_valid(r: &StepRecord, area: &swarmtrack_core::Area) -> (bool, f64, f64) {
@@ -246,21 +284,12 @@ struct Refuel {
     just_before_return: f64,
     recovered: Option<usize>,
     stays: bool,
-    valid_steps: usize,
-    steps: usize,
-    worst_area: f64,
-    worst_overlap: f64,
-    unassigned: usize,
-    violations: usize,
+    health: TeamHealth,
     curve: Vec<(f64, f64)>,
 }
 
 pub(super) fn run_refuelling(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
-    let seeds = options.seeds.unwrap_or(5).max(1);
-    let mut scenario = Scenario::from_toml(REFUELLING)?;
-    if let Some(k) = options.steps {
-        scenario.steps = k;
-    }
+    let (seeds, scenario) = study_scenario(REFUELLING, options)?;
     let depart = scenario.events.iter().find(|e| e.kind == crate::events::EventKind::Depart).map_or(40, |e| e.step);
     let ret = scenario.events.iter().find(|e| e.kind == crate::events::EventKind::Arrive).map_or(70, |e| e.step);
     let progress = Progress::for_study(options, "refuelling", seeds as u64);
@@ -274,14 +303,8 @@ pub(super) fn run_refuelling(dir: &Path, options: &ExperimentOptions) -> Result<
         let within = |r: &StepRecord| (r.cost / before - 1.0).abs() <= 0.10;
         let recovered = rs.iter().position(|r| r.k >= ret && within(r)).map(|k| rs[k].k);
         let stays = recovered.is_some_and(|k0| rs.iter().filter(|r| r.k >= k0).all(within));
-        let mut valid_steps = 0;
-        let (mut worst_area, mut worst_overlap): (f64, f64) = (0.0, 0.0);
-        for r in &rs {
-            let (ok, a, o) = partition_valid(r, &scenario.area);
-            valid_steps += usize::from(ok);
-            worst_area = worst_area.max(a);
-            worst_overlap = worst_overlap.max(o);
-        }
+        let mut health = TeamHealth::default();
+        health.count(&rs, &scenario.area);
         rows.push(Refuel {
             seed,
             before,
@@ -289,12 +312,7 @@ pub(super) fn run_refuelling(dir: &Path, options: &ExperimentOptions) -> Result<
             just_before_return: cost_in(ret.saturating_sub(5), ret),
             recovered,
             stays,
-            valid_steps,
-            steps: rs.len(),
-            worst_area,
-            worst_overlap,
-            unassigned: rs.iter().map(|r| r.targets_unassigned).sum(),
-            violations: rs.iter().map(|r| r.coverage_violations).sum(),
+            health,
             curve: rs.iter().map(|r| (r.k as f64, r.cost)).collect(),
         });
     }
@@ -319,15 +337,15 @@ pub(super) fn run_refuelling(dir: &Path, options: &ExperimentOptions) -> Result<
             opt(r.recovered),
             opt(r.recovered.map(|k| k - ret)),
             if r.stays { "yes" } else { "no" },
-            r.valid_steps,
-            r.steps,
-            r.worst_area,
-            r.worst_overlap,
-            r.unassigned,
-            r.violations
+            r.health.valid_steps,
+            r.health.steps,
+            r.health.worst_area,
+            r.health.worst_overlap,
+            r.health.unassigned,
+            r.health.violations
         ));
     }
-    let valid = rows.iter().all(|r| r.valid_steps == r.steps && r.unassigned == 0);
+    let valid = rows.iter().all(|r| r.health.valid());
     let recovered = rows.iter().all(|r| r.recovered.is_some_and(|k| k - ret <= 30));
     let slowest = rows.iter().filter_map(|r| r.recovered.map(|k| k - ret)).max();
     let checks = [
@@ -349,13 +367,10 @@ pub(super) fn run_refuelling(dir: &Path, options: &ExperimentOptions) -> Result<
     let series: Vec<Series<'_>> =
         rows.iter().zip(&labels).map(|(r, l)| Series { label: l, points: &r.curve }).collect();
     let figure = dir.join("refuelling.svg");
-    line_chart(
+    cost_chart(
         &figure,
         &format!("refuelling: cost J-bar against k (agent 2 away from k = {depart} to {ret})"),
-        "time step k",
-        "cost J-bar (m^2)",
         &series,
-        Scale::Linear,
     )?;
     Ok(ExperimentReport {
         name: "refuelling".into(),
@@ -392,10 +407,7 @@ struct Rotation {
     team_min: usize,
     departures: usize,
     overdue: usize,
-    valid_steps: usize,
-    steps: usize,
-    unassigned: usize,
-    violations: usize,
+    health: TeamHealth,
     /// Seed 1: cost against k.
     curve: Vec<(f64, f64)>,
 }
@@ -404,11 +416,7 @@ struct Rotation {
 /// The endurance scenario without refuelling, with staggered charges and
 /// with the whole team starting full.
 pub(super) fn run_endurance(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
-    let seeds = options.seeds.unwrap_or(5).max(1);
-    let mut base = Scenario::from_toml(ENDURANCE)?;
-    if let Some(k) = options.steps {
-        base.steps = k;
-    }
+    let (seeds, base) = study_scenario(ENDURANCE, options)?;
     let e = base.endurance;
     let variants: [(&'static str, &str, bool, bool); 3] = [
         ("no refuelling", "none", false, true),
@@ -430,10 +438,7 @@ pub(super) fn run_endurance(dir: &Path, options: &ExperimentOptions) -> Result<E
             team_min: usize::MAX,
             departures: 0,
             overdue: 0,
-            valid_steps: 0,
-            steps: 0,
-            unassigned: 0,
-            violations: 0,
+            health: TeamHealth::default(),
             curve: Vec::new(),
         };
         let mut team_sum = 0usize;
@@ -448,16 +453,13 @@ pub(super) fn run_endurance(dir: &Path, options: &ExperimentOptions) -> Result<E
                 row.team_min = row.team_min.min(team);
                 row.departures += r.events.iter().filter(|n| n.contains(" departs;")).count();
                 row.overdue += r.events.iter().filter(|n| n.contains("out of charge but stays")).count();
-                row.valid_steps += usize::from(partition_valid(r, &scenario.area).0);
-                row.unassigned += r.targets_unassigned;
-                row.violations += r.coverage_violations;
             }
-            row.steps += rs.len();
+            row.health.count(&rs, &scenario.area);
             if seed == 1 {
                 row.curve = rs.iter().map(|r| (r.k as f64, r.cost)).collect();
             }
         }
-        row.team_mean = team_sum as f64 / row.steps.max(1) as f64;
+        row.team_mean = team_sum as f64 / row.health.steps.max(1) as f64;
         rows.push(row);
     }
     progress.finish();
@@ -492,14 +494,14 @@ pub(super) fn run_endurance(dir: &Path, options: &ExperimentOptions) -> Result<E
             row.team_min,
             row.departures,
             row.overdue,
-            row.valid_steps,
-            row.steps,
-            row.unassigned,
-            row.violations
+            row.health.valid_steps,
+            row.health.steps,
+            row.health.unassigned,
+            row.health.violations
         ));
     }
-    let valid = rows.iter().all(|r| r.valid_steps == r.steps && r.unassigned == 0);
-    let violations: usize = rows.iter().map(|r| r.violations).sum();
+    let valid = rows.iter().all(|r| r.health.valid());
+    let violations: usize = rows.iter().map(|r| r.health.violations).sum();
     let checks = [
         format!(
             "at every step of every run the partition is valid (departed agents hold nothing) and every target is in \
@@ -514,14 +516,7 @@ pub(super) fn run_endurance(dir: &Path, options: &ExperimentOptions) -> Result<E
     write(&table, &md)?;
     let series: Vec<Series<'_>> = rows.iter().map(|r| Series { label: r.label, points: &r.curve }).collect();
     let figure = dir.join("endurance.svg");
-    line_chart(
-        &figure,
-        "endurance: cost J-bar against k (seed 1)",
-        "time step k",
-        "cost J-bar (m^2)",
-        &series,
-        Scale::Linear,
-    )?;
+    cost_chart(&figure, "endurance: cost J-bar against k (seed 1)", &series)?;
     Ok(ExperimentReport {
         name: "endurance".into(),
         artifacts: vec![

@@ -5,7 +5,7 @@
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, write};
 use crate::observer::{Progress, RecordCollector, run};
-use crate::plot::{Scale, Series, line_chart};
+use crate::plot::{Series, cost_chart};
 use crate::record::mean;
 use crate::runner::RunError;
 use crate::scenario::Scenario;
@@ -120,14 +120,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
     let series: Vec<Series<'_>> =
         levels.iter().zip(&labels).map(|(l, s)| Series { label: s, points: &l.curve }).collect();
     let path = dir.join(format!("{}.svg", name.replace('-', "_")));
-    line_chart(
-        &path,
-        &format!("{name}: mean cost J-bar against k over {seeds} seeds"),
-        "time step k",
-        "cost J-bar (m^2)",
-        &series,
-        Scale::Linear,
-    )?;
+    cost_chart(&path, &format!("{name}: mean cost J-bar against k over {seeds} seeds"), &series)?;
     let summary = if checks.is_empty() {
         format!(
             "stationary cost {}",

@@ -15,7 +15,7 @@
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, write};
 use crate::observer::Progress;
-use crate::plot::{BarGroup, PartitionFigure, Scale, Series, bar_chart, line_chart, partition_figure};
+use crate::plot::{BarGroup, PartitionFigure, Scale, Series, bar_chart, cost_chart, line_chart, partition_figure};
 use crate::record::{StepRecord, Summary};
 use crate::replay::{read_trace, write_replay};
 use crate::runner::{RunError, run_to_dir};
@@ -124,14 +124,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         let series: Vec<Series<'_>> = lines.iter().map(|(l, p)| Series { label: l, points: p }).collect();
         for ext in ["svg", "png"] {
             let path = dir.join(format!("cost_{speed}.{ext}"));
-            line_chart(
-                &path,
-                &format!("{speed} targets, quadrotors: cost J-bar (2.8) against k"),
-                "time step k",
-                "cost J-bar (m^2)",
-                &series,
-                Scale::Linear,
-            )?;
+            cost_chart(&path, &format!("{speed} targets, quadrotors: cost J-bar (2.8) against k"), &series)?;
             artifacts.push(Artifact {
                 path,
                 caption: format!("cost against k, {speed} targets, Lloyd / synchronous / gossip"),
