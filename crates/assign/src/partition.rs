@@ -34,11 +34,8 @@ impl RegionIndex {
         let cols = ((area.width() / cell).ceil() as usize).clamp(1, 4096);
         let rows = ((area.height() / cell).ceil() as usize).clamp(1, 4096);
         let cell = (area.width() / cols as f64).max(area.height() / rows as f64);
-        let mut index = RegionIndex {
-            frame: GridFrame { origin: Vec2::new(area.e_min, area.n_min), cell, cols, rows },
-            start: vec![0; cols * rows + 1],
-            items: Vec::new(),
-        };
+        let frame = GridFrame { origin: Vec2::new(area.e_min, area.n_min), cell, cols, rows };
+        let mut index = RegionIndex { frame, start: vec![0; frame.len() + 1], items: Vec::new() };
         let mut spans = Vec::with_capacity(pieces);
         for (i, r) in partition.regions.iter().enumerate() {
             for (j, piece) in r.pieces().iter().enumerate() {
@@ -58,19 +55,19 @@ impl RegionIndex {
         for &(_, _, x0, y0, x1, y1) in &spans {
             for y in y0..=y1 {
                 for x in x0..=x1 {
-                    index.start[y * cols + x + 1] += 1;
+                    index.start[frame.index(x, y) + 1] += 1;
                 }
             }
         }
-        for c in 0..cols * rows {
+        for c in 0..frame.len() {
             index.start[c + 1] += index.start[c];
         }
-        index.items = vec![(0, 0); index.start[cols * rows]];
+        index.items = vec![(0, 0); index.start[frame.len()]];
         let mut fill = index.start.clone();
         for &(i, j, x0, y0, x1, y1) in &spans {
             for y in y0..=y1 {
                 for x in x0..=x1 {
-                    let c = y * cols + x;
+                    let c = frame.index(x, y);
                     index.items[fill[c]] = (i, j);
                     fill[c] += 1;
                 }
