@@ -365,11 +365,9 @@ impl Simulation {
         for e in due {
             let j = e.agent;
             match e.kind {
-                EventKind::Depart if self.active[j] => {
-                    self.depart(j, &mut notes, &mut changed);
-                }
+                EventKind::Depart if self.active[j] => notes.push(self.depart(j, &mut changed).unwrap_or_else(|n| n)),
                 EventKind::Arrive if !self.active[j] => {
-                    self.arrive(j, e.position, &mut notes, &mut changed);
+                    notes.push(self.arrive(j, e.position, &mut changed).unwrap_or_else(|n| n));
                 }
                 EventKind::SwapRegions => {
                     let w = e.with.unwrap_or(j);
@@ -404,12 +402,16 @@ impl Simulation {
         let k = self.k;
         let e = self.scenario.endurance;
         for j in 0..self.agents.len() {
-            if !self.active[j] && self.due_back[j].is_some_and(|b| b <= k) && self.arrive(j, None, notes, changed) {
-                self.charge[j] = e.flight_steps;
-                self.due_back[j] = None;
-                if let Some(note) = notes.last_mut() {
-                    note.push_str(" (refuelled)");
+            if self.active[j] || self.due_back[j].is_none_or(|b| b > k) {
+                continue;
+            }
+            match self.arrive(j, None, changed) {
+                Ok(note) => {
+                    self.charge[j] = e.flight_steps;
+                    self.due_back[j] = None;
+                    notes.push(format!("{note} (refuelled)"));
                 }
+                Err(note) => notes.push(note),
             }
         }
         for j in 0..self.agents.len() {
@@ -418,10 +420,14 @@ impl Simulation {
             }
             if self.team_size() == 1 {
                 notes.push(format!("agent {j} is out of charge but stays: it is the last agent in the team"));
-            } else if self.depart(j, notes, changed) {
-                self.due_back[j] = Some(k + e.turnaround_steps);
-                if let Some(note) = notes.last_mut() {
-                    note.push_str(&format!(" (out of charge; back at k = {})", k + e.turnaround_steps));
+            } else {
+                match self.depart(j, changed) {
+                    Ok(note) => {
+                        let back = k + e.turnaround_steps;
+                        self.due_back[j] = Some(back);
+                        notes.push(format!("{note} (out of charge; back at k = {back})"));
+                    }
+                    Err(note) => notes.push(note),
                 }
             }
         }
@@ -433,9 +439,9 @@ impl Simulation {
     }
 
     /// Algorithm 7 for agent `j` (in the team): a random neighbour takes its
-    /// region. Says what happened in `notes`, adds the changed regions to
-    /// `changed`; false when no agent can take the region (`j` stays).
-    fn depart(&mut self, j: usize, notes: &mut Vec<String>, changed: &mut Vec<usize>) -> bool {
+    /// region. Adds the changed regions to `changed` and says what happened,
+    /// for the trace; `Err` when no agent can take the region (`j` stays).
+    fn depart(&mut self, j: usize, changed: &mut Vec<usize>) -> Result<String, String> {
         let neighbours = self.partition.neighbours_of(j);
         let receiver = if neighbours.is_empty() {
             swarmtrack_assign::membership::fallback_receiver(&self.partition, j)
@@ -443,8 +449,7 @@ impl Simulation {
             Some(neighbours[self.rng_events.random_range(0..neighbours.len())])
         };
         let Some(i) = receiver.filter(|&i| self.active[i]) else {
-            notes.push(format!("agent {j} cannot depart: no agent can take its region"));
-            return false;
+            return Err(format!("agent {j} cannot depart: no agent can take its region"));
         };
         swarmtrack_assign::membership::depart(&mut self.partition, j, i);
         self.active[j] = false;
@@ -456,21 +461,14 @@ impl Simulation {
         self.observed[j].clear();
         self.manoeuvres.retain(|m| m.climber != j && m.holder != j);
         changed.extend([i, j]);
-        notes.push(format!("agent {j} departs; agent {i} takes its region"));
-        true
+        Ok(format!("agent {j} departs; agent {i} takes its region"))
     }
 
     /// Algorithm 8 for agent `j` (departed): it enters at `position` (default
-    /// where it left) and a random member's region is split in two. Says
-    /// what happened in `notes`, adds the changed regions to `changed`;
-    /// false when the region is too small to split (`j` stays away).
-    fn arrive(
-        &mut self,
-        j: usize,
-        position: Option<[f64; 3]>,
-        notes: &mut Vec<String>,
-        changed: &mut Vec<usize>,
-    ) -> bool {
+    /// where it left) and a random member's region is split in two. Adds the
+    /// changed regions to `changed` and says what happened, for the trace;
+    /// `Err` when the region is too small to split (`j` stays away).
+    fn arrive(&mut self, j: usize, position: Option<[f64; 3]>, changed: &mut Vec<usize>) -> Result<String, String> {
         let members: Vec<usize> = (0..self.agents.len()).filter(|&i| self.active[i]).collect();
         let i = members[self.rng_events.random_range(0..members.len())];
         let before = self.departed[j].unwrap_or(self.agents[j].state);
@@ -488,8 +486,7 @@ impl Simulation {
             Vec2::new(entry.x, entry.y),
         );
         if !ok {
-            notes.push(format!("agent {j} cannot arrive: agent {i}'s region is too small to split"));
-            return false;
+            return Err(format!("agent {j} cannot arrive: agent {i}'s region is too small to split"));
         }
         let a = &mut self.agents[j];
         a.state = match (a.model, before) {
@@ -516,8 +513,7 @@ impl Simulation {
         self.active[j] = true;
         self.departed[j] = None;
         changed.extend([i, j]);
-        notes.push(format!("agent {j} arrives; it takes half of agent {i}'s region"));
-        true
+        Ok(format!("agent {j} arrives; it takes half of agent {i}'s region"))
     }
 
     /// Runs step `k` and returns its record.
