@@ -447,12 +447,21 @@ pub(super) fn run_endurance(dir: &Path, options: &ExperimentOptions) -> Result<E
             progress.bar().inc(1);
             row.mean_cost.push(mean(&rs.iter().map(|r| r.cost).collect::<Vec<_>>()));
             row.peak = rs.iter().map(|r| r.cost).fold(row.peak, f64::max);
-            for r in &rs {
+            for (k, r) in rs.iter().enumerate() {
                 let team = (0..r.agents.len()).filter(|&i| r.is_active(i)).count();
                 team_sum += team;
                 row.team_min = row.team_min.min(team);
-                row.departures += r.events.iter().filter(|n| n.contains(" departs;")).count();
-                row.overdue += r.events.iter().filter(|n| n.contains("out of charge but stays")).count();
+                // from the trace itself: a departure is an agent in the team at
+                // k - 1 and not at k; an overdue step, one in the team at both
+                // that ended step k - 1 with no charge left (every start charge
+                // is at least 1, so step 0 has neither)
+                if let Some(prev) = k.checked_sub(1).map(|p| &rs[p]) {
+                    for i in 0..r.agents.len() {
+                        let stayed = prev.is_active(i) && r.is_active(i);
+                        row.departures += usize::from(prev.is_active(i) && !r.is_active(i));
+                        row.overdue += usize::from(stayed && prev.charge.get(i) == Some(&0));
+                    }
+                }
             }
             row.health.count(&rs, &scenario.area);
             if seed == 1 {
