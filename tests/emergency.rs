@@ -287,3 +287,30 @@ fn the_endurance_study_compares_the_rotations_with_a_team_that_stays() {
     assert!(report.summary.contains("valid") && report.summary.contains("coverage violations over all runs: 0"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_sensing_noise_study_splits_the_cost_between_the_layers() {
+    let dir = std::env::temp_dir().join(format!("swarmtrack-sensing-split-{}", std::process::id()));
+    let options = swarmtrack::sim::ExperimentOptions { steps: Some(16), seeds: Some(1), multi: None };
+    swarmtrack::sim::ExperimentKind::SensingNoise.run(&dir, &options).expect("study");
+    let md = std::fs::read_to_string(dir.join("sensing_noise.md")).expect("table");
+    let split = md.split("## Where the cost goes").nth(1).expect("the split table");
+    // cells: xi, owner term, altitude, off centroid, RMS off, about centroid, in no region;
+    // each part "value (change)"
+    let value = |cell: &str| cell.split_whitespace().next().unwrap().parse::<f64>().unwrap();
+    let rows: Vec<Vec<&str>> = split
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| xi") && !l.starts_with("| ---"))
+        .map(|l| l.split('|').map(str::trim).filter(|c| !c.is_empty()).collect())
+        .collect();
+    assert_eq!(rows.len(), 6, "{split}");
+    for r in &rows {
+        let parts = value(r[2]) + value(r[3]) + value(r[5]);
+        assert!((value(r[1]) - parts).abs() <= 2.0, "the parts add up to the owner term: {r:?}");
+        assert!(value(r[2]) >= 100.0 * 100.0, "a hundred targets under agents at h >= 10: {r:?}");
+    }
+    let off = |row: &Vec<&str>| value(row[4]);
+    assert!(off(&rows[5]) > off(&rows[0]) + 1.0, "xi = 5 throws the agents off their targets' centroid: {split}");
+    assert!(split.contains("At xi = 1 the owner distance term is"), "{split}");
+    std::fs::remove_dir_all(&dir).ok();
+}

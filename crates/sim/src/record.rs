@@ -123,6 +123,94 @@ impl StepRecord {
     }
 }
 
+/// The distance term of J (2.7) with every target charged to its owner
+/// (the agent whose region holds it, [`StepRecord::assignment`]), split by
+/// the parallel-axis theorem: for agent `i` at ground position `x_i` and
+/// height `h_i`, owning `M_i` targets with ground centroid `c_i`,
+///
+/// ```text
+/// sum_q in i ||x_i - t_q||^2 = M_i h_i^2 + M_i ||x_i - c_i||^2 + sum_q in i ||t_q - c_i||^2
+/// ```
+///
+/// The middle term is how far the tracking layer left each agent from its
+/// targets' centroid, the last how tightly the assignment layer grouped the
+/// targets. Targets in no region are left out (counted in
+/// [`OwnerCost::unowned`]). Charging each target to its owner rather than
+/// its closest agent makes the sum at least the distance term of (2.7).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OwnerCost {
+    /// `sum_i M_i h_i^2` (m^2).
+    pub altitude: f64,
+    /// `sum_i M_i ||x_i - c_i||^2` (m^2).
+    pub offset: f64,
+    /// `sum_i sum_q in i ||t_q - c_i||^2` (m^2).
+    pub spread: f64,
+    /// Targets charged (owned by an agent in the record).
+    pub owned: usize,
+    /// Targets in no region.
+    pub unowned: usize,
+}
+
+impl OwnerCost {
+    /// The split of `record`'s owner distances (empty when the record holds
+    /// no targets, as a `record = "metrics"` trace).
+    pub fn of(record: &StepRecord) -> Self {
+        let n = record.agents.len();
+        let mut sum = vec![[0.0_f64; 2]; n];
+        let mut count = vec![0_usize; n];
+        let mut out = OwnerCost::default();
+        let owner = |q: usize| record.assignment.get(q).copied().flatten().filter(|&i| i < n);
+        for (q, t) in record.targets.iter().enumerate() {
+            match owner(q) {
+                Some(i) => {
+                    sum[i][0] += t[0];
+                    sum[i][1] += t[1];
+                    count[i] += 1;
+                }
+                None => out.unowned += 1,
+            }
+        }
+        let centroid: Vec<[f64; 2]> = sum
+            .iter()
+            .zip(&count)
+            .map(|(s, &c)| if c == 0 { [0.0, 0.0] } else { [s[0] / c as f64, s[1] / c as f64] })
+            .collect();
+        for (q, t) in record.targets.iter().enumerate() {
+            if let Some(i) = owner(q) {
+                let c = centroid[i];
+                out.spread += (t[0] - c[0]).powi(2) + (t[1] - c[1]).powi(2);
+            }
+        }
+        for (i, (x, &m)) in record.agents.iter().zip(&count).enumerate() {
+            let c = centroid[i];
+            out.altitude += m as f64 * x[2] * x[2];
+            out.offset += m as f64 * ((x[0] - c[0]).powi(2) + (x[1] - c[1]).powi(2));
+            out.owned += m;
+        }
+        out
+    }
+
+    /// `altitude + offset + spread`: `sum_q ||x_owner(q) - t_q||^2`.
+    pub fn total(&self) -> f64 {
+        self.altitude + self.offset + self.spread
+    }
+
+    /// Root mean square ground distance of an agent from its targets'
+    /// centroid, per owned target (m); 0 when none is owned.
+    pub fn rms_offset(&self) -> f64 {
+        if self.owned == 0 { 0.0 } else { (self.offset / self.owned as f64).sqrt() }
+    }
+
+    /// The component-wise sum (for averaging over steps and runs).
+    pub fn add(&mut self, other: &OwnerCost) {
+        self.altitude += other.altitude;
+        self.offset += other.offset;
+        self.spread += other.spread;
+        self.owned += other.owned;
+        self.unowned += other.unowned;
+    }
+}
+
 /// The summary of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct Summary {
@@ -196,6 +284,34 @@ pub fn mean(values: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_owner_split_adds_up_to_the_owner_distances() {
+        let record = StepRecord {
+            agents: vec![[0.0, 0.0, 10.0], [50.0, 50.0, 12.0], [90.0, 90.0, 11.0]],
+            targets: vec![[3.0, 4.0], [-1.0, 2.0], [55.0, 48.0], [52.0, 41.0], [60.0, 60.0], [20.0, 20.0]],
+            assignment: vec![Some(0), Some(0), Some(1), Some(1), Some(1), None],
+            ..StepRecord::default()
+        };
+        let split = OwnerCost::of(&record);
+        let direct: f64 = record
+            .targets
+            .iter()
+            .zip(&record.assignment)
+            .filter_map(|(t, a)| a.map(|i| (t, record.agents[i])))
+            .map(|(t, x)| (x[0] - t[0]).powi(2) + (x[1] - t[1]).powi(2) + x[2] * x[2])
+            .sum();
+        assert!((split.total() - direct).abs() < 1e-9 * direct, "{} vs {direct}", split.total());
+        assert_eq!((split.owned, split.unowned), (5, 1));
+        // agent 0 owns (3, 4) and (-1, 2): centroid (1, 3), so it is sqrt(10) off, twice
+        // agent 1 owns three targets with centroid (55.667, 49.667): 1.667^2 + ... off, thrice
+        let c1 = [(55.0 + 52.0 + 60.0) / 3.0, (48.0 + 41.0 + 60.0) / 3.0];
+        let offset = 2.0 * 10.0 + 3.0 * ((50.0_f64 - c1[0]).powi(2) + (50.0_f64 - c1[1]).powi(2));
+        assert!((split.offset - offset).abs() < 1e-9);
+        assert_eq!(split.altitude, 2.0 * 100.0 + 3.0 * 144.0);
+        // the agent with no target adds nothing
+        assert!((split.rms_offset() - (offset / 5.0).sqrt()).abs() < 1e-12);
+    }
 
     #[test]
     fn median_and_mean() {

@@ -6,7 +6,7 @@
 use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, write};
 use crate::observer::{Progress, RecordCollector, run};
 use crate::plot::{Series, cost_chart};
-use crate::record::mean;
+use crate::record::{OwnerCost, mean};
 use crate::runner::RunError;
 use crate::scenario::Scenario;
 use std::path::Path;
@@ -29,6 +29,19 @@ struct Level {
     failed: usize,
     violations: usize,
     curve: Vec<(f64, f64)>,
+    /// Sum of the owner split over the stationary steps of every seed.
+    split: OwnerCost,
+    /// Number of records in `split`.
+    split_steps: usize,
+}
+
+impl Level {
+    /// The owner split per stationary step (mean over steps and seeds).
+    fn split_per_step(&self) -> [f64; 4] {
+        let d = self.split_steps.max(1) as f64;
+        let s = &self.split;
+        [s.total() / d, s.altitude / d, s.offset / d, s.spread / d]
+    }
 }
 
 pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -> Result<ExperimentReport, RunError> {
@@ -40,8 +53,16 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
     let progress = Progress::for_study(options, name, (values.len() * seeds) as u64);
     let mut levels = Vec::new();
     for &value in values {
-        let mut level =
-            Level { value, stationary: Vec::new(), softened: 0, failed: 0, violations: 0, curve: Vec::new() };
+        let mut level = Level {
+            value,
+            stationary: Vec::new(),
+            softened: 0,
+            failed: 0,
+            violations: 0,
+            curve: Vec::new(),
+            split: OwnerCost::default(),
+            split_steps: 0,
+        };
         let mut sums: Vec<f64> = Vec::new();
         for seed in 1..=seeds as u64 {
             let mut s = Scenario::from_toml(TABLE_9_3)?;
@@ -61,6 +82,11 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
             level.softened += summary.softened_total;
             level.failed += summary.failed_total;
             level.violations += summary.coverage_violations_total;
+            // the same stationary half as `stationary_cost`
+            for r in &records.records[records.records.len() / 2..] {
+                level.split.add(&OwnerCost::of(r));
+                level.split_steps += 1;
+            }
             sums.resize(records.records.len(), 0.0);
             for (acc, r) in sums.iter_mut().zip(&records.records) {
                 *acc += r.cost / seeds as f64;
@@ -97,6 +123,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
             l.violations
         ));
     }
+    push_split(&mut md, &levels, symbol);
     let mut checks = Vec::new();
     if noise == Noise::Sensing {
         if let Some(one) = levels.iter().find(|l| l.value == 1.0) {
@@ -145,4 +172,54 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
         ],
         summary,
     })
+}
+
+/// The table of where the stationary cost goes ([`OwnerCost`]), each part
+/// per step with its change against the first level.
+fn push_split(md: &mut String, levels: &[Level], symbol: &str) {
+    let Some(first) = levels.first() else { return };
+    let base = first.split_per_step();
+    md.push_str(&format!(
+        "\n## Where the cost goes\n\n\
+         J (2.7)'s distance term at the stationary steps with every target charged to its owner, \
+         split by the parallel-axis theorem (`OwnerCost`, per step, mean over the seeds; m^2, change against \
+         {symbol} = {}): agents' altitude, agents off their targets' centroid (the tracking layer), targets \
+         about their owner's centroid (the assignment layer).\n\n\
+         | {symbol} | owner distance term | altitude | agents off their targets' centroid | RMS off (m) | \
+         targets about their owner's centroid | targets in no region |\n\
+         | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n",
+        first.value
+    ));
+    for l in levels {
+        let p = l.split_per_step();
+        // changes below half a square metre (rounding of equal sums) print as +0
+        let cell = |j: usize| {
+            let d = p[j] - base[j];
+            format!("{:.0} ({:+.0})", p[j], if d.abs() < 0.5 { 0.0 } else { d })
+        };
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | {:.2} | {} | {} |\n",
+            l.value,
+            cell(0),
+            cell(1),
+            cell(2),
+            l.split.rms_offset(),
+            cell(3),
+            l.split.unowned
+        ));
+    }
+    if let Some(one) = levels.iter().find(|l| l.value == 1.0) {
+        let p = one.split_per_step();
+        let rise = p[0] - base[0];
+        if rise > 0.0 {
+            md.push_str(&format!(
+                "\nAt {symbol} = 1 the owner distance term is {:+.1} % above {symbol} = {}: {:.0} % of the rise is \
+                 agents off their targets' centroid, {:.0} % targets about their owner's centroid.\n",
+                100.0 * rise / base[0],
+                first.value,
+                100.0 * (p[2] - base[2]) / rise,
+                100.0 * (p[3] - base[3]) / rise
+            ));
+        }
+    }
 }
