@@ -25,6 +25,40 @@ impl CscMatrix {
         Self { nrows, ncols, colptr: vec![0; ncols + 1], rowval: Vec::new(), nzval: Vec::new() }
     }
 
+    /// Makes this the `nrows x ncols` matrix with no stored entries, keeping
+    /// the allocations.
+    pub fn set_zeros(&mut self, nrows: usize, ncols: usize) {
+        self.begin_columns(nrows, ncols);
+        self.colptr.resize(ncols + 1, 0);
+    }
+
+    /// Empties the matrix and gives it a new shape, keeping the
+    /// allocations, to be filled column by column: [`CscMatrix::push_entry`]
+    /// for each entry of the open column (rows increasing), then
+    /// [`CscMatrix::end_column`]; after `ncols` columns the matrix is whole.
+    pub fn begin_columns(&mut self, nrows: usize, ncols: usize) {
+        self.nrows = nrows;
+        self.ncols = ncols;
+        self.colptr.clear();
+        self.rowval.clear();
+        self.nzval.clear();
+        self.colptr.push(0);
+    }
+
+    /// Stores `value` at `row` of the open column (see
+    /// [`CscMatrix::begin_columns`]).
+    #[inline]
+    pub fn push_entry(&mut self, row: usize, value: f64) {
+        self.rowval.push(row);
+        self.nzval.push(value);
+    }
+
+    /// Closes the open column.
+    #[inline]
+    pub fn end_column(&mut self) {
+        self.colptr.push(self.rowval.len());
+    }
+
     /// Number of stored entries.
     pub fn nnz(&self) -> usize {
         self.nzval.len()
@@ -191,12 +225,7 @@ impl TripletMatrix {
     /// Compresses into `out` (overwritten, allocation reused).
     pub fn compress_into(&mut self, out: &mut CscMatrix) {
         self.entries.sort_unstable_by_key(|e| (e.1, e.0));
-        out.nrows = self.nrows;
-        out.ncols = self.ncols;
-        out.colptr.clear();
-        out.colptr.resize(self.ncols + 1, 0);
-        out.rowval.clear();
-        out.nzval.clear();
+        out.set_zeros(self.nrows, self.ncols);
         let mut last: Option<(usize, usize)> = None;
         for &(r, c, v) in &self.entries {
             if last == Some((r, c)) {
@@ -224,6 +253,23 @@ impl TripletMatrix {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn columns_filled_in_order_make_a_valid_matrix() {
+        let mut m = CscMatrix::zeros(5, 5);
+        m.push_entry(0, 9.0); // overwritten by begin_columns
+        m.begin_columns(3, 3);
+        m.push_entry(0, 1.0);
+        m.push_entry(2, 2.0);
+        m.end_column();
+        m.end_column();
+        m.push_entry(1, 3.0);
+        m.end_column();
+        m.validate("m").expect("valid");
+        assert_eq!(m.to_dense(), vec![vec![1.0, 0.0, 0.0], vec![0.0, 0.0, 3.0], vec![2.0, 0.0, 0.0]]);
+        m.set_zeros(2, 4);
+        assert_eq!(m, CscMatrix::zeros(2, 4));
+    }
 
     #[test]
     fn triplets_sum_duplicates_and_sort() {

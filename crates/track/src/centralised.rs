@@ -381,12 +381,7 @@ impl CentralisedSolver {
                 let free = |t: usize| s.position + s.velocity * (t as f64 * dt);
                 let nv = 3 * n;
                 let pr = &mut self.program;
-                pr.p.nrows = nv;
-                pr.p.ncols = nv;
-                pr.p.colptr.clear();
-                pr.p.rowval.clear();
-                pr.p.nzval.clear();
-                pr.p.colptr.push(0);
+                pr.p.begin_columns(nv, nv);
                 for c in 0..nv {
                     let (sc, ac) = (c / 3, c % 3);
                     for r in 0..=c {
@@ -398,10 +393,9 @@ impl CentralisedSolver {
                         if r == c {
                             v += params.rho;
                         }
-                        pr.p.rowval.push(r);
-                        pr.p.nzval.push(2.0 * v);
+                        pr.p.push_entry(r, 2.0 * v);
                     }
-                    pr.p.colptr.push(pr.p.rowval.len());
+                    pr.p.end_column();
                 }
                 pr.q.clear();
                 for c in 0..nv {

@@ -406,12 +406,7 @@ fn epigraph(pr: &mut ConicProblem, kind: Subproblem) -> bool {
         Subproblem::Socp => Cone::Soc(n + 2),
         _ => Cone::PsdTriangle(n + 1),
     });
-    pr.p.nrows = n + 1;
-    pr.p.ncols = n + 1;
-    pr.p.colptr.clear();
-    pr.p.colptr.resize(n + 2, 0);
-    pr.p.rowval.clear();
-    pr.p.nzval.clear();
+    pr.p.set_zeros(n + 1, n + 1);
     pr.q.clear();
     pr.q.resize(n, 0.0);
     pr.q.push(1.0);
@@ -498,22 +493,16 @@ impl FixedWingTracker {
         let (a, g) = tp.affine(theta0);
         let pr = &mut self.program;
         // P = 2 sum_t w_t m G_t'G_t + 2 rho I (upper triangle), q = 2 sum_t w_t m G_t'(a_t - mean)
-        pr.p.nrows = n;
-        pr.p.ncols = n;
-        pr.p.colptr.clear();
-        pr.p.rowval.clear();
-        pr.p.nzval.clear();
-        pr.p.colptr.push(0);
+        pr.p.begin_columns(n, n);
         for c in 0..n {
             for r in 0..=c {
                 let mut v: f64 = (0..n).map(|t| tp.w[t] * g[t][r].dot(&g[t][c])).sum();
                 if r == c {
                     v += tp.rho;
                 }
-                pr.p.rowval.push(r);
-                pr.p.nzval.push(2.0 * v);
+                pr.p.push_entry(r, 2.0 * v);
             }
-            pr.p.colptr.push(pr.p.rowval.len());
+            pr.p.end_column();
         }
         pr.q.clear();
         pr.q.extend((0..n).map(|s| (0..n).map(|t| 2.0 * tp.w[t] * g[t][s].dot(&(a[t] - tp.means[t]))).sum::<f64>()));

@@ -111,13 +111,11 @@ impl ConicFormulation for QuadrotorQp {
             pr.q[nvar - 1] = penalty * tp.state_slack_weight(nr);
             // a little curvature on the slacks: ADMM back-ends converge
             // poorly on a purely linear penalty; it only adds to the penalty
-            let nnz = pr.p.rowval.len();
+            // (condensed_cost left the slack columns empty)
             pr.p.colptr.truncate(nu + 1);
-            pr.p.rowval.truncate(nnz);
             for j in nu..nvar {
-                pr.p.rowval.push(j);
-                pr.p.nzval.push(SLACK_CURVATURE);
-                pr.p.colptr.push(pr.p.rowval.len());
+                pr.p.push_entry(j, SLACK_CURVATURE);
+                pr.p.end_column();
             }
         }
 
@@ -133,46 +131,36 @@ impl ConicFormulation for QuadrotorQp {
         }
 
         let a = &mut pr.a;
-        a.nrows = m_rows;
-        a.ncols = nvar;
-        a.colptr.clear();
-        a.rowval.clear();
-        a.nzval.clear();
-        a.colptr.push(0);
+        a.begin_columns(m_rows, nvar);
         for r in 0..n {
             for ax in 0..3 {
                 state_rows_column(tp, &rows, r, ax, a);
                 if r == 0 {
                     if ax < 2 {
                         for (i, (f, _)) in self.rows.iter().enumerate() {
-                            a.rowval.push(base_c + i);
-                            a.nzval.push(dt2 * self.normals[*f][ax]);
+                            a.push_entry(base_c + i, dt2 * self.normals[*f][ax]);
                         }
                     } else if cap == 1 {
-                        a.rowval.push(base_c + nr);
-                        a.nzval.push(dt2);
+                        a.push_entry(base_c + nr, dt2);
                     }
                 }
-                a.colptr.push(a.rowval.len());
+                a.end_column();
             }
         }
         if soft {
             for i in 0..nr {
-                a.rowval.extend_from_slice(&[base_c + i, base_s + i]);
-                a.nzval.extend_from_slice(&[-1.0, -1.0]);
-                a.colptr.push(a.rowval.len());
+                a.push_entry(base_c + i, -1.0);
+                a.push_entry(base_s + i, -1.0);
+                a.end_column();
             }
             for row in rows.base_v..rows.end {
-                a.rowval.push(row);
-                a.nzval.push(-1.0);
+                a.push_entry(row, -1.0);
             }
             if cap == 1 {
-                a.rowval.push(base_c + nr);
-                a.nzval.push(-1.0);
+                a.push_entry(base_c + nr, -1.0);
             }
-            a.rowval.push(base_s + nr);
-            a.nzval.push(-1.0);
-            a.colptr.push(a.rowval.len());
+            a.push_entry(base_s + nr, -1.0);
+            a.end_column();
         }
         pr.cones.clear();
         pr.cones.push(Cone::Nonneg(m_rows));

@@ -38,23 +38,17 @@ pub struct QuadrotorSocp {
 /// `extra_cost`.
 pub(crate) fn condensed_cost(tp: &QuadrotorTp, nvar: usize, extra_cost: f64, pr: &mut ConicProblem) {
     let n = tp.n;
-    pr.p.nrows = nvar;
-    pr.p.ncols = nvar;
-    pr.p.colptr.clear();
-    pr.p.rowval.clear();
-    pr.p.nzval.clear();
-    pr.p.colptr.push(0);
+    pr.p.begin_columns(nvar, nvar);
     for s in 0..n {
         for ax in 0..3 {
             for r in 0..=s {
-                pr.p.rowval.push(3 * r + ax);
-                pr.p.nzval.push(tp.hessian[r * n + s]);
+                pr.p.push_entry(3 * r + ax, tp.hessian[r * n + s]);
             }
-            pr.p.colptr.push(pr.p.rowval.len());
+            pr.p.end_column();
         }
     }
     for _ in 3 * n..nvar {
-        pr.p.colptr.push(pr.p.rowval.len());
+        pr.p.end_column();
     }
 
     pr.q.clear();
@@ -104,17 +98,16 @@ pub(crate) fn state_rows_column(
     a: &mut swarmtrack_solvers::CscMatrix,
 ) {
     let j = 3 * r + ax;
-    a.rowval.extend_from_slice(&[2 * j, 2 * j + 1]);
-    a.nzval.extend_from_slice(&[1.0, -1.0]);
+    a.push_entry(2 * j, 1.0);
+    a.push_entry(2 * j + 1, -1.0);
     for t in (r + 1)..=tp.n {
         let row = rows.base_v + 2 * (3 * (t - 1) + ax);
-        a.rowval.extend_from_slice(&[row, row + 1]);
-        a.nzval.extend_from_slice(&[tp.dt, -tp.dt]);
+        a.push_entry(row, tp.dt);
+        a.push_entry(row + 1, -tp.dt);
     }
     if ax == 2 {
         for t in (r + 2)..=tp.n {
-            a.rowval.push(rows.base_h + t - 2);
-            a.nzval.push(-tp.g(t, r));
+            a.push_entry(rows.base_h + t - 2, -tp.g(t, r));
         }
     }
 }
@@ -162,37 +155,29 @@ impl ConicFormulation for QuadrotorSocp {
         }
 
         let a = &mut pr.a;
-        a.nrows = m_rows;
-        a.ncols = nvar;
-        a.colptr.clear();
-        a.rowval.clear();
-        a.nzval.clear();
-        a.colptr.push(0);
+        a.begin_columns(m_rows, nvar);
         for r in 0..n {
             for ax in 0..3 {
                 state_rows_column(tp, &rows, r, ax, a);
                 if r == 0 {
                     for c in 0..k {
-                        a.rowval.push(base_c + 4 * c + 1 + ax);
-                        a.nzval.push(-dt2);
+                        a.push_entry(base_c + 4 * c + 1 + ax, -dt2);
                     }
                 }
-                a.colptr.push(a.rowval.len());
+                a.end_column();
             }
         }
         if soft {
             for c in 0..k {
-                a.rowval.extend_from_slice(&[base_s + c, base_c + 4 * c]);
-                a.nzval.extend_from_slice(&[-1.0, -1.0]);
-                a.colptr.push(a.rowval.len());
+                a.push_entry(base_s + c, -1.0);
+                a.push_entry(base_c + 4 * c, -1.0);
+                a.end_column();
             }
             for row in rows.base_v..rows.end {
-                a.rowval.push(row);
-                a.nzval.push(-1.0);
+                a.push_entry(row, -1.0);
             }
-            a.rowval.push(base_s + k);
-            a.nzval.push(-1.0);
-            a.colptr.push(a.rowval.len());
+            a.push_entry(base_s + k, -1.0);
+            a.end_column();
         }
 
         pr.cones.clear();
