@@ -158,12 +158,21 @@ fn departures_and_arrivals_under_every_algorithm() {
 #[test]
 fn flight_time_triggers_departures_and_arrivals() {
     let (flight, turnaround, n) = (9, 4, 4);
-    for (stagger, model) in [(true, "quadrotor"), (false, "quadrotor"), (true, "fixed_wing")] {
-        let text = format!(
+    for (stagger, model, max_away) in [
+        (true, "quadrotor", None),
+        (false, "quadrotor", None),
+        (true, "fixed_wing", None),
+        (false, "quadrotor", Some(1)),
+        (true, "fixed_wing", Some(1)),
+    ] {
+        let mut text = format!(
             "steps = 40\nalgorithm = \"gossip\"\n[agents]\ncount = {n}\nmodel = \"{model}\"\n[sensing]\nrange = 120.0\n\
              [targets]\ncount = 60\nw_max = 1.0\n[collision]\nenabled = true\n\
              [endurance]\nenabled = true\nflight_steps = {flight}\nturnaround_steps = {turnaround}\nstagger = {stagger}\n"
         );
+        if let Some(m) = max_away {
+            text.push_str(&format!("max_away = {m}\n"));
+        }
         let s = Scenario::from_toml(&text).expect("valid");
         let mut sim = Simulation::new(&s).expect("set up");
         // the replay: charge left and the step each absent agent is due back
@@ -182,7 +191,7 @@ fn flight_time_triggers_departures_and_arrivals() {
             for j in 0..n {
                 let team = back.iter().filter(|b| b.is_none()).count();
                 if back[j].is_none() && charge[j] == 0 {
-                    if team > 1 {
+                    if team > 1 && max_away.is_none_or(|m| n - team < m) {
                         back[j] = Some(k + turnaround);
                         departures += 1;
                     } else {
@@ -196,10 +205,18 @@ fn flight_time_triggers_departures_and_arrivals() {
                 }
             }
             let r = sim.step();
-            assert_eq!(r.charge, charge, "{model} stagger = {stagger}, k = {k}: the trace's charges");
+            assert_eq!(
+                r.charge, charge,
+                "{model} stagger = {stagger} max_away = {max_away:?}, k = {k}: the trace's charges"
+            );
             let expected: Vec<bool> = back.iter().map(|b| b.is_none()).collect();
-            assert_eq!(sim.active, expected, "{model} stagger = {stagger}, k = {k}: {:?}", r.events);
+            assert_eq!(
+                sim.active, expected,
+                "{model} stagger = {stagger} max_away = {max_away:?}, k = {k}: {:?}",
+                r.events
+            );
             assert!(sim.team_size() >= 1);
+            assert!(max_away.is_none_or(|m| n - sim.team_size() <= m), "k = {k}: more than {max_away:?} away");
             assert_eq!(r.targets_unassigned, 0, "k = {k}");
             let c = sim.partition.check();
             let absent = expected.iter().filter(|a| !**a).count();
@@ -210,8 +227,9 @@ fn flight_time_triggers_departures_and_arrivals() {
             "{model} stagger = {stagger}: {departures} departures, {arrivals} arrivals"
         );
         // without a stagger the whole team runs out at once and the last
-        // agent in it has to stay on
-        assert_eq!(stayed > 0, !stagger, "{model} stagger = {stagger}: {stayed} steps stayed");
+        // agent in it has to stay on; with the rotation limited some wait
+        // their turn
+        assert_eq!(stayed > 0, !stagger || max_away.is_some(), "{model} stagger = {stagger}: {stayed} steps stayed");
     }
 }
 
@@ -268,7 +286,7 @@ fn the_endurance_study_compares_the_rotations_with_a_team_that_stays() {
         .filter(|l| l.starts_with("| no refuelling") || l.starts_with("| staggered") || l.starts_with("| all at once"))
         .map(|l| l.split('|').map(str::trim).collect())
         .collect();
-    assert_eq!(rows.len(), 3, "{md}");
+    assert_eq!(rows.len(), 4, "{md}");
     // cells after the leading empty one: variant, mean cost, against, peak,
     // mean team, smallest team (6), departures, overdue, valid partition,
     // targets in no region, coverage violations (11)
@@ -277,6 +295,10 @@ fn the_endurance_study_compares_the_rotations_with_a_team_that_stays() {
     assert_eq!(rows[1][8], "0", "a staggered rotation is never overdue: {md}");
     assert_eq!(rows[2][6], "1", "all at once: the last agent stays alone: {md}");
     assert!(rows[2][8].parse::<usize>().unwrap() > 0, "{md}");
+    // max_away = 1: never more than one away, so the team keeps four of five
+    assert_eq!(rows[3][1], "all at once, one away at a time", "{md}");
+    assert_eq!(rows[3][6], "4", "one away at a time: {md}");
+    assert!(rows[3][7].parse::<usize>().unwrap() > 0, "the rotation still runs: {md}");
     for r in &rows {
         assert_eq!(r[9], "120/120", "{md}");
         assert_eq!((r[10], r[11]), ("0", "0"), "{md}");

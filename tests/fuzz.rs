@@ -15,7 +15,7 @@ const VALUES: [&str; 16] = [
 ];
 
 /// `(section, key)`: `section` empty for top-level keys.
-const SCENARIO_FIELDS: [(&str, &str); 57] = [
+const SCENARIO_FIELDS: [(&str, &str); 58] = [
     ("", "steps"),
     ("", "seed"),
     ("", "algorithm"),
@@ -66,6 +66,7 @@ const SCENARIO_FIELDS: [(&str, &str); 57] = [
     ("endurance", "flight_steps"),
     ("endurance", "turnaround_steps"),
     ("endurance", "stagger"),
+    ("endurance", "max_away"),
     ("estimation", "mode"),
     ("estimation", "ospa_cutoff"),
     ("estimation", "ospa_order"),

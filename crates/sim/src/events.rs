@@ -33,6 +33,7 @@
 //! flight_steps = 40      # steps an agent flies on a full charge
 //! turnaround_steps = 20  # steps away: to base, refuel, back
 //! stagger = true         # agent i starts with (i + 1) / n of a charge
+//! # max_away = 1         # at most this many away at once (default: no limit)
 //! ```
 //!
 //! An agent in the team uses one step of charge per step. At the start of
@@ -40,11 +41,13 @@
 //! again (Algorithm 8, where it left) `turnaround_steps` later with a full
 //! charge. Arrivals are applied before departures, in agent order, after
 //! the step's scripted events. An agent whose departure would leave the
-//! team empty, or whose region no agent can take, stays on (the trace says
-//! so) and departs at the first step it can; one whose arrival fails (the
-//! region it should split is too small) tries again the next step. Without
-//! `stagger` every agent starts full, so the whole team runs out together
-//! and all but one leave at once. A scenario with the table enabled takes
+//! team empty, or take one more away than `max_away` allows, or whose
+//! region no agent can take, stays on (the trace says so) and departs at
+//! the first step it can, agents out of charge leaving in agent order as
+//! places free up; one whose arrival fails (the region it should split is
+//! too small) tries again the next step. Without `stagger` every agent
+//! starts full, so the whole team runs out together and, without
+//! `max_away`, all but one leave at once. A scenario with the table enabled takes
 //! no scripted `depart` or `arrive` events (a `swap_regions` is fine).
 //!
 //! ## Collision avoidance as built
@@ -136,11 +139,15 @@ pub struct EnduranceSettings {
     /// of charge rather than a full one, so the team's departures spread
     /// over one flight.
     pub stagger: bool,
+    /// At most this many agents away refuelling at once (at least 1); an
+    /// agent out of charge while as many are away stays on until one is
+    /// back. `None` (default): no limit.
+    pub max_away: Option<usize>,
 }
 
 impl Default for EnduranceSettings {
     fn default() -> Self {
-        Self { enabled: false, flight_steps: 40, turnaround_steps: 20, stagger: true }
+        Self { enabled: false, flight_steps: 40, turnaround_steps: 20, stagger: true, max_away: None }
     }
 }
 
@@ -152,6 +159,12 @@ impl EnduranceSettings {
             if v == 0 {
                 return Err(ConfigError::new(name, "must be at least 1 step"));
             }
+        }
+        if self.max_away == Some(0) {
+            return Err(ConfigError::new(
+                "max_away",
+                "must be at least 1 agent (with none away no one refuels: disable endurance instead)",
+            ));
         }
         Ok(())
     }
@@ -292,7 +305,8 @@ mod tests {
 
     #[test]
     fn staggered_charges_spread_over_one_flight() {
-        let e = EnduranceSettings { enabled: true, flight_steps: 40, turnaround_steps: 20, stagger: true };
+        let e =
+            EnduranceSettings { enabled: true, flight_steps: 40, turnaround_steps: 20, stagger: true, max_away: None };
         let charges: Vec<usize> = (0..3).map(|i| e.initial_charge(i, 3)).collect();
         assert_eq!(charges, [14, 27, 40]);
         assert_eq!(e.initial_charge(0, 1), 40);
@@ -301,6 +315,8 @@ mod tests {
         assert!(e.validate().is_ok());
         assert_eq!(EnduranceSettings { flight_steps: 0, ..e }.validate().unwrap_err().field, "flight_steps");
         assert_eq!(EnduranceSettings { turnaround_steps: 0, ..e }.validate().unwrap_err().field, "turnaround_steps");
+        assert_eq!(EnduranceSettings { max_away: Some(0), ..e }.validate().unwrap_err().field, "max_away");
+        assert!(EnduranceSettings { max_away: Some(1), ..e }.validate().is_ok());
     }
 
     #[test]

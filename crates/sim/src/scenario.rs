@@ -678,6 +678,7 @@ mod tests {
             ("algorithm = \"centralised\"\n[[events]]\nstep = 3\nkind = \"depart\"\nagent = 0", "events"),
             ("[endurance]\nflight_steps = 0", "endurance.flight_steps"),
             ("[endurance]\nenabled = true\nturnaround_steps = 0", "endurance.turnaround_steps"),
+            ("[endurance]\nenabled = true\nmax_away = 0", "endurance.max_away"),
             ("[endurance]\nrange = 3", "endurance.range"),
             (
                 "[endurance]\nenabled = true\n[[events]]\nstep = 3\nkind = \"swap_regions\"\nagent = 0\nwith = 1\n\

@@ -418,8 +418,13 @@ impl Simulation {
             if !self.active[j] || self.charge[j] > 0 {
                 continue;
             }
+            let away = self.agents.len() - self.team_size();
             if self.team_size() == 1 {
                 notes.push(format!("agent {j} is out of charge but stays: it is the last agent in the team"));
+            } else if let Some(m) = e.max_away.filter(|&m| away >= m) {
+                notes.push(format!(
+                    "agent {j} is out of charge but stays: {away} away already (endurance.max_away = {m})"
+                ));
             } else {
                 match self.depart(j, changed) {
                     Ok(note) => {

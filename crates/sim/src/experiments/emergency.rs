@@ -418,18 +418,21 @@ struct Rotation {
 pub(super) fn run_endurance(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
     let (seeds, base) = study_scenario(ENDURANCE, options)?;
     let e = base.endurance;
-    let variants: [(&'static str, &str, bool, bool); 3] = [
-        ("no refuelling", "none", false, true),
-        ("staggered", "staggered", true, true),
-        ("all at once", "together", true, false),
+    // label, output folder, endurance on, staggered start, max_away
+    let variants: [(&'static str, &str, bool, bool, Option<usize>); 4] = [
+        ("no refuelling", "none", false, true, None),
+        ("staggered", "staggered", true, true, None),
+        ("all at once", "together", true, false, None),
+        ("all at once, one away at a time", "one-away", true, false, Some(1)),
     ];
     let progress = Progress::for_study(options, "endurance", (variants.len() * seeds) as u64);
     let mut rows = Vec::new();
-    for (label, slug, enabled, stagger) in variants {
+    for (label, slug, enabled, stagger, max_away) in variants {
         let mut scenario = base.clone();
         scenario.name = format!("{}-{slug}", base.name);
         scenario.endurance.enabled = enabled;
         scenario.endurance.stagger = stagger;
+        scenario.endurance.max_away = max_away;
         let mut row = Rotation {
             label,
             mean_cost: Vec::new(),
@@ -480,8 +483,9 @@ pub(super) fn run_endurance(dir: &Path, options: &ExperimentOptions) -> Result<E
          R = {r}, gossip (Algorithm 5), collision avoidance on, {steps} steps. With `[endurance]` each agent flies \
          {flight} steps on a charge, departs when it runs out (Algorithm 7) and is back where it left {turn} steps \
          later (Algorithm 8); 'staggered' starts agent i with ceil({flight} (i + 1) / {n}) steps of charge, 'all at \
-         once' starts the whole team full (so it runs out together and the last agent in the team stays on: \
-         'overdue' counts those steps). Mean cost: J-bar over the whole run, averaged over the seeds.\n\n\
+         once' starts the whole team full (so it runs out together and the last agent in the team stays on), \
+         'one away at a time' as well but with `max_away = 1` (the others out of charge wait their turn); \
+         'overdue' counts the steps an agent out of charge stays on. Mean cost: J-bar over the whole run, averaged over the seeds.\n\n\
          | variant | mean cost | against no refuelling | peak cost | mean team | smallest team | departures | \
          overdue steps | valid partition (steps) | targets in no region | coverage violations |\n\
          | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n",
