@@ -508,28 +508,60 @@ impl Estimator {
     }
 }
 
+/// What the agents planned on, against the truth ([`metrics`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanMetrics {
+    /// RMSE of the planned positions against the true ones (m); `None`
+    /// when no agent planned on any target.
+    pub rmse: Option<f64>,
+    /// OSPA distance of the planned set to the true set (m).
+    pub ospa: f64,
+    /// Targets in some region that are in the tracking problem of no agent
+    /// whose region holds them (measured or estimated outside it, or not
+    /// seen).
+    pub off_plan: usize,
+    /// Targets in the tracking problem of an agent whose region does not
+    /// hold them (their position in its region, the truth outside).
+    pub elsewhere: usize,
+}
+
 /// RMSE and OSPA of the positions the agents plan on: for every agent in
 /// the team, its (measured or estimated) positions of the targets in its
 /// region, against the true positions (`truth[q]`), and that set against
-/// the true set.
+/// the true set; and how far the agents' target sets differ from the
+/// partition's, by the identity each position carries (`owners[q]`: the
+/// region holding target `q`'s true position, if any).
 pub fn metrics(
     agents: &[AgentRuntime],
     active: &[bool],
     partition: &Partition,
     truth: &[Vec2],
+    owners: &[Option<usize>],
     settings: &EstimationSettings,
-) -> (Option<f64>, f64) {
+) -> PlanMetrics {
     let eps = partition.eps();
     let mut used = Vec::new();
     let mut sq = 0.0;
+    let mut in_owner_plan = vec![false; truth.len()];
+    let mut elsewhere = 0;
     for (i, a) in agents.iter().enumerate().filter(|(i, _)| active[*i]) {
         for o in &a.observations {
             if partition.regions[i].contains(&o.position, eps) {
                 sq += (o.position - truth[o.target]).norm_squared();
                 used.push(o.position);
+                if partition.regions[i].contains(&truth[o.target], eps) {
+                    in_owner_plan[o.target] = true;
+                } else {
+                    elsewhere += 1;
+                }
             }
         }
     }
-    let rmse = (!used.is_empty()).then(|| (sq / used.len() as f64).sqrt());
-    (rmse, ospa(&used, truth, settings.ospa_cutoff, settings.ospa_order))
+    let off_plan = owners.iter().zip(&in_owner_plan).filter(|(o, planned)| o.is_some() && !**planned).count();
+    PlanMetrics {
+        rmse: (!used.is_empty()).then(|| (sq / used.len() as f64).sqrt()),
+        ospa: ospa(&used, truth, settings.ospa_cutoff, settings.ospa_order),
+        off_plan,
+        elsewhere,
+    }
 }

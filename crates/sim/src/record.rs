@@ -87,6 +87,15 @@ pub struct StepRecord {
     /// `estimation.metrics`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ospa: Option<f64>,
+    /// Targets in some region that are in the tracking problem of no agent
+    /// whose region holds them (the measurement or estimate fell outside
+    /// it, or that agent does not see them), when `estimation.metrics`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub targets_off_plan: Option<usize>,
+    /// Targets in the tracking problem of an agent whose region does not
+    /// hold their true position, when `estimation.metrics`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub targets_planned_elsewhere: Option<usize>,
     /// Tracks handed over this step (`estimation.mode = "filtered"`).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub handovers: usize,

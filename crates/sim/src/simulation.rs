@@ -321,9 +321,9 @@ impl Simulation {
         self.assignment.name()
     }
 
-    /// The estimation counts and, when `estimation.metrics`, the RMSE and
-    /// OSPA of the positions the agents planned on.
-    fn estimation_record(&self, mut r: StepRecord) -> StepRecord {
+    /// The estimation counts and, when `estimation.metrics`, what the
+    /// agents planned on against the truth (`plan`).
+    fn estimation_record(&self, mut r: StepRecord, plan: Option<crate::estimation::PlanMetrics>) -> StepRecord {
         if let Some(e) = &self.estimator {
             let st = e.step();
             r.handovers = st.handovers;
@@ -334,16 +334,11 @@ impl Simulation {
             r.associations = st.associations;
             r.association_errors = st.association_errors;
         }
-        if self.scenario.estimation.metrics {
-            let (rmse, ospa) = crate::estimation::metrics(
-                &self.agents,
-                &self.active,
-                &self.partition,
-                &self.targets.positions,
-                &self.scenario.estimation,
-            );
-            r.estimate_rmse = rmse;
-            r.ospa = Some(ospa);
+        if let Some(p) = plan {
+            r.estimate_rmse = p.rmse;
+            r.ospa = Some(p.ospa);
+            r.targets_off_plan = Some(p.off_plan);
+            r.targets_planned_elsewhere = Some(p.elsewhere);
         }
         r
     }
@@ -695,6 +690,16 @@ impl Simulation {
         let m = self.targets.len();
         let owners: Vec<Option<usize>> =
             self.targets.positions.iter().map(|t| index.owner_of(&self.partition, t)).collect();
+        let plan = s.estimation.metrics.then(|| {
+            crate::estimation::metrics(
+                &self.agents,
+                &self.active,
+                &self.partition,
+                &self.targets.positions,
+                &owners,
+                &s.estimation,
+            )
+        });
         let full = s.record == RecordDetail::Full;
         let record = StepRecord {
             k: self.k,
@@ -730,7 +735,7 @@ impl Simulation {
             min_separation: crate::manoeuvre::min_separation(&positions, &self.active),
             ..StepRecord::default()
         };
-        let record = self.estimation_record(record);
+        let record = self.estimation_record(record, plan);
 
         // 5. apply the first inputs (with actuator noise); targets move
         let (mu, bound) = (s.actuation.noise, s.actuation.noise_bound * s.actuation.noise);
@@ -1022,5 +1027,38 @@ mod tests {
             assert!(jittered.iter().all(|p| area.contains(&Vec2::new(p.x, p.y))));
             assert_ne!(jittered, even);
         }
+    }
+
+    #[test]
+    fn plan_metrics_count_targets_moved_between_plans() {
+        // two agents split Q at E = 50; four static targets at N = 50
+        let s = Scenario::from_toml(
+            "[agents]\npositions = [[25.0, 50.0, 10.0], [75.0, 50.0, 10.0]]\n\
+             [targets]\nmotion = \"static\"\npositions = [[20.0, 50.0], [40.0, 50.0], [60.0, 50.0], [80.0, 50.0]]\n\
+             [estimation]\nmetrics = true",
+        )
+        .expect("valid");
+        let mut sim = Simulation::new(&s).expect("set up");
+        let seen = |target: usize, e: f64| Observation { target, position: Vec2::new(e, 50.0) };
+        // agent 0 sees target 1 across the border (not planned) and target 2
+        // on its side (planned, though the truth is agent 1's); agent 1 sees
+        // target 1 on its side and target 2 across the border
+        sim.agents[0].observations = vec![seen(0, 20.0), seen(1, 55.0), seen(2, 45.0)];
+        sim.agents[1].observations = vec![seen(1, 52.0), seen(2, 48.0), seen(3, 80.0)];
+        let truth = sim.targets.positions.clone();
+        let index = sim.partition.index();
+        let owners: Vec<Option<usize>> = truth.iter().map(|t| index.owner_of(&sim.partition, t)).collect();
+        assert_eq!(owners, vec![Some(0), Some(0), Some(1), Some(1)]);
+        let p = crate::estimation::metrics(&sim.agents, &sim.active, &sim.partition, &truth, &owners, &s.estimation);
+        // targets 1 and 2 are in no plan of their owner; both are in the
+        // other agent's plan
+        assert_eq!((p.off_plan, p.elsewhere), (2, 2));
+        // planned: 0 (exact), 2 at 45 (15 m off), 1 at 52 (12 m), 3 (exact)
+        let rmse = p.rmse.expect("some planned");
+        assert!((rmse - ((225.0_f64 + 144.0) / 4.0).sqrt()).abs() < 1e-12, "{rmse}");
+        // a departed agent plans on nothing: its targets are off plan
+        sim.active[1] = false;
+        let p = crate::estimation::metrics(&sim.agents, &sim.active, &sim.partition, &truth, &owners, &s.estimation);
+        assert_eq!((p.off_plan, p.elsewhere), (3, 1));
     }
 }
