@@ -317,8 +317,8 @@ fn the_sensing_noise_study_splits_the_cost_between_the_layers() {
     swarmtrack::sim::ExperimentKind::SensingNoise.run(&dir, &options).expect("study");
     let md = std::fs::read_to_string(dir.join("sensing_noise.md")).expect("table");
     let split = md.split("## Where the cost goes").nth(1).expect("the split table");
-    // cells: xi, owner term, altitude, off centroid, RMS off, about centroid, in no region;
-    // each part "value (change)"
+    // cells: xi, owner term, altitude, off centroid, RMS off, about centroid, in no region,
+    // off their owner's plan, in another's plan; each part "value (change)"
     let value = |cell: &str| cell.split_whitespace().next().unwrap().parse::<f64>().unwrap();
     let rows: Vec<Vec<&str>> = split
         .lines()
@@ -333,6 +333,10 @@ fn the_sensing_noise_study_splits_the_cost_between_the_layers() {
     }
     let off = |row: &Vec<&str>| value(row[4]);
     assert!(off(&rows[5]) > off(&rows[0]) + 1.0, "xi = 5 throws the agents off their targets' centroid: {split}");
+    // without noise every agent plans on exactly the targets its region
+    // holds; with it, measurements across borders move targets between plans
+    assert_eq!((rows[0][7], rows[0][8]), ("0.00", "0.00"), "{split}");
+    assert!(value(rows[5][7]) > 1.0 && value(rows[5][8]) > 1.0, "{split}");
     assert!(split.contains("At xi = 1 the owner distance term is"), "{split}");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -9,7 +9,7 @@ use super::{Artifact, ExperimentOptions, ExperimentReport, write};
 use crate::estimation::{Association, EstimationMode};
 use crate::observer::{Progress, RecordCollector, run};
 use crate::plot::{Scale, Series, line_chart};
-use crate::record::mean;
+use crate::record::{StepRecord, mean};
 use crate::runner::RunError;
 use crate::scenario::Scenario;
 use std::path::Path;
@@ -42,6 +42,10 @@ struct Cell {
     realised: Vec<f64>,
     rmse: Vec<f64>,
     ospa: Vec<f64>,
+    /// Per-seed means over the second half of `targets_off_plan` and
+    /// `targets_planned_elsewhere`.
+    off_plan: Vec<f64>,
+    elsewhere: Vec<f64>,
     handovers: usize,
     lost: usize,
     associations: usize,
@@ -90,6 +94,11 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
                     cell.realised.push(mean(&half.iter().map(|r| r.cost_single_step).collect::<Vec<_>>()));
                     cell.rmse.push(mean(&half.iter().filter_map(|r| r.estimate_rmse).collect::<Vec<_>>()));
                     cell.ospa.push(mean(&half.iter().filter_map(|r| r.ospa).collect::<Vec<_>>()));
+                    let per_step = |f: fn(&StepRecord) -> Option<usize>| {
+                        mean(&half.iter().filter_map(|r| f(r).map(|v| v as f64)).collect::<Vec<_>>())
+                    };
+                    cell.off_plan.push(per_step(|r| r.targets_off_plan));
+                    cell.elsewhere.push(per_step(|r| r.targets_planned_elsewhere));
                     cell.handovers += records.records.iter().map(|r| r.handovers).sum::<usize>();
                     cell.lost += records.records.iter().map(|r| r.tracks_lost).sum::<usize>();
                     cell.associations += records.records.iter().map(|r| r.associations).sum::<usize>();
@@ -125,12 +134,14 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
          positions at k as the thesis does; J (2.7): mean of the cost at the agents' positions at each step \
          against the targets there, over the second half (what the agents achieved; it does not charge a plan for \
          aiming where the targets will be). RMSE and OSPA (c = 10 m, p = 2) of the positions the \
-         agents plan on, over the second half; tracks lost: tracks of own targets dropped unmeasured. A check is \
+         agents plan on, over the second half; off plan / elsewhere: targets per step in no tracking problem of \
+         the agent whose region holds them / in the tracking problem of an agent whose region does not, over the \
+         second half; tracks lost: tracks of own targets dropped unmeasured. A check is \
          met when the mean per-seed difference is below zero by more than twice its standard error (the same \
          seeds in every cell).\n\n\
-         | targets | xi | mode | stationary cost | against raw | J (2.7) | against raw | RMSE (m) | OSPA (m) | hand-overs per step | tracks lost | \
-         association errors | softened TPs | coverage violations |\n\
-         | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n"
+         | targets | xi | mode | stationary cost | against raw | J (2.7) | against raw | RMSE (m) | OSPA (m) | off plan / elsewhere | \
+         hand-overs per step | tracks lost | association errors | softened TPs | coverage violations |\n\
+         | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n"
     );
     for (si, (label, _, _)) in settings.iter().enumerate() {
         for (xi_i, xi) in NOISE.iter().enumerate() {
@@ -142,11 +153,13 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
                 let realised = mean(&c.realised);
                 md.push_str(&format!(
                     "| {label} | {xi} | {name} | {cost:.4e} | {:+.1} % | {realised:.4e} | {:+.1} % | {:.2} | {:.2} | \
-                     {:.1} | {} | {} | {} | {} |\n",
+                     {:.1} / {:.1} | {:.1} | {} | {} | {} | {} |\n",
                     100.0 * (cost / raw - 1.0),
                     100.0 * (realised / raw_realised - 1.0),
                     mean(&c.rmse),
                     mean(&c.ospa),
+                    mean(&c.off_plan),
+                    mean(&c.elsewhere),
                     c.handovers as f64 / c.steps.max(1) as f64,
                     c.lost,
                     if c.associations == 0 {

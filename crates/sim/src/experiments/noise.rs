@@ -33,6 +33,10 @@ struct Level {
     split: OwnerCost,
     /// Number of records in `split`.
     split_steps: usize,
+    /// Sums over the same steps of `targets_off_plan` and
+    /// `targets_planned_elsewhere`.
+    off_plan: usize,
+    elsewhere: usize,
 }
 
 impl Level {
@@ -62,6 +66,8 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
             curve: Vec::new(),
             split: OwnerCost::default(),
             split_steps: 0,
+            off_plan: 0,
+            elsewhere: 0,
         };
         let mut sums: Vec<f64> = Vec::new();
         for seed in 1..=seeds as u64 {
@@ -74,6 +80,9 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
                 Noise::Sensing => s.sensing.noise = value,
                 Noise::Actuator => s.actuation.noise = value,
             }
+            // what the agents planned on against the partition (metrics
+            // only: the run is the same without them)
+            s.estimation.metrics = true;
             s.validate()?;
             let mut sim = crate::simulation::Simulation::new(&s)?;
             let mut records = RecordCollector::default();
@@ -86,6 +95,8 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
             for r in &records.records[records.records.len() / 2..] {
                 level.split.add(&OwnerCost::of(r));
                 level.split_steps += 1;
+                level.off_plan += r.targets_off_plan.unwrap_or(0);
+                level.elsewhere += r.targets_planned_elsewhere.unwrap_or(0);
             }
             sums.resize(records.records.len(), 0.0);
             for (acc, r) in sums.iter_mut().zip(&records.records) {
@@ -184,28 +195,33 @@ fn push_split(md: &mut String, levels: &[Level], symbol: &str) {
          J (2.7)'s distance term at the stationary steps with every target charged to its owner, \
          split by the parallel-axis theorem (`OwnerCost`, per step, mean over the seeds; m^2, change against \
          {symbol} = {}): agents' altitude, agents off their targets' centroid (the tracking layer), targets \
-         about their owner's centroid (the assignment layer).\n\n\
+         about their owner's centroid (the assignment layer). The last two columns count, per step, targets \
+         in no tracking problem of an agent whose region holds them, and targets in the tracking problem of an \
+         agent whose region does not (a measurement across a border moves them).\n\n\
          | {symbol} | owner distance term | altitude | agents off their targets' centroid | RMS off (m) | \
-         targets about their owner's centroid | targets in no region |\n\
-         | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n",
+         targets about their owner's centroid | targets in no region | off their owner's plan | in another's plan |\n\
+         | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n",
         first.value
     ));
     for l in levels {
         let p = l.split_per_step();
+        let steps = l.split_steps.max(1) as f64;
         // changes below half a square metre (rounding of equal sums) print as +0
         let cell = |j: usize| {
             let d = p[j] - base[j];
             format!("{:.0} ({:+.0})", p[j], if d.abs() < 0.5 { 0.0 } else { d })
         };
         md.push_str(&format!(
-            "| {} | {} | {} | {} | {:.2} | {} | {} |\n",
+            "| {} | {} | {} | {} | {:.2} | {} | {} | {:.2} | {:.2} |\n",
             l.value,
             cell(0),
             cell(1),
             cell(2),
             l.split.rms_offset(),
             cell(3),
-            l.split.unowned
+            l.split.unowned,
+            l.off_plan as f64 / steps,
+            l.elsewhere as f64 / steps
         ));
     }
     if let Some(one) = levels.iter().find(|l| l.value == 1.0) {
