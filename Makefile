@@ -59,6 +59,11 @@ run: prereq
 test: prereq prereq-browser
 	$(CARGO) fmt --all -- --check
 	$(CARGO) test --workspace
+	# the examples run too (built by the tests; custom_backend fails when its
+	# back-end's objectives differ from Clarabel's by more than 1e-6)
+	$(CARGO) run --quiet --example run_scenario >/dev/null
+	$(CARGO) run --quiet --example custom_assignment >/dev/null
+	$(CARGO) run --quiet --example custom_backend
 
 bench: prereq
 	$(CARGO) bench --workspace

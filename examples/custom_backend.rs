@@ -15,10 +15,13 @@
 //! x+ = alpha x~ + (1 - alpha) x
 //! ```
 //!
-//! with one Cholesky factorisation per solve, a step size rho scaled to
-//! the problem (no adaptive rho, so it takes thousands of iterations where
-//! OSQP takes tens), and the stopping rule on the
-//! primal and dual residuals. It refuses second-order and PSD cones before
+//! with a step size rho scaled to the problem and then adapted as OSQP
+//! does (every 50 iterations rho is moved towards balancing the relative
+//! primal and dual residuals, and the dense Cholesky factor is redone when
+//! it changes by more than 5 times), and the stopping rule on the primal
+//! and dual residuals. Without OSQP's preconditioning it takes one to two
+//! thousand iterations where OSQP takes tens; with a fixed rho it did not
+//! converge within 20,000 on the binding m = 100 problem. It refuses second-order and PSD cones before
 //! solving, as every back-end must. The example runs the quadrotor `qp`
 //! formulation through it and through the built-in back-ends on the same
 //! problems and prints the objectives side by side.
@@ -44,11 +47,13 @@ struct DenseAdmm {
     eps_abs: f64,
     eps_rel: f64,
     max_iter: u32,
+    /// Iterations between updates of the step size.
+    adapt_every: u32,
 }
 
 impl Default for DenseAdmm {
     fn default() -> Self {
-        Self { rho: 1.0, sigma: 1e-6, alpha: 1.6, eps_abs: 1e-7, eps_rel: 1e-7, max_iter: 20_000 }
+        Self { rho: 1.0, sigma: 1e-6, alpha: 1.6, eps_abs: 1e-7, eps_rel: 1e-7, max_iter: 20_000, adapt_every: 50 }
     }
 }
 
@@ -103,10 +108,11 @@ impl ConicBackend for DenseAdmm {
         // cost against that of the constraints
         let ata = a.transpose() * &a;
         let (p_scale, a_scale) = (p.diagonal().amax(), ata.diagonal().amax());
-        let rho =
+        let rho0 =
             if p_scale > 0.0 && a_scale > 0.0 { (self.rho * p_scale / a_scale).clamp(1e-6, 1e6) } else { self.rho };
-        let kkt = &p + DMatrix::identity(n, n) * self.sigma + ata * rho;
-        let Some(chol) = kkt.cholesky() else {
+        let mut rho = rho0;
+        let factor = |rho: f64| (&p + DMatrix::identity(n, n) * self.sigma + &ata * rho).cholesky();
+        let Some(mut chol) = factor(rho) else {
             return Ok(Solution { status: SolveStatus::NumericalError, ..Solution::default() });
         };
         let (mut x, mut z, mut y) = (DVector::zeros(n), DVector::zeros(m), DVector::zeros(m));
@@ -134,6 +140,19 @@ impl ConicBackend for DenseAdmm {
                 if primal <= self.eps_abs + self.eps_rel * scale_p && dual <= self.eps_abs + self.eps_rel * scale_d {
                     status = SolveStatus::Solved;
                     break;
+                }
+                // adaptive step (OSQP's rule): balance the relative primal
+                // and dual residuals; refactor only on a large change
+                if it % self.adapt_every == 0 {
+                    let ratio = (primal / scale_p.max(1e-30)) / (dual / scale_d.max(1e-30)).max(1e-30);
+                    let proposed = (rho * ratio.sqrt()).clamp(1e-6, 1e6);
+                    if (proposed > 5.0 * rho || proposed < rho / 5.0)
+                        && let Some(c) = factor(proposed)
+                    {
+                        // (y is unscaled here, so it needs no rescaling)
+                        rho = proposed;
+                        chol = c;
+                    }
                 }
             }
         }
@@ -179,6 +198,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
     }
     println!("largest relative difference from Clarabel: {worst:.2e}");
+    if worst > 1e-6 {
+        return Err(format!("dense-admm disagrees with Clarabel by {worst:.2e} (relative)").into());
+    }
     // a cone it cannot take is refused before any solve
     let mut socp_problem = ConicProblem::default();
     socp_problem.cones.push(Cone::Soc(3));
