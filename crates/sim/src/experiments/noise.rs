@@ -197,7 +197,8 @@ fn push_split(md: &mut String, levels: &[Level], symbol: &str) {
          {symbol} = {}): agents' altitude, agents off their targets' centroid (the tracking layer), targets \
          about their owner's centroid (the assignment layer). The last two columns count, per step, targets \
          in no tracking problem of an agent whose region holds them, and targets in the tracking problem of an \
-         agent whose region does not (a measurement across a border moves them).\n\n\
+         agent whose region does not (a measurement across a border moves them); these and the targets in no \
+         region are per step.\n\n\
          | {symbol} | owner distance term | altitude | agents off their targets' centroid | RMS off (m) | \
          targets about their owner's centroid | targets in no region | off their owner's plan | in another's plan |\n\
          | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n",
@@ -212,14 +213,14 @@ fn push_split(md: &mut String, levels: &[Level], symbol: &str) {
             format!("{:.0} ({:+.0})", p[j], if d.abs() < 0.5 { 0.0 } else { d })
         };
         md.push_str(&format!(
-            "| {} | {} | {} | {} | {:.2} | {} | {} | {:.2} | {:.2} |\n",
+            "| {} | {} | {} | {} | {:.2} | {} | {:.2} | {:.2} | {:.2} |\n",
             l.value,
             cell(0),
             cell(1),
             cell(2),
             l.split.rms_offset(),
             cell(3),
-            l.split.unowned,
+            l.split.unowned as f64 / steps,
             l.off_plan as f64 / steps,
             l.elsewhere as f64 / steps
         ));
