@@ -158,3 +158,29 @@ fn mixed_team_runs_to_the_end_with_coverage() {
         }
     }
 }
+
+#[test]
+fn the_chapter_9_study_draws_the_fixed_wing_and_centralised_paths() {
+    let dir = std::env::temp_dir().join(format!("swarmtrack-chapter9-{}", std::process::id()));
+    let options = swarmtrack::sim::ExperimentOptions { steps: Some(6), seeds: Some(1), multi: None };
+    let report = swarmtrack::sim::ExperimentKind::Chapter9.run(&dir, &options).expect("study");
+    let paths: Vec<_> = report.artifacts.iter().filter(|a| a.path.ends_with("paths.png")).collect();
+    // nine fixed-wing runs and the three centralised quadrotor runs
+    assert_eq!(paths.len(), 12, "{:?}", report.artifacts);
+    for a in &paths {
+        assert!(a.path.is_file(), "{} was written", a.path.display());
+        assert!(a.reproduces.as_deref().is_some_and(|f| f.starts_with("Figure")), "{a:?}");
+    }
+    let title = |run: &str| {
+        let svg = std::fs::read_to_string(dir.join(run).join("paths.svg")).expect("paths.svg");
+        assert!(dir.join(run).join("replay.html").is_file(), "{run} has its replay page");
+        svg
+    };
+    // the centralised baseline has no partition to draw
+    let centralised = title("table-9-1-slow-quadrotor-centralised");
+    assert!(centralised.contains("targets by closest agent") && !centralised.contains("over the final partition"));
+    assert!(title("table-9-1-fast-fixedwing-gossip").contains("over the final partition"));
+    let sync = paths.iter().find(|a| a.path.starts_with(dir.join("table-9-1-static-fixedwing-sync"))).expect("linked");
+    assert_eq!(sync.reproduces.as_deref(), Some("Figures 9.4, 9.5 (fixed-wing panel)"));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -130,6 +130,15 @@ impl StepRecord {
     pub fn is_active(&self, i: usize) -> bool {
         self.active.get(i).copied().unwrap_or(true)
     }
+
+    /// The agent in the team closest in 3-D to the ground point `t` (the
+    /// min of (2.7) and (2.8)); `None` when the team is empty.
+    pub fn closest_agent(&self, t: &[f64; 2]) -> Option<usize> {
+        let d = |a: &[f64; 3]| (a[0] - t[0]).powi(2) + (a[1] - t[1]).powi(2) + a[2] * a[2];
+        (0..self.agents.len())
+            .filter(|&i| self.is_active(i))
+            .min_by(|&i, &j| d(&self.agents[i]).total_cmp(&d(&self.agents[j])))
+    }
 }
 
 /// The distance term of J (2.7) with every target charged to its owner

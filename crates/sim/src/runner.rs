@@ -79,7 +79,7 @@ impl Observer for FigureData {
         for (p, a) in self.paths.iter_mut().zip(&r.agents) {
             p.push(*a);
         }
-        self.last = Some(StepRecord { agents: Vec::new(), ..r.clone() });
+        self.last = Some(r.clone());
     }
 }
 
@@ -130,14 +130,27 @@ pub fn run_sim_to_dir(
     }
     let last = figures.last.unwrap_or_default();
     let away: Vec<bool> = last.active.iter().map(|on| !on).collect();
-    let title = format!("{}: agent paths over the final partition (k = {})", scenario.name, last.k);
+    // the centralised baseline uses no partition: no regions, each target
+    // in the colour of its closest agent (the min in (2.8))
+    let centralised = scenario.algorithm == swarmtrack_assign::AssignmentKind::Centralised;
+    let closest: Vec<Option<usize>>;
+    let (title, regions, assignment) = if centralised {
+        closest = last.targets.iter().map(|t| last.closest_agent(t)).collect();
+        (format!("{}: agent paths, targets by closest agent (k = {})", scenario.name, last.k), &[][..], &closest)
+    } else {
+        (
+            format!("{}: agent paths over the final partition (k = {})", scenario.name, last.k),
+            &last.regions[..],
+            &last.assignment,
+        )
+    };
     let figure = PartitionFigure {
         title: &title,
         area: scenario.area,
-        regions: &last.regions,
+        regions,
         paths: &paths,
         targets: &last.targets,
-        assignment: Some(&last.assignment),
+        assignment: Some(assignment),
         away: &away,
     };
     for path in [&files.paths_plot, &files.paths_png] {

@@ -2,9 +2,13 @@
 //! the synchronous and the gossip two-layer algorithms, for quadrotors and
 //! fixed-wings, with nearly static, slow and fast targets (Table 9.1), the
 //! same seeds everywhere; plus the static case with the centralised solver
-//! restarted from 8 points (multi-start k = 8).
+//! restarted from 8 points (multi-start k = 8). Seed 1 of every run (but
+//! the multi-start one) is also run into its own directory (summary, trace,
+//! cost and paths figures, `replay.html`); the report links the paths of
+//! the fixed-wing runs and of the centralised quadrotor runs, the panels
+//! `table-9-1` does not draw.
 
-use super::{Artifact, ExperimentOptions, ExperimentReport, write};
+use super::{Artifact, ExperimentOptions, ExperimentReport, seed_run, write};
 use crate::observer::{Progress, RecordCollector, run};
 use crate::plot::{Series, cost_chart};
 use crate::record::{mean, median};
@@ -40,6 +44,19 @@ fn scenario_text(model: &str, speed: &str, algorithm: &str) -> &'static str {
     )
 }
 
+/// The thesis figures a run's paths appear in: per speed (static, slow,
+/// fast) the paths figure of each model, and the fixed-wing panel of the
+/// final synchronous partition or the fixed-wings' final gossip partition.
+fn path_figure(model: &str, speed: usize, algorithm: &str) -> String {
+    let (quadrotor, fixedwing, sync, gossip) = [(3, 4, 5, 7), (10, 11, 12, 14), (17, 18, 19, 21)][speed];
+    match (model, algorithm) {
+        ("quadrotor", _) => format!("Figure 9.{quadrotor} ({algorithm} path)"),
+        (_, "sync") => format!("Figures 9.{fixedwing}, 9.{sync} (fixed-wing panel)"),
+        (_, "gossip") => format!("Figures 9.{fixedwing}, 9.{gossip}"),
+        _ => format!("Figure 9.{fixedwing} ({algorithm} path)"),
+    }
+}
+
 struct Case {
     model: &'static str,
     speed: &'static str,
@@ -56,13 +73,7 @@ struct Case {
 fn idle_agents(last: &crate::record::StepRecord) -> usize {
     let mut owns = vec![false; last.agents.len()];
     for t in &last.targets {
-        let closest = last
-            .agents
-            .iter()
-            .enumerate()
-            .map(|(i, a)| (i, (a[0] - t[0]).powi(2) + (a[1] - t[1]).powi(2) + a[2] * a[2]))
-            .min_by(|a, b| a.1.total_cmp(&b.1));
-        if let Some((i, _)) = closest {
+        if let Some(i) = last.closest_agent(t) {
             owns[i] = true;
         }
     }
@@ -73,10 +84,19 @@ fn idle_agents(last: &crate::record::StepRecord) -> usize {
 /// step, the cost curve and the idle agents at the end.
 type Outcome = (f64, usize, Vec<f64>, Vec<(f64, f64)>, usize);
 
-fn run_case(scenario: &Scenario) -> Result<Outcome, RunError> {
-    let mut sim = Simulation::new(scenario)?;
-    let mut records = RecordCollector::default();
-    let summary = run(&mut sim, &mut [&mut records]);
+/// One run; seed 1 (but the multi-start variant) also into `dir`.
+fn run_case(dir: &Path, scenario: &Scenario, seed: u64, starts: usize) -> Result<Outcome, RunError> {
+    let (summary, records) = if starts == 1 {
+        seed_run(&dir.join(&scenario.name), scenario, seed)?
+    } else {
+        let mut s = scenario.clone();
+        s.seed = seed;
+        let mut sim = Simulation::new(&s)?;
+        let mut records = RecordCollector::default();
+        let summary = run(&mut sim, &mut [&mut records]);
+        (summary, records.records)
+    };
+    let records = RecordCollector { records };
     // the time Table 9.2 reports: the centralised solve in total, the
     // two-layer TP per agent (the slowest agent of the step)
     let time = records.records.iter().map(|r| r.tp_solve_time_s).collect();
@@ -110,13 +130,12 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
                 };
                 for seed in 1..=seeds as u64 {
                     let mut scenario = Scenario::from_toml(scenario_text(model, speed, file))?;
-                    scenario.seed = seed;
                     scenario.centralised.starts = starts;
                     if let Some(k) = options.steps {
                         scenario.steps = k;
                     }
                     scenario.validate()?;
-                    let (stationary, violations, time, cost, idle) = run_case(&scenario)?;
+                    let (stationary, violations, time, cost, idle) = run_case(dir, &scenario, seed, starts)?;
                     case.idle += idle;
                     case.stationary.push(stationary);
                     case.violations += violations;
@@ -228,6 +247,24 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
             caption: format!("cost against k, {pretty}, {speed} targets"),
             reproduces: Some(figure.into()),
         });
+    }
+    // seed 1 of every run has its own directory; link the paths over the
+    // final partition that table-9-1 does not draw: every fixed-wing run
+    // and the centralised quadrotor runs
+    for &(model, pretty) in &MODELS {
+        for (si, &speed) in SPEEDS.iter().enumerate() {
+            for &algorithm in &ALGORITHMS {
+                if model == "quadrotor" && algorithm != "centralised" {
+                    continue;
+                }
+                let name = format!("table-9-1-{speed}-{model}-{algorithm}");
+                artifacts.push(Artifact {
+                    path: dir.join(&name).join("paths.png"),
+                    caption: format!("paths over the final partition, {pretty}, {speed} targets, {algorithm}"),
+                    reproduces: Some(path_figure(model, si, algorithm)),
+                });
+            }
+        }
     }
     let summary = format!(
         "{} cases; static, centralised k = 8 against the best two-layer run: {}",

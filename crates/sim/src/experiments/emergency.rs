@@ -4,35 +4,17 @@
 //! (Figure 9.25). Seed 1 of each is also run into its own directory
 //! (summary, trace, paths, `replay.html`).
 
-use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, write};
-use crate::observer::{Progress, RecordCollector, run};
+use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, seed_run, write};
+use crate::observer::Progress;
 use crate::plot::{Scale, Series, cost_chart, line_chart};
 use crate::record::{StepRecord, mean};
-use crate::replay::{read_trace, write_replay};
-use crate::runner::{RunError, run_to_dir};
+use crate::runner::RunError;
 use crate::scenario::Scenario;
-use crate::simulation::Simulation;
 use std::path::Path;
 use swarmtrack_assign::{Partition, Region};
 
 const COLLISION: &str = include_str!("../../../../scenarios/emergency-collision-fixedwing-gossip.toml");
 const REFUELLING: &str = include_str!("../../../../scenarios/emergency-refuelling-quadrotor-gossip.toml");
-
-/// The records of `scenario` at `seed`; seed 1 also written to `dir`.
-fn records_of(dir: &Path, scenario: &Scenario, seed: u64) -> Result<Vec<StepRecord>, RunError> {
-    let mut s = scenario.clone();
-    s.seed = seed;
-    s.validate()?;
-    if seed == 1 {
-        let (_, files) = run_to_dir(&s, dir)?;
-        write_replay(dir)?;
-        return read_trace(&files.trace);
-    }
-    let mut sim = Simulation::new(&s)?;
-    let mut records = RecordCollector::default();
-    run(&mut sim, &mut [&mut records]);
-    Ok(records.records)
-}
 
 fn ground_distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
@@ -92,9 +74,9 @@ pub(super) fn run_collision(dir: &Path, options: &ExperimentOptions) -> Result<E
     let mut rows = Vec::new();
     let mut first: Option<(Vec<StepRecord>, Vec<StepRecord>)> = None;
     for seed in 1..=seeds as u64 {
-        let with = records_of(&dir.join(&scenario.name), &scenario, seed)?;
+        let (_, with) = seed_run(&dir.join(&scenario.name), &scenario, seed)?;
         progress.bar().inc(1);
-        let without = records_of(&dir.join(format!("{}-off", scenario.name)), &off, seed)?;
+        let (_, without) = seed_run(&dir.join(format!("{}-off", scenario.name)), &off, seed)?;
         progress.bar().inc(1);
         rows.push(crossing(seed, &with, &without, h_bar));
         if seed == 1 {
@@ -295,7 +277,7 @@ pub(super) fn run_refuelling(dir: &Path, options: &ExperimentOptions) -> Result<
     let progress = Progress::for_study(options, "refuelling", seeds as u64);
     let mut rows = Vec::new();
     for seed in 1..=seeds as u64 {
-        let rs = records_of(&dir.join(&scenario.name), &scenario, seed)?;
+        let (_, rs) = seed_run(&dir.join(&scenario.name), &scenario, seed)?;
         progress.bar().inc(1);
         let cost_in =
             |a: usize, b: usize| mean(&rs[a.min(rs.len())..b.min(rs.len())].iter().map(|r| r.cost).collect::<Vec<_>>());
@@ -446,7 +428,7 @@ pub(super) fn run_endurance(dir: &Path, options: &ExperimentOptions) -> Result<E
         };
         let mut team_sum = 0usize;
         for seed in 1..=seeds as u64 {
-            let rs = records_of(&dir.join(&scenario.name), &scenario, seed)?;
+            let (_, rs) = seed_run(&dir.join(&scenario.name), &scenario, seed)?;
             progress.bar().inc(1);
             row.mean_cost.push(mean(&rs.iter().map(|r| r.cost).collect::<Vec<_>>()));
             row.peak = rs.iter().map(|r| r.cost).fold(row.peak, f64::max);

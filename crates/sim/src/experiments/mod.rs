@@ -12,7 +12,11 @@ pub mod scp_grid;
 mod solver_comparison;
 mod table_9_1;
 
-use crate::runner::RunError;
+use crate::observer::{RecordCollector, run};
+use crate::record::{StepRecord, Summary};
+use crate::replay::{read_trace, write_replay};
+use crate::runner::{RunError, run_to_dir};
+use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -232,4 +236,22 @@ pub(crate) fn push_checks(md: &mut String, heading: &str, checks: &[String]) {
 /// Writes `text` to `path`.
 pub(crate) fn write(path: &Path, text: &str) -> Result<(), RunError> {
     std::fs::write(path, text).map_err(|e| RunError::Io { path: path.display().to_string(), message: e.to_string() })
+}
+
+/// `scenario` at `seed`: the run's summary and records. Seed 1 is run into
+/// `dir` (summary, trace, figures, `replay.html`), so that a study's first
+/// seed can be looked at; the others run in memory.
+pub(super) fn seed_run(dir: &Path, scenario: &Scenario, seed: u64) -> Result<(Summary, Vec<StepRecord>), RunError> {
+    let mut s = scenario.clone();
+    s.seed = seed;
+    s.validate()?;
+    if seed == 1 {
+        let (summary, files) = run_to_dir(&s, dir)?;
+        write_replay(dir)?;
+        return Ok((summary, read_trace(&files.trace)?));
+    }
+    let mut sim = crate::simulation::Simulation::new(&s)?;
+    let mut records = RecordCollector::default();
+    let summary = run(&mut sim, &mut [&mut records]);
+    Ok((summary, records.records))
 }

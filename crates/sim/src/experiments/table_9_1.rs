@@ -9,9 +9,8 @@
 //! 9.10/9.12, 9.17/9.19 and 9.6, 9.13, 9.20), H against k for the nine runs,
 //! the slow gossip partition at chosen steps, a bar chart of the stationary
 //! costs, and every run's own directory (summary, trace, figures,
-//! `replay.html`). The thesis's centralised curve and its fixed-wing panels
-//! are not here: they come with the centralised baseline and the fixed-wing
-//! model.
+//! `replay.html`). The thesis's centralised curves and paths and its
+//! fixed-wing panels are drawn by the `chapter-9` study.
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, write};
 use crate::observer::Progress;
@@ -103,8 +102,8 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
     }
     md.push_str(
         "\nThe thesis's Table 9.2 reports 0.82 s (synchronous) and 0.79 s (gossip) per agent and step for \
-         quadrotors with SeDuMi; its centralised column (146 s) and the fixed-wing rows need the centralised \
-         baseline and the fixed-wing model, which this study does not run yet.\n\nEach run's directory holds its \
+         quadrotors with SeDuMi; its centralised column (146 s) and the fixed-wing rows are in the `chapter-9` \
+         study, with the centralised curves and the fixed-wing panels.\n\nEach run's directory holds its \
          `summary.json`, `trace.jsonl`, `cost.svg/png`, `paths.svg/png` and `replay.html` (open it in a browser).\n",
     );
     let table = dir.join("table_9_1.md");
@@ -128,7 +127,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
             artifacts.push(Artifact {
                 path,
                 caption: format!("cost against k, {speed} targets, Lloyd / synchronous / gossip"),
-                reproduces: Some(format!("{cost_fig} (quadrotor curves; no centralised curve)")),
+                reproduces: Some(format!("{cost_fig} (quadrotor curves; the centralised one in chapter-9)")),
             });
         }
         for r in of_speed.iter().filter(|r| r.algorithm != "lloyd") {
