@@ -184,3 +184,31 @@ fn the_chapter_9_study_draws_the_fixed_wing_and_centralised_paths() {
     assert_eq!(sync.reproduces.as_deref(), Some("Figures 9.4, 9.5 (fixed-wing panel)"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_chapter_4_study_finds_table_4_1s_optimum_and_draws_figures_4_2_to_4_7() {
+    let dir = std::env::temp_dir().join(format!("swarmtrack-chapter4-{}", std::process::id()));
+    let options = swarmtrack::sim::ExperimentOptions { steps: None, seeds: Some(2), multi: None };
+    let report = swarmtrack::sim::ExperimentKind::Chapter4.run(&dir, &options).expect("study");
+    let md = std::fs::read_to_string(dir.join("chapter_4.md")).expect("table");
+    // seeds 1 and 2 start where one start per step finds the optimum:
+    // each quadrotor above one group's centre at h_min, J-bar (2.8) = 3612
+    for seed in [1, 2] {
+        let row = md.lines().find(|l| l.starts_with(&format!("| 1 | {seed} |"))).expect("row");
+        assert!(row.ends_with("| 3612.0 | yes |"), "{row}");
+    }
+    assert!(
+        md.contains(
+            "The optimum: each quadrotor above one group's centre at h_min = 10, at rest, J-bar (2.8) = 3612.0"
+        )
+    );
+    assert!(report.summary.contains("descend to h_min (Figure 4.4): yes"), "{}", report.summary);
+    let figures: Vec<&str> = report.artifacts.iter().filter_map(|a| a.reproduces.as_deref()).collect();
+    for n in 2..=7 {
+        assert!(figures.contains(&format!("Figure 4.{n}").as_str()), "Figure 4.{n} in {figures:?}");
+    }
+    for a in &report.artifacts {
+        assert!(a.path.is_file(), "{} was written", a.path.display());
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -3,6 +3,7 @@
 
 mod assignment_convergence;
 mod centralised_scaling;
+mod chapter_4;
 mod chapter_9;
 mod emergency;
 mod estimation;
@@ -79,6 +80,11 @@ pub enum ExperimentKind {
     /// target speeds.
     #[serde(rename = "chapter-9")]
     Chapter9,
+    /// Chapter 4: the centralised baseline on Table 4.1 (two quadrotors,
+    /// two groups of static targets) and Table 4.2 (ten quadrotors or
+    /// fixed-wings, fast targets).
+    #[serde(rename = "chapter-4")]
+    Chapter4,
     /// Figure 4.8: the centralised solver's time per step against n.
     CentralisedScaling,
     /// Figure 9.22: sensing noise `xi` on Table 9.3's setting.
@@ -106,6 +112,7 @@ impl ExperimentKind {
         ExperimentKind::AssignmentConvergence,
         ExperimentKind::ScpGrid,
         ExperimentKind::Chapter9,
+        ExperimentKind::Chapter4,
         ExperimentKind::CentralisedScaling,
         ExperimentKind::SensingNoise,
         ExperimentKind::ActuatorNoise,
@@ -125,6 +132,7 @@ impl ExperimentKind {
             ExperimentKind::Table91 => "table-9-1",
             ExperimentKind::ScpGrid => "scp-grid",
             ExperimentKind::Chapter9 => "chapter-9",
+            ExperimentKind::Chapter4 => "chapter-4",
             ExperimentKind::CentralisedScaling => "centralised-scaling",
             ExperimentKind::SensingNoise => "sensing-noise",
             ExperimentKind::ActuatorNoise => "actuator-noise",
@@ -159,6 +167,7 @@ impl ExperimentKind {
             ExperimentKind::Table91 => table_9_1::run_study(dir, options),
             ExperimentKind::ScpGrid => scp_grid::run_study(dir, options),
             ExperimentKind::Chapter9 => chapter_9::run_study(dir, options),
+            ExperimentKind::Chapter4 => chapter_4::run_study(dir, options),
             ExperimentKind::CentralisedScaling => centralised_scaling::run_study(dir, options),
             ExperimentKind::SensingNoise => noise::run_study(dir, options, noise::Noise::Sensing),
             ExperimentKind::ActuatorNoise => noise::run_study(dir, options, noise::Noise::Actuator),
