@@ -36,3 +36,24 @@ fn a_softened_plan_keeps_the_altitude_floor() {
         assert!(lowest >= h_min - 1e-3, "{formulation:?}: down to {lowest} m, below h_min = {h_min}");
     }
 }
+
+#[test]
+fn a_hair_below_h_min_is_solver_accuracy_not_infeasibility() {
+    // an interior-point plan can leave the quadrotor 1e-7 m under h_min;
+    // h_{k+1} is then fixed below the bound by that much, which is no
+    // reason to soften the next program. A real dip (actuator noise,
+    // 1 mm here) is.
+    let mut p = steady_state_quadrotor(10, 3);
+    for (dip, expected) in [(1e-7, PlanStatus::Solved), (1e-3, PlanStatus::Softened)] {
+        p.state = swarmtrack::core::AgentState::Quadrotor(QuadrotorState {
+            position: Vec3::new(50.0, 50.0, 10.0 - dip),
+            velocity: Vec3::zeros(),
+        });
+        for &formulation in FormulationKind::ALL {
+            let settings = TrackerSettings { formulation, ..TrackerSettings::default() };
+            let mut tracker = make_tracker(&settings).expect("tracker");
+            let plan = tracker.solve(&p).expect("a plan");
+            assert_eq!(plan.status, expected, "{formulation:?}, {dip} m below h_min");
+        }
+    }
+}

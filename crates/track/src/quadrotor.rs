@@ -117,9 +117,12 @@ impl QuadrotorTp {
     }
 
     /// Whether `h_{k+1}`, fixed by the current state, satisfies the altitude
-    /// bound (else only a softened program can be solved).
+    /// bound (else only a softened program can be solved), to 1e-6 of
+    /// `h_min`: an interior-point plan (the SDP's PSD cones especially) can
+    /// leave the quadrotor that hair below the bound, which is the solver's
+    /// accuracy, not an infeasible problem.
     pub fn fixed_altitude_ok(&self) -> bool {
-        self.free(1).z >= self.limits.h_min - 1e-9 * self.limits.h_min.abs().max(1.0)
+        self.free(1).z >= self.limits.h_min - 1e-6 * self.limits.h_min.abs().max(1.0)
     }
 
     /// Fills the data for `problem` (a quadrotor problem).
