@@ -47,7 +47,7 @@ enum Command {
     /// figures), or `all` of them with a linked report (DIR/README.md).
     ///
     /// Studies: table-9-1, solver-comparison, assignment-convergence,
-    /// scp-grid, chapter-9, chapter-4, centralised-scaling, sensing-noise,
+    /// table-7-1, scp-grid, chapter-9, chapter-4, centralised-scaling, sensing-noise,
     /// actuator-noise, collision, refuelling, endurance, estimation,
     /// scaling; `all` runs every one.
     Experiment {

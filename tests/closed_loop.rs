@@ -212,3 +212,21 @@ fn the_chapter_4_study_finds_table_4_1s_optimum_and_draws_figures_4_2_to_4_7() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_table_7_1_study_runs_problem_6_as_an_sdp_and_an_socp_to_the_same_plans() {
+    let dir = std::env::temp_dir().join(format!("swarmtrack-table71-{}", std::process::id()));
+    let options = swarmtrack::sim::ExperimentOptions { steps: Some(30), seeds: Some(1), multi: None };
+    let report = swarmtrack::sim::ExperimentKind::Table71.run(&dir, &options).expect("study");
+    let md = std::fs::read_to_string(dir.join("table_7_1.md")).expect("table");
+    assert!(report.summary.contains("(agree)"), "{}", report.summary);
+    assert!(report.summary.contains("the cost falls, then settles (Figures 7.3, 7.4): stationary J-bar below the first step's in both formulations: yes"));
+    for f in ["sdp", "socp"] {
+        let row = md.lines().find(|l| l.starts_with(&format!("| {f} |"))).expect("row");
+        // no coverage violation, nothing softened
+        assert!(row.ends_with("| 0 | 0 |"), "{row}");
+    }
+    let figures: Vec<&str> = report.artifacts.iter().filter_map(|a| a.reproduces.as_deref()).collect();
+    assert!(figures.contains(&"Figure 7.3") && figures.contains(&"Figure 7.4"), "{figures:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}

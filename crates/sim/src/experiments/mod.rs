@@ -11,6 +11,7 @@ mod noise;
 pub mod scaling;
 pub mod scp_grid;
 mod solver_comparison;
+mod table_7_1;
 mod table_9_1;
 
 use crate::observer::{RecordCollector, run};
@@ -76,6 +77,10 @@ pub enum ExperimentKind {
     /// Table 7.3: SCP settings for one fixed-wing, trust region and line
     /// search, beside the non-convex reference.
     ScpGrid,
+    /// Table 7.1: one quadrotor's local tracking problem, SDP and SOCP
+    /// (Figures 7.3, 7.4).
+    #[serde(rename = "table-7-1")]
+    Table71,
     /// Chapter 9: centralised, synchronous and gossip, two models, three
     /// target speeds.
     #[serde(rename = "chapter-9")]
@@ -110,6 +115,7 @@ impl ExperimentKind {
         ExperimentKind::Table91,
         ExperimentKind::SolverComparison,
         ExperimentKind::AssignmentConvergence,
+        ExperimentKind::Table71,
         ExperimentKind::ScpGrid,
         ExperimentKind::Chapter9,
         ExperimentKind::Chapter4,
@@ -131,6 +137,7 @@ impl ExperimentKind {
             ExperimentKind::Scaling => "scaling",
             ExperimentKind::Table91 => "table-9-1",
             ExperimentKind::ScpGrid => "scp-grid",
+            ExperimentKind::Table71 => "table-7-1",
             ExperimentKind::Chapter9 => "chapter-9",
             ExperimentKind::Chapter4 => "chapter-4",
             ExperimentKind::CentralisedScaling => "centralised-scaling",
@@ -166,6 +173,7 @@ impl ExperimentKind {
             ExperimentKind::Scaling => scaling::run(dir, options),
             ExperimentKind::Table91 => table_9_1::run_study(dir, options),
             ExperimentKind::ScpGrid => scp_grid::run_study(dir, options),
+            ExperimentKind::Table71 => table_7_1::run_study(dir, options),
             ExperimentKind::Chapter9 => chapter_9::run_study(dir, options),
             ExperimentKind::Chapter4 => chapter_4::run_study(dir, options),
             ExperimentKind::CentralisedScaling => centralised_scaling::run_study(dir, options),
