@@ -62,10 +62,12 @@ impl Case {
     }
 }
 
-/// The scenario of one case.
-pub fn case_scenario(method: ScpMethod, i_max: usize, tau: f64, seed: u64, steps: usize) -> Scenario {
+/// Chapter 7's single-agent setting (Tables 7.1 and 7.2): one agent (a
+/// quadrotor unless changed), ten random-walk targets with `W_max = 3` in a
+/// 40 m x 40 m square, `R = 50`, the other parameters Table 9.1's.
+pub(super) fn one_agent_scenario(name: String, seed: u64, steps: usize) -> Scenario {
     let mut s = Scenario {
-        name: format!("scp-grid-{}-i{i_max}", method.as_str()),
+        name,
         seed,
         steps,
         algorithm: AssignmentKind::Lloyd,
@@ -73,10 +75,16 @@ pub fn case_scenario(method: ScpMethod, i_max: usize, tau: f64, seed: u64, steps
         ..Scenario::default()
     };
     s.agents.count = Some(1);
-    s.agents.model = Vehicle::FixedWing;
     s.targets.count = Some(10);
     s.targets.w_max = 3.0;
     s.sensing.range = 50.0;
+    s
+}
+
+/// The scenario of one case.
+pub fn case_scenario(method: ScpMethod, i_max: usize, tau: f64, seed: u64, steps: usize) -> Scenario {
+    let mut s = one_agent_scenario(format!("scp-grid-{}-i{i_max}", method.as_str()), seed, steps);
+    s.agents.model = Vehicle::FixedWing;
     s.solver.scp = ScpSettings { method, i_max, tau, alpha: 0.3, epsilon: 0.01, ..ScpSettings::default() };
     s
 }

@@ -15,8 +15,6 @@ use crate::runner::RunError;
 use crate::scenario::Scenario;
 use crate::simulation::Simulation;
 use std::path::Path;
-use swarmtrack_assign::AssignmentKind;
-use swarmtrack_core::Area;
 use swarmtrack_track::FormulationKind;
 
 /// The thesis's time per step (SeDuMi 1.3, MATLAB R2012a).
@@ -24,18 +22,7 @@ const THESIS_TIME_S: f64 = 0.6;
 
 /// The scenario of one run.
 pub fn case_scenario(formulation: FormulationKind, seed: u64, steps: usize) -> Scenario {
-    let mut s = Scenario {
-        name: format!("table-7-1-{}", formulation.as_str()),
-        seed,
-        steps,
-        algorithm: AssignmentKind::Lloyd,
-        area: Area { e_min: 0.0, e_max: 40.0, n_min: 0.0, n_max: 40.0 },
-        ..Scenario::default()
-    };
-    s.agents.count = Some(1);
-    s.targets.count = Some(10);
-    s.targets.w_max = 3.0;
-    s.sensing.range = 50.0;
+    let mut s = super::scp_grid::one_agent_scenario(format!("table-7-1-{}", formulation.as_str()), seed, steps);
     s.solver.formulation = formulation;
     s
 }
