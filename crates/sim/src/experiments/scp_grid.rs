@@ -14,7 +14,7 @@
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, write};
 use crate::observer::{Progress, RecordCollector, run};
-use crate::plot::{Scale, Series, line_chart};
+use crate::plot::{Scale, Series, cost_chart, line_chart};
 use crate::record::{mean, median};
 use crate::runner::RunError;
 use crate::scenario::{Scenario, Vehicle};
@@ -35,30 +35,53 @@ struct Case {
     i_max: usize,
     tau: f64,
     thesis: Option<(f64, f64)>,
-    stationary: Vec<f64>,
-    tp_time: Vec<f64>,
-    violations: usize,
-    softened: usize,
-    cost: Vec<(f64, f64)>,
-    path: Vec<(f64, f64)>,
+    runs: OneAgentRuns,
+}
+
+/// What a one-agent study (this one, `table-7-1`) measures of one case
+/// over its seeds.
+#[derive(Default)]
+pub(super) struct OneAgentRuns {
+    /// Stationary J-bar of each seed.
+    pub(super) stationary: Vec<f64>,
+    /// J-bar at `k = 0` of each seed.
+    pub(super) first_cost: Vec<f64>,
+    /// Every step's TP time over the seeds (s).
+    pub(super) tp_time: Vec<f64>,
+    pub(super) violations: usize,
+    pub(super) softened: usize,
+    /// Seed 1: J-bar, the ground path and the altitude against `k`.
+    pub(super) cost: Vec<(f64, f64)>,
+    pub(super) path: Vec<(f64, f64)>,
+    pub(super) altitude: Vec<(f64, f64)>,
+}
+
+impl OneAgentRuns {
+    /// Runs `scenario` (at its seed) and adds what it measured; seed 1
+    /// keeps its curves.
+    pub(super) fn run(&mut self, scenario: &Scenario) -> Result<(), RunError> {
+        let mut sim = Simulation::new(scenario)?;
+        let mut records = RecordCollector::default();
+        let summary = run(&mut sim, &mut [&mut records]);
+        let rs = &records.records;
+        self.stationary.push(summary.stationary_cost);
+        self.first_cost.push(rs.first().map_or(f64::NAN, |r| r.cost));
+        self.tp_time.extend(rs.iter().map(|r| r.tp_solve_time_s));
+        self.violations += summary.coverage_violations_total;
+        self.softened += summary.softened_total;
+        if scenario.seed == 1 {
+            self.cost = rs.iter().map(|r| (r.k as f64, r.cost)).collect();
+            self.path = rs.iter().map(|r| (r.agents[0][0], r.agents[0][1])).collect();
+            self.altitude = rs.iter().map(|r| (r.k as f64, r.agents[0][2])).collect();
+        }
+        Ok(())
+    }
 }
 
 impl Case {
     /// A case with nothing measured yet.
     fn new(label: String, method: ScpMethod, i_max: usize, tau: f64, thesis: Option<(f64, f64)>) -> Self {
-        Case {
-            label,
-            method,
-            i_max,
-            tau,
-            thesis,
-            stationary: Vec::new(),
-            tp_time: Vec::new(),
-            violations: 0,
-            softened: 0,
-            cost: Vec::new(),
-            path: Vec::new(),
-        }
+        Case { label, method, i_max, tau, thesis, runs: OneAgentRuns::default() }
     }
 }
 
@@ -107,18 +130,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
     let progress = Progress::for_study(options, "scp-grid", (cases.len() * seeds) as u64);
     for case in &mut cases {
         for seed in 1..=seeds as u64 {
-            let scenario = case_scenario(case.method, case.i_max, case.tau, seed, steps);
-            let mut sim = Simulation::new(&scenario)?;
-            let mut records = RecordCollector::default();
-            let summary = run(&mut sim, &mut [&mut records]);
-            case.stationary.push(summary.stationary_cost);
-            case.tp_time.extend(records.records.iter().map(|r| r.tp_solve_time_s));
-            case.violations += summary.coverage_violations_total;
-            case.softened += summary.softened_total;
-            if seed == 1 {
-                case.cost = records.records.iter().map(|r| (r.k as f64, r.cost)).collect();
-                case.path = records.records.iter().map(|r| (r.agents[0][0], r.agents[0][1])).collect();
-            }
+            case.runs.run(&case_scenario(case.method, case.i_max, case.tau, seed, steps))?;
             progress.bar().inc(1);
         }
     }
@@ -143,17 +155,17 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         md.push_str(&format!(
             "| {} | {:.1} us | {:.0} | {tt} | {tc} | {} | {} |\n",
             c.label,
-            median(&c.tp_time) * 1e6,
-            mean(&c.stationary),
-            c.violations,
-            c.softened
+            median(&c.runs.tp_time) * 1e6,
+            mean(&c.runs.stationary),
+            c.runs.violations,
+            c.runs.softened
         ));
     }
     let tr: Vec<&Case> = cases.iter().filter(|c| c.method == ScpMethod::ScpTrustRegion).collect();
-    let (first, last) = (mean(&tr[0].stationary), mean(&tr[tr.len() - 1].stationary));
+    let (first, last) = (mean(&tr[0].runs.stationary), mean(&tr[tr.len() - 1].runs.stationary));
     let non_increasing = last <= first;
-    let monotone = tr.windows(2).all(|w| mean(&w[1].stationary) <= mean(&w[0].stationary));
-    let reference = mean(&cases[cases.len() - 1].stationary);
+    let monotone = tr.windows(2).all(|w| mean(&w[1].runs.stationary) <= mean(&w[0].runs.stationary));
+    let reference = mean(&cases[cases.len() - 1].runs.stationary);
     md.push_str(&format!(
         "\n## Against the thesis\n\n\
          - Trust region, stationary J-bar from i_max = 1 to i_max = 5: {first:.0} -> {last:.0} ({}; the thesis: \
@@ -164,12 +176,15 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         if monotone {
             "monotone".to_string()
         } else {
-            let steps: Vec<String> =
-                tr.windows(2).map(|w| format!("{:+.0}", mean(&w[1].stationary) - mean(&w[0].stationary))).collect();
+            let steps: Vec<String> = tr
+                .windows(2)
+                .map(|w| format!("{:+.0}", mean(&w[1].runs.stationary) - mean(&w[0].runs.stationary)))
+                .collect();
             format!("not monotone (changes {})", steps.join(", "))
         },
         100.0
-            * (cases[..cases.len() - 1].iter().map(|c| mean(&c.stationary)).fold(f64::INFINITY, f64::min) / reference
+            * (cases[..cases.len() - 1].iter().map(|c| mean(&c.runs.stationary)).fold(f64::INFINITY, f64::min)
+                / reference
                 - 1.0)
     ));
     let table = dir.join("scp_grid.md");
@@ -180,22 +195,15 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         reproduces: Some("Table 7.3".into()),
     }];
     let picked: Vec<&Case> = cases.iter().filter(|c| c.method != ScpMethod::ScpLineSearch || c.i_max == 2).collect();
-    let series: Vec<Series<'_>> = picked.iter().map(|c| Series { label: &c.label, points: &c.cost }).collect();
+    let series: Vec<Series<'_>> = picked.iter().map(|c| Series { label: &c.label, points: &c.runs.cost }).collect();
     let path = dir.join("scp_cost.svg");
-    line_chart(
-        &path,
-        "Fixed-wing SCP: local cost J-bar against k (seed 1)",
-        "time step k",
-        "J-bar (m^2)",
-        &series,
-        Scale::Linear,
-    )?;
+    cost_chart(&path, "Fixed-wing SCP: local cost J-bar against k (seed 1)", &series)?;
     artifacts.push(Artifact {
         path,
         caption: "cost against k per SCP setting and the reference".into(),
         reproduces: Some("Figures 7.6, 7.8".into()),
     });
-    let series: Vec<Series<'_>> = picked.iter().map(|c| Series { label: &c.label, points: &c.path }).collect();
+    let series: Vec<Series<'_>> = picked.iter().map(|c| Series { label: &c.label, points: &c.runs.path }).collect();
     let path = dir.join("scp_paths.svg");
     line_chart(&path, "Fixed-wing SCP: ground paths (seed 1)", "East E (m)", "North N (m)", &series, Scale::Linear)?;
     artifacts.push(Artifact {
@@ -207,8 +215,8 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         "trust-region stationary J-bar {first:.0} (i_max = 1) -> {last:.0} (i_max = 5), {}; reference {reference:.0}; \
          median TP time {:.1}-{:.1} us (the thesis: 0.5-2.3 s)",
         if non_increasing { "not increasing as in the thesis" } else { "increasing, unlike the thesis" },
-        median(&tr[0].tp_time) * 1e6,
-        median(&tr[tr.len() - 1].tp_time) * 1e6
+        median(&tr[0].runs.tp_time) * 1e6,
+        median(&tr[tr.len() - 1].runs.tp_time) * 1e6
     );
     Ok(ExperimentReport { name: "scp-grid".into(), artifacts, summary })
 }

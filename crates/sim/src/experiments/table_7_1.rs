@@ -7,13 +7,13 @@
 //! 40 m x 40 m square of `scp-grid` (the thesis gives none). Both
 //! formulations run the same seeds (the same targets and start).
 
+use super::scp_grid::OneAgentRuns;
 use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, write};
-use crate::observer::{Progress, RecordCollector, run};
-use crate::plot::{Scale, Series, line_chart};
+use crate::observer::Progress;
+use crate::plot::{Scale, Series, cost_chart, line_chart};
 use crate::record::{mean, median};
 use crate::runner::RunError;
 use crate::scenario::Scenario;
-use crate::simulation::Simulation;
 use std::path::Path;
 use swarmtrack_track::FormulationKind;
 
@@ -29,14 +29,7 @@ pub fn case_scenario(formulation: FormulationKind, seed: u64, steps: usize) -> S
 
 struct Case {
     formulation: FormulationKind,
-    stationary: Vec<f64>,
-    first_cost: Vec<f64>,
-    tp_time: Vec<f64>,
-    violations: usize,
-    softened: usize,
-    cost: Vec<(f64, f64)>,
-    path: Vec<(f64, f64)>,
-    altitude: Vec<(f64, f64)>,
+    runs: OneAgentRuns,
 }
 
 pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
@@ -46,33 +39,11 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
     let progress = Progress::for_study(options, "table-7-1", (formulations.len() * seeds) as u64);
     let mut cases = Vec::new();
     for formulation in formulations {
-        let mut case = Case {
-            formulation,
-            stationary: Vec::new(),
-            first_cost: Vec::new(),
-            tp_time: Vec::new(),
-            violations: 0,
-            softened: 0,
-            cost: Vec::new(),
-            path: Vec::new(),
-            altitude: Vec::new(),
-        };
+        let mut case = Case { formulation, runs: OneAgentRuns::default() };
         for seed in 1..=seeds as u64 {
             let scenario = case_scenario(formulation, seed, steps);
             scenario.validate()?;
-            let mut sim = Simulation::new(&scenario)?;
-            let mut records = RecordCollector::default();
-            let summary = run(&mut sim, &mut [&mut records]);
-            case.stationary.push(summary.stationary_cost);
-            case.first_cost.push(records.records.first().map_or(f64::NAN, |r| r.cost));
-            case.tp_time.extend(records.records.iter().map(|r| r.tp_solve_time_s));
-            case.violations += summary.coverage_violations_total;
-            case.softened += summary.softened_total;
-            if seed == 1 {
-                case.cost = records.records.iter().map(|r| (r.k as f64, r.cost)).collect();
-                case.path = records.records.iter().map(|r| (r.agents[0][0], r.agents[0][1])).collect();
-                case.altitude = records.records.iter().map(|r| (r.k as f64, r.agents[0][2])).collect();
-            }
+            case.runs.run(&scenario)?;
             progress.bar().inc(1);
         }
         cases.push(case);
@@ -94,16 +65,16 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         md.push_str(&format!(
             "| {} | {:.0} | {:.1} | {:.1} us | {THESIS_TIME_S} s | {} | {} |\n",
             c.formulation.as_str(),
-            mean(&c.first_cost),
-            mean(&c.stationary),
-            median(&c.tp_time) * 1e6,
-            c.violations,
-            c.softened
+            mean(&c.runs.first_cost),
+            mean(&c.runs.stationary),
+            median(&c.runs.tp_time) * 1e6,
+            c.runs.violations,
+            c.runs.softened
         ));
     }
-    let (sdp, socp) = (mean(&cases[0].stationary), mean(&cases[1].stationary));
+    let (sdp, socp) = (mean(&cases[0].runs.stationary), mean(&cases[1].runs.stationary));
     let agree = (sdp - socp).abs() / socp.abs().max(1.0);
-    let falls = cases.iter().all(|c| mean(&c.stationary) < mean(&c.first_cost));
+    let falls = cases.iter().all(|c| mean(&c.runs.stationary) < mean(&c.runs.first_cost));
     let checks = vec![
         format!(
             "the agent closes on its targets and the cost falls, then settles (Figures 7.3, 7.4): stationary J-bar \
@@ -117,10 +88,10 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         ),
         format!(
             "time per step: {:.0} us (sdp), {:.1} us (socp) where the thesis took {THESIS_TIME_S} s",
-            median(&cases[0].tp_time) * 1e6,
-            median(&cases[1].tp_time) * 1e6
+            median(&cases[0].runs.tp_time) * 1e6,
+            median(&cases[1].runs.tp_time) * 1e6
         ),
-        format!("coverage violations over all runs: {}", cases.iter().map(|c| c.violations).sum::<usize>()),
+        format!("coverage violations over all runs: {}", cases.iter().map(|c| c.runs.violations).sum::<usize>()),
     ];
     push_checks(&mut md, "Against the thesis", &checks);
     let table = dir.join("table_7_1.md");
@@ -138,7 +109,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         "Table 7.1: the quadrotor's ground path (sdp, seed 1)",
         "East E (m)",
         "North N (m)",
-        &[Series { label: "quadrotor", points: &sdp.path }],
+        &[Series { label: "quadrotor", points: &sdp.runs.path }],
         Scale::Linear,
     )?;
     artifacts.push(Artifact {
@@ -152,7 +123,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         "Table 7.1: the quadrotor's altitude against k (sdp, seed 1)",
         "time step k",
         "h (m)",
-        &[Series { label: "quadrotor", points: &sdp.altitude }],
+        &[Series { label: "quadrotor", points: &sdp.runs.altitude }],
         Scale::Linear,
     )?;
     artifacts.push(Artifact {
@@ -162,16 +133,9 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
     });
     let labels: Vec<&str> = cases.iter().map(|c| c.formulation.as_str()).collect();
     let series: Vec<Series<'_>> =
-        cases.iter().zip(&labels).map(|(c, l)| Series { label: l, points: &c.cost }).collect();
+        cases.iter().zip(&labels).map(|(c, l)| Series { label: l, points: &c.runs.cost }).collect();
     let path = dir.join("table_7_1_cost.svg");
-    line_chart(
-        &path,
-        "Table 7.1: local cost J-bar against k (seed 1)",
-        "time step k",
-        "J-bar (m^2)",
-        &series,
-        Scale::Linear,
-    )?;
+    cost_chart(&path, "Table 7.1: local cost J-bar against k (seed 1)", &series)?;
     artifacts.push(Artifact {
         path,
         caption: "the local cost against k, both formulations, seed 1".into(),
