@@ -3,12 +3,11 @@
 //! Table 9.1's other parameters, 10 steps, the first left out).
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, write};
-use crate::observer::{Progress, RecordCollector, run};
+use crate::observer::Progress;
 use crate::plot::{Scale, Series, line_chart};
 use crate::record::median;
 use crate::runner::RunError;
 use crate::scenario::{Scenario, Vehicle};
-use crate::simulation::Simulation;
 use std::path::Path;
 use swarmtrack_assign::AssignmentKind;
 
@@ -39,10 +38,8 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
             // the centralised problem has no coverage constraint; a range
             // over the whole of Q lets a random start of 2 agents be drawn
             s.sensing.range = 150.0;
-            let mut sim = Simulation::new(&s)?;
-            let mut records = RecordCollector::default();
-            run(&mut sim, &mut [&mut records]);
-            let times: Vec<f64> = records.records.iter().skip(1).map(|r| r.tp_solve_time_s).collect();
+            let (_, records) = super::run_records(&s)?;
+            let times: Vec<f64> = records.iter().skip(1).map(|r| r.tp_solve_time_s).collect();
             let t = median(&times);
             lines[j].1.push((n as f64, t * 1e3));
             row.push_str(&format!(" {:.3} ms |", t * 1e3));

@@ -8,13 +8,12 @@
 //! the fixed-wing runs and of the centralised quadrotor runs, the panels
 //! `table-9-1` does not draw.
 
-use super::{Artifact, ExperimentOptions, ExperimentReport, seed_run, write};
-use crate::observer::{Progress, RecordCollector, run};
+use super::{Artifact, ExperimentOptions, ExperimentReport, run_records, seed_run, write};
+use crate::observer::Progress;
 use crate::plot::{Series, cost_chart};
 use crate::record::{mean, median};
 use crate::runner::RunError;
 use crate::scenario::Scenario;
-use crate::simulation::Simulation;
 use std::path::Path;
 
 const SPEEDS: [&str; 3] = ["static", "slow", "fast"];
@@ -91,17 +90,13 @@ fn run_case(dir: &Path, scenario: &Scenario, seed: u64, starts: usize) -> Result
     } else {
         let mut s = scenario.clone();
         s.seed = seed;
-        let mut sim = Simulation::new(&s)?;
-        let mut records = RecordCollector::default();
-        let summary = run(&mut sim, &mut [&mut records]);
-        (summary, records.records)
+        run_records(&s)?
     };
-    let records = RecordCollector { records };
     // the time Table 9.2 reports: the centralised solve in total, the
     // two-layer TP per agent (the slowest agent of the step)
-    let time = records.records.iter().map(|r| r.tp_solve_time_s).collect();
-    let cost = records.records.iter().map(|r| (r.k as f64, r.cost)).collect();
-    let idle = records.records.last().map_or(0, idle_agents);
+    let time = records.iter().map(|r| r.tp_solve_time_s).collect();
+    let cost = records.iter().map(|r| (r.k as f64, r.cost)).collect();
+    let idle = records.last().map_or(0, idle_agents);
     Ok((summary.stationary_cost, summary.coverage_violations_total, time, cost, idle))
 }
 

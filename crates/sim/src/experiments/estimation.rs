@@ -7,7 +7,7 @@
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, write};
 use crate::estimation::{Association, EstimationMode};
-use crate::observer::{Progress, RecordCollector, run};
+use crate::observer::Progress;
 use crate::plot::{Scale, Series, line_chart};
 use crate::record::{StepRecord, mean};
 use crate::runner::RunError;
@@ -86,10 +86,8 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
                     s.estimation.association = association;
                     s.estimation.metrics = true;
                     s.validate()?;
-                    let mut sim = crate::simulation::Simulation::new(&s)?;
-                    let mut records = RecordCollector::default();
-                    let summary = run(&mut sim, &mut [&mut records]);
-                    let half = &records.records[records.records.len() / 2..];
+                    let (summary, records) = super::run_records(&s)?;
+                    let half = &records[records.len() / 2..];
                     cell.stationary.push(summary.stationary_cost);
                     cell.realised.push(mean(&half.iter().map(|r| r.cost_single_step).collect::<Vec<_>>()));
                     cell.rmse.push(mean(&half.iter().filter_map(|r| r.estimate_rmse).collect::<Vec<_>>()));
@@ -99,13 +97,13 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
                     };
                     cell.off_plan.push(per_step(|r| r.targets_off_plan));
                     cell.elsewhere.push(per_step(|r| r.targets_planned_elsewhere));
-                    cell.handovers += records.records.iter().map(|r| r.handovers).sum::<usize>();
-                    cell.lost += records.records.iter().map(|r| r.tracks_lost).sum::<usize>();
-                    cell.associations += records.records.iter().map(|r| r.associations).sum::<usize>();
-                    cell.association_errors += records.records.iter().map(|r| r.association_errors).sum::<usize>();
+                    cell.handovers += records.iter().map(|r| r.handovers).sum::<usize>();
+                    cell.lost += records.iter().map(|r| r.tracks_lost).sum::<usize>();
+                    cell.associations += records.iter().map(|r| r.associations).sum::<usize>();
+                    cell.association_errors += records.iter().map(|r| r.association_errors).sum::<usize>();
                     cell.softened += summary.softened_total;
                     cell.violations += summary.coverage_violations_total;
-                    cell.steps += records.records.len();
+                    cell.steps += records.len();
                     progress.bar().inc(1);
                 }
                 by_mode.push(cell);

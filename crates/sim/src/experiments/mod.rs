@@ -267,7 +267,13 @@ pub(super) fn seed_run(dir: &Path, scenario: &Scenario, seed: u64) -> Result<(Su
         write_replay(dir)?;
         return Ok((summary, read_trace(&files.trace)?));
     }
-    let mut sim = crate::simulation::Simulation::new(&s)?;
+    run_records(&s)
+}
+
+/// `scenario` run to its end in memory: its summary and every step's
+/// record.
+pub(super) fn run_records(scenario: &Scenario) -> Result<(Summary, Vec<StepRecord>), RunError> {
+    let mut sim = crate::simulation::Simulation::new(scenario)?;
     let mut records = RecordCollector::default();
     let summary = run(&mut sim, &mut [&mut records]);
     Ok((summary, records.records))

@@ -4,7 +4,7 @@
 //! applied input (Figure 9.23), each level over the same seeds.
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, write};
-use crate::observer::{Progress, RecordCollector, run};
+use crate::observer::Progress;
 use crate::plot::{Series, cost_chart};
 use crate::record::{OwnerCost, mean};
 use crate::runner::RunError;
@@ -84,22 +84,20 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
             // only: the run is the same without them)
             s.estimation.metrics = true;
             s.validate()?;
-            let mut sim = crate::simulation::Simulation::new(&s)?;
-            let mut records = RecordCollector::default();
-            let summary = run(&mut sim, &mut [&mut records]);
+            let (summary, records) = super::run_records(&s)?;
             level.stationary.push(summary.stationary_cost);
             level.softened += summary.softened_total;
             level.failed += summary.failed_total;
             level.violations += summary.coverage_violations_total;
             // the same stationary half as `stationary_cost`
-            for r in &records.records[records.records.len() / 2..] {
+            for r in &records[records.len() / 2..] {
                 level.split.add(&OwnerCost::of(r));
                 level.split_steps += 1;
                 level.off_plan += r.targets_off_plan.unwrap_or(0);
                 level.elsewhere += r.targets_planned_elsewhere.unwrap_or(0);
             }
-            sums.resize(records.records.len(), 0.0);
-            for (acc, r) in sums.iter_mut().zip(&records.records) {
+            sums.resize(records.len(), 0.0);
+            for (acc, r) in sums.iter_mut().zip(&records) {
                 *acc += r.cost / seeds as f64;
             }
             progress.bar().inc(1);

@@ -13,12 +13,11 @@
 //! half of each run, averaged over the seeds.
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, write};
-use crate::observer::{Progress, RecordCollector, run};
+use crate::observer::Progress;
 use crate::plot::{Scale, Series, cost_chart, line_chart};
 use crate::record::{mean, median};
 use crate::runner::RunError;
 use crate::scenario::{Scenario, Vehicle};
-use crate::simulation::Simulation;
 use std::path::Path;
 use swarmtrack_assign::AssignmentKind;
 use swarmtrack_core::Area;
@@ -60,10 +59,7 @@ impl OneAgentRuns {
     /// Runs `scenario` (at its seed) and adds what it measured; seed 1
     /// keeps its curves.
     pub(super) fn run(&mut self, scenario: &Scenario) -> Result<(), RunError> {
-        let mut sim = Simulation::new(scenario)?;
-        let mut records = RecordCollector::default();
-        let summary = run(&mut sim, &mut [&mut records]);
-        let rs = &records.records;
+        let (summary, rs) = super::run_records(scenario)?;
         self.stationary.push(summary.stationary_cost);
         self.first_cost.push(rs.first().map_or(f64::NAN, |r| r.cost));
         self.tp_time.extend(rs.iter().map(|r| r.tp_solve_time_s));
