@@ -139,6 +139,19 @@ impl StepRecord {
             .filter(|&i| self.is_active(i))
             .min_by(|&i, &j| d(&self.agents[i]).total_cmp(&d(&self.agents[j])))
     }
+
+    /// For each agent, whether it is some target's closest
+    /// ([`StepRecord::closest_agent`]); an agent that is not is idle in
+    /// (2.7) and (2.8), which charge it only its input cost.
+    pub fn closest_to_a_target(&self) -> Vec<bool> {
+        let mut closest = vec![false; self.agents.len()];
+        for t in &self.targets {
+            if let Some(i) = self.closest_agent(t) {
+                closest[i] = true;
+            }
+        }
+        closest
+    }
 }
 
 /// The distance term of J (2.7) with every target charged to its owner

@@ -199,13 +199,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
             // in (2.8): nothing draws it down
             let (mut low, mut tracking, mut idle) = (0, 0, 0);
             if let Some(r) = first.last() {
-                let mut closest = vec![false; r.agents.len()];
-                for t in &r.targets {
-                    if let Some(i) = r.closest_agent(t) {
-                        closest[i] = true;
-                    }
-                }
-                for (a, c) in r.agents.iter().zip(&closest) {
+                for (a, c) in r.agents.iter().zip(&r.closest_to_a_target()) {
                     if *c {
                         tracking += 1;
                         low += usize::from((a[2] - s.quadrotor.h_min).abs() <= REACHED);

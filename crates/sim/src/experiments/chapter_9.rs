@@ -70,13 +70,7 @@ struct Case {
 /// Agents that are no target's closest at the last step (idle in the
 /// centralised problem: their share of the cost is their input cost only).
 fn idle_agents(last: &crate::record::StepRecord) -> usize {
-    let mut owns = vec![false; last.agents.len()];
-    for t in &last.targets {
-        if let Some(i) = last.closest_agent(t) {
-            owns[i] = true;
-        }
-    }
-    owns.iter().filter(|o| !**o).count()
+    last.closest_to_a_target().iter().filter(|c| !**c).count()
 }
 
 /// What one run gives: stationary cost, coverage violations, the time per
