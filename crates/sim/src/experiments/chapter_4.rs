@@ -34,6 +34,21 @@ const THESIS: [(f64, f64); 2] = [(0.73e5, 678.0), (0.81e5, 117.0)];
 /// group's centre and height above `h_min` (m), speed (m/s).
 const REACHED: f64 = 1e-2;
 
+/// One Table 4.2 team over the seeds.
+struct MovingRuns {
+    /// "quadrotors" or "fixed-wings".
+    label: &'static str,
+    /// The thesis figure of its paths.
+    figure: &'static str,
+    scenario: Scenario,
+    /// Stationary J-bar of each seed.
+    stationary: Vec<f64>,
+    /// Every step's joint solve time over the seeds (s).
+    times: Vec<f64>,
+    /// Seed 1's records.
+    first: Vec<StepRecord>,
+}
+
 /// One Table 4.1 run: where each agent ended against the optimum.
 struct StaticRun {
     seed: u64,
@@ -138,7 +153,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
                 first = rs;
             }
         }
-        moving.push((label, figure, s, stationary, times, first));
+        moving.push(MovingRuns { label, figure, scenario: s, stationary, times, first });
     }
     progress.finish();
 
@@ -191,7 +206,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
          | --- | ---: | ---: | ---: | ---: | --- |\n"
     ));
     let mut descended = None;
-    for (i, (label, _, s, stationary, times, first)) in moving.iter().enumerate() {
+    for (i, MovingRuns { label, scenario: s, stationary, times, first, .. }) in moving.iter().enumerate() {
         let at_floor = if s.agents.model == Vehicle::FixedWing {
             "-".to_string()
         } else {
@@ -219,7 +234,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
             THESIS[i].1
         ));
     }
-    let (quad, wing) = (mean(&moving[0].3), mean(&moving[1].3));
+    let (quad, wing) = (mean(&moving[0].stationary), mean(&moving[1].stationary));
     let ratio = wing / quad;
     let thesis_ratio = THESIS[1].0 / THESIS[0].0;
 
@@ -280,7 +295,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         reproduces: Some("Figure 4.2".into()),
     });
     // Table 4.2: the quadrotors' altitudes, both models' costs, the paths
-    if let Some((_, _, _, _, _, first)) = moving.first() {
+    if let Some(MovingRuns { first, .. }) = moving.first() {
         let n = first.first().map_or(0, |r| r.agents.len());
         let heights: Vec<Vec<(f64, f64)>> =
             (0..n).map(|i| first.iter().map(|r| (r.k as f64, r.agents[i][2])).collect()).collect();
@@ -303,8 +318,9 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         });
     }
     let curves: Vec<Vec<(f64, f64)>> =
-        moving.iter().map(|m| m.5.iter().map(|r| (r.k as f64, r.cost)).collect()).collect();
-    let series: Vec<Series<'_>> = moving.iter().zip(&curves).map(|(m, c)| Series { label: m.0, points: c }).collect();
+        moving.iter().map(|m| m.first.iter().map(|r| (r.k as f64, r.cost)).collect()).collect();
+    let series: Vec<Series<'_>> =
+        moving.iter().zip(&curves).map(|(m, c)| Series { label: m.label, points: c }).collect();
     let path = dir.join("cost_moving.svg");
     cost_chart(&path, "Table 4.2: cost J-bar against k (seed 1)", &series)?;
     artifacts.push(Artifact {
@@ -312,11 +328,11 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         caption: "Table 4.2: cost against k, quadrotors and fixed-wings, seed 1".into(),
         reproduces: Some("Figure 4.7".into()),
     });
-    for (label, figure, s, ..) in &moving {
+    for m in &moving {
         artifacts.push(Artifact {
-            path: dir.join(&s.name).join("paths.png"),
-            caption: format!("Table 4.2: the {label}' paths, seed 1"),
-            reproduces: Some((*figure).into()),
+            path: dir.join(&m.scenario.name).join("paths.png"),
+            caption: format!("Table 4.2: the {}' paths, seed 1", m.label),
+            reproduces: Some(m.figure.into()),
         });
     }
     Ok(ExperimentReport { name: "chapter-4".into(), artifacts, summary: checks.join("; ") })
