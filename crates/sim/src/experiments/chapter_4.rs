@@ -12,7 +12,7 @@
 //!   (Figure 4.4), the paths (Figures 4.5, 4.6, seed 1's run directories)
 //!   and the cost against `k` (Figure 4.7).
 
-use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, seed_run, write};
+use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, seed_run, study_scenario, write};
 use crate::observer::Progress;
 use crate::plot::{Scale, Series, cost_chart, line_chart};
 use crate::record::{StepRecord, mean, median};
@@ -75,12 +75,8 @@ impl StaticRun {
 }
 
 pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
-    let seeds = options.seeds.unwrap_or(5).max(1);
+    let (seeds, base) = study_scenario(TABLE_4_1, options)?;
     let progress = Progress::for_study(options, "chapter-4", (2 * seeds + TABLE_4_2.len() * seeds) as u64);
-    let mut base = Scenario::from_toml(TABLE_4_1)?;
-    if let Some(k) = options.steps {
-        base.steps = k;
-    }
     let targets = base.targets.positions.clone().unwrap_or_default();
     // the two groups of four: the first four targets and the last four
     let centres: Vec<[f64; 2]> = targets
@@ -137,10 +133,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
 
     let mut moving = Vec::new();
     for &(label, figure, text) in &TABLE_4_2 {
-        let mut s = Scenario::from_toml(text)?;
-        if let Some(k) = options.steps {
-            s.steps = k;
-        }
+        let (_, s) = study_scenario(text, options)?;
         let mut stationary = Vec::new();
         let mut times = Vec::new();
         let mut first: Vec<StepRecord> = Vec::new();

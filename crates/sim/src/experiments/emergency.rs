@@ -4,12 +4,11 @@
 //! (Figure 9.25). Seed 1 of each is also run into its own directory
 //! (summary, trace, paths, `replay.html`).
 
-use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, seed_run, write};
+use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, seed_run, study_scenario, write};
 use crate::observer::Progress;
 use crate::plot::{Scale, Series, cost_chart, line_chart};
 use crate::record::{StepRecord, mean};
 use crate::runner::RunError;
-use crate::scenario::Scenario;
 use std::path::Path;
 use swarmtrack_assign::{Partition, Region};
 
@@ -198,16 +197,6 @@ pub(super) fn run_collision(dir: &Path, options: &ExperimentOptions) -> Result<E
         ],
         summary: checks.join("; "),
     })
-}
-
-/// A study's scenario from its file, with the options' steps, and the
-/// number of seeds (default 5).
-fn study_scenario(text: &str, options: &ExperimentOptions) -> Result<(usize, Scenario), RunError> {
-    let mut scenario = Scenario::from_toml(text)?;
-    if let Some(k) = options.steps {
-        scenario.steps = k;
-    }
-    Ok((options.seeds.unwrap_or(5).max(1), scenario))
 }
 
 /// How a changing team kept its partition and its targets over runs.

@@ -255,6 +255,16 @@ pub(crate) fn write(path: &Path, text: &str) -> Result<(), RunError> {
     std::fs::write(path, text).map_err(|e| RunError::Io { path: path.display().to_string(), message: e.to_string() })
 }
 
+/// A study's scenario from its file, with the options' steps, and the
+/// number of seeds (default 5).
+pub(super) fn study_scenario(text: &str, options: &ExperimentOptions) -> Result<(usize, Scenario), RunError> {
+    let mut scenario = Scenario::from_toml(text)?;
+    if let Some(k) = options.steps {
+        scenario.steps = k;
+    }
+    Ok((options.seeds.unwrap_or(5).max(1), scenario))
+}
+
 /// `scenario` at `seed`: the run's summary and records. Seed 1 is run into
 /// `dir` (summary, trace, figures, `replay.html`), so that a study's first
 /// seed can be looked at; the others run in memory.
