@@ -106,17 +106,11 @@ impl ConicFormulation for QuadrotorQp {
         let dt2 = tp.dt * tp.dt;
         let a2 = tp.free(2);
 
-        condensed_cost(tp, nvar, penalty, pr);
+        // a little curvature on the slacks: ADMM back-ends converge poorly
+        // on a purely linear penalty; it only adds to the penalty
+        condensed_cost(tp, nvar, penalty, Some(SLACK_CURVATURE), pr);
         if soft {
             pr.q[nvar - 1] = penalty * tp.state_slack_weight(nr);
-            // a little curvature on the slacks: ADMM back-ends converge
-            // poorly on a purely linear penalty; it only adds to the penalty
-            // (condensed_cost left the slack columns empty)
-            pr.p.colptr.truncate(nu + 1);
-            for j in nu..nvar {
-                pr.p.push_entry(j, SLACK_CURVATURE);
-                pr.p.end_column();
-            }
         }
 
         pr.b.clear();

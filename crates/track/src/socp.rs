@@ -35,8 +35,14 @@ pub struct QuadrotorSocp {
 
 /// Writes the condensed `P` (upper triangle of `kron(hessian, I3)`) and `q`
 /// for `nvar` variables, the first `3N` being `U`; the rest get linear cost
-/// `extra_cost`.
-pub(crate) fn condensed_cost(tp: &QuadrotorTp, nvar: usize, extra_cost: f64, pr: &mut ConicProblem) {
+/// `extra_cost` and, with `extra_curvature`, that diagonal entry of `P`.
+pub(crate) fn condensed_cost(
+    tp: &QuadrotorTp,
+    nvar: usize,
+    extra_cost: f64,
+    extra_curvature: Option<f64>,
+    pr: &mut ConicProblem,
+) {
     let n = tp.n;
     pr.p.begin_columns(nvar, nvar);
     for s in 0..n {
@@ -47,7 +53,10 @@ pub(crate) fn condensed_cost(tp: &QuadrotorTp, nvar: usize, extra_cost: f64, pr:
             pr.p.end_column();
         }
     }
-    for _ in 3 * n..nvar {
+    for j in 3 * n..nvar {
+        if let Some(c) = extra_curvature {
+            pr.p.push_entry(j, c);
+        }
         pr.p.end_column();
     }
 
@@ -137,7 +146,7 @@ impl ConicFormulation for QuadrotorSocp {
         let m_rows = base_c + 4 * k;
         let dt2 = tp.dt * tp.dt;
 
-        condensed_cost(tp, nvar, penalty, pr);
+        condensed_cost(tp, nvar, penalty, None, pr);
         if soft {
             pr.q[nvar - 1] = penalty * tp.state_slack_weight(k);
         }
