@@ -3,12 +3,11 @@
 //! agent's vertical command for the step.
 
 use crate::events::CollisionSettings;
-use rand::Rng;
-use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 use swarmtrack_core::{AgentModel, AgentState, Vec3};
 
 /// One manoeuvre in progress: `climber` rises above `holder`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Manoeuvre {
     /// The agent that climbs (the higher one when it started).
     pub climber: usize,
@@ -17,7 +16,7 @@ pub struct Manoeuvre {
 }
 
 /// What the manoeuvre asks of one agent this step.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Vertical {
     /// A fixed-wing's altitude change over the step (m).
     pub climb: f64,
@@ -40,6 +39,34 @@ fn vertical_speed(model: &AgentModel, c: f64) -> f64 {
         AgentModel::Quadrotor(p) => c.min(p.v_max),
         AgentModel::FixedWing(_) => c,
     }
+}
+
+/// The largest alert radius of any pair of members: two agents farther
+/// apart than this are in no conflict, whoever they are (the sweep's
+/// cut-off, and the range of a fleet's traffic sensing).
+pub fn traffic_radius(settings: &CollisionSettings, dt: f64, models: &[AgentModel], active: &[bool]) -> f64 {
+    let members = (0..models.len()).filter(|&i| active[i]);
+    let s_max = members.clone().map(|i| ground_speed(&models[i])).fold(0.0, f64::max);
+    let c_min = members.map(|i| vertical_speed(&models[i], settings.climb_rate)).fold(f64::INFINITY, f64::min);
+    settings.alert_radius(s_max, s_max, c_min, dt)
+}
+
+/// A coin both agents of the pair `(i, j)` toss alike at step `k` from the
+/// scenario's seed, without talking: the tie-break of a fleet, whose agents
+/// draw from no shared stream. `true`: the lower-numbered one climbs.
+pub fn shared_coin(seed: u64, k: u64, i: usize, j: usize) -> bool {
+    let (a, b) = (i.min(j) as u64, i.max(j) as u64);
+    // SplitMix64's finaliser over the four words, one after the other
+    let mix = |mut z: u64| {
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    };
+    let mut h = mix(seed.wrapping_add(0x9e37_79b9_7f4a_7c15));
+    for w in [k, a, b] {
+        h = mix(h ^ w.wrapping_add(0x9e37_79b9_7f4a_7c15));
+    }
+    h & 1 == 1
 }
 
 /// Pairs `(i, j)`, `i < j`, of members closer than `radius(i, j)` (at most
@@ -90,7 +117,9 @@ pub fn min_separation(positions: &[Vec3], active: &[bool]) -> Option<f64> {
 /// Updates the manoeuvres in progress from the states at `k` and returns
 /// each agent's vertical command. Manoeuvres of pairs now beyond their
 /// alert radius (or with a member out of the team) end; new conflicts start
-/// with the higher agent climbing (a tie broken by `rng`).
+/// with the higher agent climbing, a tie broken by `tie(i, j)` for the pair
+/// `i < j` (`true`: `i` climbs). The simulator tosses its event stream; a
+/// fleet's agents toss [`shared_coin`], so the two of a pair agree.
 #[allow(clippy::too_many_arguments)]
 pub fn update(
     settings: &CollisionSettings,
@@ -99,7 +128,7 @@ pub fn update(
     models: &[AgentModel],
     active: &[bool],
     manoeuvres: &mut Vec<Manoeuvre>,
-    rng: &mut ChaCha8Rng,
+    tie: &mut dyn FnMut(usize, usize) -> bool,
     out: &mut Vec<Vertical>,
 ) {
     let n = states.len();
@@ -111,10 +140,7 @@ pub fn update(
         let climb = vertical_speed(&models[i], c).min(vertical_speed(&models[j], c));
         settings.alert_radius(ground_speed(&models[i]), ground_speed(&models[j]), climb, dt)
     };
-    let members = (0..n).filter(|&i| active[i]);
-    let s_max = members.clone().map(|i| ground_speed(&models[i])).fold(0.0, f64::max);
-    let c_min = members.map(|i| vertical_speed(&models[i], c)).fold(f64::INFINITY, f64::min);
-    let r_max = settings.alert_radius(s_max, s_max, c_min, dt);
+    let r_max = traffic_radius(settings, dt, models, active);
     let close = close_pairs(&positions, active, r_max, alert);
     let in_conflict =
         |a: usize, b: usize| close.binary_search_by_key(&(a.min(b), a.max(b)), |&(i, j, _)| (i, j)).is_ok();
@@ -124,8 +150,7 @@ pub fn update(
             continue;
         }
         let (hi, hj) = (positions[i].z, positions[j].z);
-        let i_climbs =
-            if (hi - hj).abs() <= 1e-9 * hi.abs().max(hj.abs()).max(1.0) { rng.random::<bool>() } else { hi > hj };
+        let i_climbs = if (hi - hj).abs() <= 1e-9 * hi.abs().max(hj.abs()).max(1.0) { tie(i, j) } else { hi > hj };
         manoeuvres.push(if i_climbs {
             Manoeuvre { climber: i, holder: j }
         } else {
@@ -170,7 +195,8 @@ pub fn update(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
     use swarmtrack_core::{FixedWingParams, FixedWingState, Vec2};
 
     fn wing(x: f64, h: f64) -> AgentState {
@@ -186,7 +212,7 @@ mod tests {
         let states = [wing(0.0, 10.5), wing(30.0, 10.0), wing(200.0, 12.0)];
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let (mut m, mut out) = (Vec::new(), Vec::new());
-        update(&s, 1.0, &states, &models, &[true; 3], &mut m, &mut rng, &mut out);
+        update(&s, 1.0, &states, &models, &[true; 3], &mut m, &mut |_, _| rng.random::<bool>(), &mut out);
         assert_eq!(m, vec![Manoeuvre { climber: 0, holder: 1 }]);
         assert_eq!(out[0].climb, 2.0);
         assert_eq!(out[1].climb, 0.0);
@@ -195,13 +221,30 @@ mod tests {
         // farther apart than the alert radius: the manoeuvre ends and the
         // climber heads back down
         let states = [wing(0.0, 20.0), wing(40.0, 10.0), wing(200.0, 10.0)];
-        update(&s, 1.0, &states, &models, &[true; 3], &mut m, &mut rng, &mut out);
+        update(&s, 1.0, &states, &models, &[true; 3], &mut m, &mut |_, _| rng.random::<bool>(), &mut out);
         assert!(m.is_empty());
         assert_eq!(out[0].climb, -2.0);
         // an agent out of the team is ignored
         let states = [wing(0.0, 10.0), wing(5.0, 10.0), wing(200.0, 10.0)];
-        update(&s, 1.0, &states, &models, &[true, false, true], &mut m, &mut rng, &mut out);
+        update(&s, 1.0, &states, &models, &[true, false, true], &mut m, &mut |_, _| rng.random::<bool>(), &mut out);
         assert!(m.is_empty());
+    }
+
+    #[test]
+    fn the_shared_coin_is_the_same_for_both_of_a_pair_and_fair() {
+        let mut heads = 0;
+        for k in 0..2000u64 {
+            let c = shared_coin(7, k, 3, 5);
+            assert_eq!(c, shared_coin(7, k, 5, 3), "k = {k}");
+            heads += usize::from(c);
+        }
+        // 2000 tosses of a fair coin: 1000 +- 22 (one standard deviation)
+        assert!((900..=1100).contains(&heads), "{heads} heads");
+        // another pair, step or seed tosses another coin
+        let differs = |f: &dyn Fn(u64) -> bool| (0..64).any(|k| f(k) != shared_coin(7, k, 3, 5));
+        assert!(differs(&|k| shared_coin(7, k, 3, 6)));
+        assert!(differs(&|k| shared_coin(8, k, 3, 5)));
+        assert!(differs(&|k| shared_coin(7, k + 1, 3, 5)));
     }
 
     #[test]

@@ -554,7 +554,7 @@ impl Simulation {
                 &models,
                 &self.active,
                 &mut self.manoeuvres,
-                &mut self.rng_events,
+                &mut |_, _| self.rng_events.random::<bool>(),
                 &mut self.verticals,
             );
             for (a, v) in self.agents.iter_mut().zip(&self.verticals) {
@@ -794,6 +794,17 @@ impl AgentRuntime {
     /// now in range next step: `R - (W_max + s) dt`, `s` its speed bound.
     pub fn reach(&self, dt: f64) -> f64 {
         self.range - (self.problem.w_max + crate::manoeuvre::ground_speed(&self.model)) * dt
+    }
+
+    /// This step's collision-avoidance command (Algorithm 6).
+    pub fn vertical(&self) -> Vertical {
+        self.vertical
+    }
+
+    /// Sets this step's collision-avoidance command: a fleet's agent decides
+    /// it itself, and the world applies what it replied.
+    pub fn set_vertical(&mut self, vertical: Vertical) {
+        self.vertical = vertical;
     }
 
     /// The observations of the last sensing step.
