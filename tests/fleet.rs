@@ -118,3 +118,66 @@ fn a_late_agent_joins_by_its_token_and_takes_half_a_region() {
         assert_eq!(r.targets_unassigned, 0, "k = {}", r.k);
     }
 }
+
+/// Launches the fleet of `text` with collision avoidance off and on; the
+/// run without it must come within R_CA / 2 (so the checks on the run with
+/// it can fail). Returns the run with it.
+fn avoided_and_not(text: &str, name: &str) -> Vec<StepRecord> {
+    let dir = out_dir(name);
+    std::fs::create_dir_all(&dir).expect("dir");
+    let r_ca = Scenario::from_toml(text).expect("scenario").collision.range;
+    let mut runs = Vec::new();
+    for (enabled, label) in [(false, "off"), (true, "on")] {
+        let file = dir.join(format!("{label}.toml"));
+        std::fs::write(&file, text.replace("enabled = true", &format!("enabled = {enabled}"))).expect("write");
+        runs.push(launch(&file, &dir.join(label), &format!("{name}-{label}"), &[]));
+    }
+    let avoided = runs.pop().expect("on");
+    let unavoided = runs.pop().expect("off");
+    let closest = unavoided.iter().filter_map(|r| r.min_separation).fold(f64::INFINITY, f64::min);
+    assert!(closest < 0.5 * r_ca, "{name}: without the manoeuvre the two came no closer than {closest} m");
+    assert!(unavoided.iter().all(|r| r.avoiding.is_empty()));
+    assert_eq!(avoided.len(), 30);
+    let start = avoided.iter().position(|r| !r.avoiding.is_empty()).expect("a manoeuvre");
+    for r in &avoided {
+        // one manoeuvre at most, reported alike by both agents: had both
+        // decided to climb, the reports would be [0, 1] and [1, 0]
+        assert!(r.avoiding.len() <= 1, "{name}, k = {}: {:?}", r.k, r.avoiding);
+        if r.k >= start {
+            let d = r.min_separation.expect("two agents");
+            assert!(d >= r_ca - 1e-6, "{name}, k = {}: {d} m apart, R_CA = {r_ca}", r.k);
+        }
+    }
+    avoided
+}
+
+#[test]
+fn two_agents_in_a_fleet_agree_who_climbs_and_keep_r_ca_apart() {
+    let file = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/fleet-2-quadrotor-collision.toml");
+    let text = std::fs::read_to_string(&file).expect("scenario");
+    let s = Scenario::from_toml(&text).expect("scenario");
+    let r_ca = s.collision.range;
+
+    // quadrotors: in conflict from the first step (40 m apart, alert radius
+    // 44 m); the climber ends R_CA above the holder, who tracks at h_min
+    let records = avoided_and_not(&text, "collision-quad");
+    assert!(records.iter().all(|r| r.avoiding.len() == 1), "the manoeuvre holds all run");
+    let last = records.last().expect("records");
+    let [climber, holder] = last.avoiding[0];
+    let (hc, hh) = (last.agents[climber][2], last.agents[holder][2]);
+    assert!((hh - s.quadrotor.h_min).abs() < 1e-6, "holder at {hh}");
+    assert!(hc >= hh + r_ca - 1e-6, "climber at {hc}, holder at {hh}");
+
+    // fixed-wings (the world applies the climb): they loop past each other,
+    // the climber reaches h-bar + R_CA and is back at h-bar by the end
+    let wings = text.replacen("[agents]\n", "[agents]\nmodel = \"fixed_wing\"\nheadings = [0.0, 3.14159]\n", 1);
+    let records = avoided_and_not(&wings, "collision-wing");
+    let h_bar = Scenario::from_toml(&wings).expect("scenario").fixed_wing.altitude;
+    let climbers: Vec<usize> = records.iter().flat_map(|r| r.avoiding.iter().map(|m| m[0])).collect();
+    let climber = climbers[0];
+    assert!(climbers.iter().all(|&c| c == climber), "one climber: {climbers:?}");
+    let top = records.iter().map(|r| r.agents[climber][2]).fold(f64::NEG_INFINITY, f64::max);
+    assert!((top - (h_bar + r_ca)).abs() < 1e-6, "the climber rose to {top}");
+    let last = records.last().expect("records");
+    assert!(last.avoiding.is_empty() && last.agents.iter().all(|a| (a[2] - h_bar).abs() < 1e-6), "{:?}", last.agents);
+}

@@ -6,7 +6,8 @@ use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
 use swarmtrack_assign::partition::region_centroid;
 use swarmtrack_assign::{ExchangeAgent, Partition, Region, membership};
-use swarmtrack_core::{Envelope, Observation, Vec2, Vec3};
+use swarmtrack_core::{AgentModel, AgentState, Envelope, Observation, Vec2, Vec3};
+use swarmtrack_sim::manoeuvre::{self, Manoeuvre, Vertical};
 use swarmtrack_sim::{Scenario, Simulation, TrackingInputs};
 use zenoh::Wait;
 use zenoh::sample::SampleKind;
@@ -111,6 +112,8 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
     let mut last_tick = Instant::now();
     let mut last_reply: Option<Reply> = None;
     let mut resend = false;
+    let models: Vec<AgentModel> = sim.agents.iter().map(|a| a.model).collect();
+    let mut manoeuvres: Vec<Manoeuvre> = Vec::new();
 
     loop {
         if stop.try_recv().map_err(zerr)?.is_some() {
@@ -212,7 +215,13 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             handle(&mut exchange, &mut net, &mut inbox, &observed, k);
         }
 
+        // collision avoidance (Algorithm 6) on the traffic it senses, then
         // tracking: the simulator's own step, on what this agent knows
+        if scenario.collision.enabled {
+            let states: Vec<AgentState> = sim.agents.iter().map(|a| a.state).collect();
+            let vertical = avoid(scenario, id, &tick, states, &models, &mut manoeuvres);
+            sim.agents[id].set_vertical(vertical);
+        }
         let region = exchange.held().clone();
         let centroid = region_centroid(&region, &observed, eps).unwrap_or(area.centre());
         team.regions[id] = region.clone();
@@ -260,11 +269,50 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             merged: std::mem::take(&mut merged_since),
             exchanges: exchange.counters.completed,
             network: swarmtrack_core::Network::stats(&net),
+            vertical: sim.agents[id].vertical(),
+            avoiding: manoeuvres.iter().map(|m| [m.climber, m.holder]).collect(),
         };
         let bytes = serde_json::to_vec(&reply).unwrap_or_default();
         session.put(settings.key(&format!("agent/{id}/reply")), bytes).wait().map_err(zerr)?;
         last_reply = Some(reply);
     }
+}
+
+/// Algorithm 6 for agent `me` at its tick: the simulator's rule over itself
+/// and the traffic the tick reports (everyone else counts as out of reach;
+/// `states` fills their places), a tie in altitude broken by the coin both
+/// agents of the pair toss alike. Keeps only the manoeuvres `me` is in, and
+/// returns its command.
+fn avoid(
+    scenario: &Scenario,
+    me: usize,
+    tick: &Tick,
+    mut states: Vec<AgentState>,
+    models: &[AgentModel],
+    manoeuvres: &mut Vec<Manoeuvre>,
+) -> Vertical {
+    let n = models.len();
+    let mut sensed = vec![false; n];
+    states[me] = tick.state;
+    sensed[me] = true;
+    for (j, state) in tick.traffic.iter().filter(|(j, _)| *j < n && *j != me) {
+        states[*j] = *state;
+        sensed[*j] = true;
+    }
+    let (seed, k) = (scenario.seed, tick.k as u64);
+    let mut out = Vec::new();
+    manoeuvre::update(
+        &scenario.collision,
+        scenario.tracking.dt,
+        &states,
+        models,
+        &sensed,
+        manoeuvres,
+        &mut |i, j| manoeuvre::shared_coin(seed, k, i, j),
+        &mut out,
+    );
+    manoeuvres.retain(|m| m.climber == me || m.holder == me);
+    out[me]
 }
 
 /// Handles every exchange message that has arrived.

@@ -13,8 +13,8 @@
 //!
 //! | key | from -> to | what |
 //! | --- | --- | --- |
-//! | `swarmtrack/<run>/agent/<i>/tick` | world -> agent i | step `k`: its state and observations |
-//! | `swarmtrack/<run>/agent/<i>/reply` | agent i -> world | its plan, region and centroid for step `k` |
+//! | `swarmtrack/<run>/agent/<i>/tick` | world -> agent i | step `k`: its state and observations (and traffic) |
+//! | `swarmtrack/<run>/agent/<i>/reply` | agent i -> world | its plan, region, centroid (and vertical command) for step `k` |
 //! | `swarmtrack/<run>/agent/<i>/beacon` | agent i -> all agents | its position, region and centroid (neighbour discovery, and the region a departure hands on) |
 //! | `swarmtrack/<run>/agent/<i>/inbox` | agent j -> agent i | gossip exchange messages |
 //! | `swarmtrack/<run>/alive/<i>` | liveliness token of agent i | membership |
@@ -56,6 +56,22 @@
 //! both re-send their replies; the world does not close the tick until the
 //! newcomer holds its half.
 //!
+//! ## Collision avoidance
+//!
+//! With `collision.enabled`, each agent runs Algorithm 6 for itself, the
+//! simulator's rule ([`swarmtrack_sim::manoeuvre::update`]) on what it
+//! senses of the traffic: the world's tick carries the states at `k` of the
+//! other members within the team's largest alert radius (a transponder's
+//! report, so both agents of a pair see the same two states at the same
+//! step), and a tie in altitude is broken by
+//! [`swarmtrack_sim::manoeuvre::shared_coin`] from the seed, the step and
+//! the pair, which both toss alike. The two therefore agree on who climbs
+//! without a message. The agent keeps its manoeuvres from tick to tick,
+//! plans with its vertical command (a quadrotor's altitude floor, a
+//! fixed-wing's climb) and replies it; the world applies a fixed-wing's
+//! climb with the first input, and traces the manoeuvres the replies
+//! report. An agent that misses a deadline keeps its last command.
+//!
 //! ## Loopback
 //!
 //! The world hosts the Zenoh router on `tcp/127.0.0.1:<port>`; agents are
@@ -76,6 +92,7 @@ pub use world::run_world;
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
 use swarmtrack_core::{AgentState, NetworkStats};
+use swarmtrack_sim::manoeuvre::Vertical;
 use zenoh::Wait;
 
 /// Why a fleet process stopped early.
@@ -176,6 +193,11 @@ pub struct Tick {
     pub state: AgentState,
     /// Its observations `(target, [E, N])`.
     pub observations: Vec<(usize, [f64; 2])>,
+    /// Traffic (collision avoidance on): the states at `k` of the other
+    /// members within the team's largest alert radius, as a transponder
+    /// would report them (`manoeuvre::traffic_radius`).
+    #[serde(default)]
+    pub traffic: Vec<(usize, AgentState)>,
 }
 
 /// Agent -> world: its answer to step `k`.
@@ -205,6 +227,13 @@ pub struct Reply {
     pub exchanges: u64,
     /// What its network carried, in all (gossip and beacons).
     pub network: NetworkStats,
+    /// Its collision-avoidance command for the step (Algorithm 6), which
+    /// the world applies with the first input.
+    #[serde(default)]
+    pub vertical: Vertical,
+    /// The manoeuvres it takes part in, `[climber, holder]`.
+    #[serde(default)]
+    pub avoiding: Vec<[usize; 2]>,
 }
 
 /// Agent -> newcomer: the half of its region a newcomer takes (Algorithm 8).

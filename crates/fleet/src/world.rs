@@ -6,7 +6,8 @@ use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 use swarmtrack_assign::{ExchangeStats, Region};
-use swarmtrack_core::{Vec2, Vec3};
+use swarmtrack_core::{AgentModel, AgentState, Vec2, Vec3};
+use swarmtrack_sim::manoeuvre::{self, Manoeuvre, Vertical};
 use swarmtrack_sim::{Scenario, Simulation, StepRecord, Summary, run_sim_to_dir};
 use swarmtrack_track::Plan;
 use zenoh::Wait;
@@ -19,12 +20,30 @@ struct Ledger {
     regions: Vec<Region>,
     centroids: Vec<Vec2>,
     plans: Vec<Plan>,
+    verticals: Vec<Vertical>,
+    avoiding: Vec<Vec<[usize; 2]>>,
     exchanges: Vec<u64>,
     sent: Vec<(u64, u64)>,
     /// Lost agents whose region no survivor has reported taking yet.
     unmerged: Vec<usize>,
     /// Arrived agents that hold no region yet.
     unsplit: Vec<usize>,
+}
+
+/// What agent `i`'s transponder reports with collision avoidance on: the
+/// states of the other members within the team's largest alert radius.
+fn traffic(sim: &Simulation, alive: &[bool], i: usize) -> Vec<(usize, AgentState)> {
+    let s = &sim.scenario;
+    if !s.collision.enabled {
+        return Vec::new();
+    }
+    let models: Vec<AgentModel> = sim.agents.iter().map(|a| a.model).collect();
+    let r = manoeuvre::traffic_radius(&s.collision, s.tracking.dt, &models, alive);
+    let me = sim.agents[i].state.position();
+    (0..sim.agents.len())
+        .filter(|&j| j != i && alive[j] && (sim.agents[j].state.position() - me).norm() < r)
+        .map(|j| (j, sim.agents[j].state))
+        .collect()
 }
 
 /// The plan an agent that missed its deadline keeps: the last one, one
@@ -90,6 +109,8 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
         regions: sim.partition.regions.clone(),
         centroids: vec![scenario.area.centre(); n],
         plans: vec![Plan::default(); n],
+        verticals: vec![Vertical::default(); n],
+        avoiding: vec![Vec::new(); n],
         exchanges: vec![0; n],
         sent: vec![(0, 0); n],
         unmerged: Vec::new(),
@@ -104,12 +125,13 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
             let mut events = Vec::new();
             let mut bytes = 0usize;
             sim.sense();
-            let send_tick = |sim: &Simulation, i: usize| -> usize {
+            let send_tick = |sim: &Simulation, alive: &[bool], i: usize| -> usize {
                 let a = &sim.agents[i];
                 let tick = Tick {
                     k,
                     state: a.state,
                     observations: a.observations().iter().map(|o| (o.target, [o.position.x, o.position.y])).collect(),
+                    traffic: traffic(sim, alive, i),
                 };
                 let payload = serde_json::to_vec(&tick).unwrap_or_default();
                 let len = payload.len();
@@ -117,7 +139,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                 len
             };
             for i in (0..n).filter(|&i| ledger.alive[i]) {
-                bytes += send_tick(sim, i);
+                bytes += send_tick(sim, &ledger.alive, i);
             }
             let mut got: Vec<Option<Reply>> = vec![None; n];
             let deadline = start + settings.tick_timeout;
@@ -144,7 +166,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                         ledger.unsplit.push(j);
                         ledger.plans[j] = Plan::default();
                         events.push(format!("agent {j} arrived: its liveliness token appeared"));
-                        bytes += send_tick(sim, j);
+                        bytes += send_tick(sim, &ledger.alive, j);
                     }
                 }
                 // complete: every live agent replied, and every lost agent's
@@ -209,6 +231,8 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                             solve_time_s: r.solve_time_s,
                             ..Plan::default()
                         };
+                        ledger.verticals[i] = r.vertical;
+                        ledger.avoiding[i] = r.avoiding;
                     }
                     None => {
                         events.push(format!("agent {i} missed the deadline; it keeps its last plan"));
@@ -216,6 +240,15 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                     }
                 }
                 sim.agents[i].plan = ledger.plans[i].clone();
+                sim.agents[i].set_vertical(ledger.verticals[i]);
+            }
+            // the manoeuvres the live agents report, each pair once
+            sim.manoeuvres.clear();
+            for pair in (0..n).filter(|&i| ledger.alive[i]).flat_map(|i| &ledger.avoiding[i]) {
+                let m = Manoeuvre { climber: pair[0], holder: pair[1] };
+                if pair.iter().all(|&j| j < n && ledger.alive[j]) && !sim.manoeuvres.contains(&m) {
+                    sim.manoeuvres.push(m);
+                }
             }
             bytes += stats.bytes;
             sim.active.clone_from(&ledger.alive);
