@@ -7,7 +7,7 @@ use std::path::Path;
 use std::time::Instant;
 use swarmtrack_assign::{ExchangeStats, Region};
 use swarmtrack_core::{AgentModel, AgentState, Vec2, Vec3};
-use swarmtrack_sim::manoeuvre::{self, Manoeuvre, Vertical};
+use swarmtrack_sim::manoeuvre::{self, Manoeuvre};
 use swarmtrack_sim::{Scenario, Simulation, StepRecord, Summary, run_sim_to_dir};
 use swarmtrack_track::Plan;
 use zenoh::Wait;
@@ -20,7 +20,6 @@ struct Ledger {
     regions: Vec<Region>,
     centroids: Vec<Vec2>,
     plans: Vec<Plan>,
-    verticals: Vec<Vertical>,
     avoiding: Vec<Vec<[usize; 2]>>,
     exchanges: Vec<u64>,
     sent: Vec<(u64, u64)>,
@@ -32,13 +31,12 @@ struct Ledger {
 
 /// What agent `i`'s transponder reports with collision avoidance on: the
 /// states of the other members within the team's largest alert radius.
-fn traffic(sim: &Simulation, alive: &[bool], i: usize) -> Vec<(usize, AgentState)> {
+fn traffic(sim: &Simulation, models: &[AgentModel], alive: &[bool], i: usize) -> Vec<(usize, AgentState)> {
     let s = &sim.scenario;
     if !s.collision.enabled {
         return Vec::new();
     }
-    let models: Vec<AgentModel> = sim.agents.iter().map(|a| a.model).collect();
-    let r = manoeuvre::traffic_radius(&s.collision, s.tracking.dt, &models, alive);
+    let r = manoeuvre::traffic_radius(&s.collision, s.tracking.dt, models, alive);
     let me = sim.agents[i].state.position();
     (0..sim.agents.len())
         .filter(|&j| j != i && alive[j] && (sim.agents[j].state.position() - me).norm() < r)
@@ -78,6 +76,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
     check_scenario(scenario)?;
     let mut sim = Simulation::new(scenario)?;
     let n = sim.agents.len();
+    let models: Vec<AgentModel> = sim.agents.iter().map(|a| a.model).collect();
     let start_alive = initial_team(&mut sim, &settings.absent);
     let session = settings.open(true)?;
     let replies = session.declare_subscriber(settings.key("agent/*/reply")).wait().map_err(zerr)?;
@@ -109,7 +108,6 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
         regions: sim.partition.regions.clone(),
         centroids: vec![scenario.area.centre(); n],
         plans: vec![Plan::default(); n],
-        verticals: vec![Vertical::default(); n],
         avoiding: vec![Vec::new(); n],
         exchanges: vec![0; n],
         sent: vec![(0, 0); n],
@@ -131,7 +129,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                     k,
                     state: a.state,
                     observations: a.observations().iter().map(|o| (o.target, [o.position.x, o.position.y])).collect(),
-                    traffic: traffic(sim, alive, i),
+                    traffic: traffic(sim, &models, alive, i),
                 };
                 let payload = serde_json::to_vec(&tick).unwrap_or_default();
                 let len = payload.len();
@@ -231,7 +229,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                             solve_time_s: r.solve_time_s,
                             ..Plan::default()
                         };
-                        ledger.verticals[i] = r.vertical;
+                        sim.agents[i].set_vertical(r.vertical);
                         ledger.avoiding[i] = r.avoiding;
                     }
                     None => {
@@ -240,7 +238,6 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                     }
                 }
                 sim.agents[i].plan = ledger.plans[i].clone();
-                sim.agents[i].set_vertical(ledger.verticals[i]);
             }
             // the manoeuvres the live agents report, each pair once
             sim.manoeuvres.clear();
