@@ -70,7 +70,9 @@
 //! plans with its vertical command (a quadrotor's altitude floor, a
 //! fixed-wing's climb) and replies it; the world applies a fixed-wing's
 //! climb with the first input, and traces the manoeuvres the replies
-//! report. An agent that misses a deadline keeps its last command.
+//! report. An agent that misses a deadline keeps its last command; a
+//! fixed-wing's climb is replayed towards the altitude it headed for
+//! ([`swarmtrack_sim::manoeuvre::Vertical::replayed`]) and stops there.
 //!
 //! ## Loopback
 //!

@@ -235,6 +235,11 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                     None => {
                         events.push(format!("agent {i} missed the deadline; it keeps its last plan"));
                         ledger.plans[i] = shifted(&ledger.plans[i]);
+                        // its autopilot keeps heading for the altitude of
+                        // its last vertical command, and stops there
+                        let h = sim.agents[i].state.position().z;
+                        let v = sim.agents[i].vertical().replayed(h);
+                        sim.agents[i].set_vertical(v);
                     }
                 }
                 sim.agents[i].plan = ledger.plans[i].clone();

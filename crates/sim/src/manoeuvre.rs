@@ -22,6 +22,26 @@ pub struct Vertical {
     pub climb: f64,
     /// A quadrotor's altitude floor over the horizon (m), if it climbs.
     pub floor: Option<f64>,
+    /// The altitude a fixed-wing's climb heads for (m): `h_j + R_CA` while
+    /// it climbs, where it is while it holds, h-bar otherwise.
+    #[serde(default)]
+    pub toward: Option<f64>,
+}
+
+impl Vertical {
+    /// The command replayed from altitude `h` when no new one came (a
+    /// fleet agent that missed a tick): a fixed-wing keeps heading for
+    /// [`Vertical::toward`] no faster than the last step and stops there,
+    /// so a silent climber cannot overshoot; a quadrotor's floor stays.
+    pub fn replayed(&self, h: f64) -> Vertical {
+        match self.toward {
+            Some(to) => {
+                let rate = self.climb.abs();
+                Vertical { climb: (to - h).clamp(-rate, rate), ..*self }
+            }
+            None => *self,
+        }
+    }
 }
 
 /// Ground-speed bound of a vehicle (m/s).
@@ -169,15 +189,15 @@ pub fn update(
         out[i] = match (&states[i], &models[i]) {
             (AgentState::FixedWing { .. }, AgentModel::FixedWing(p)) => {
                 let step = c * dt;
-                let climb = if climbing {
-                    (target - h).clamp(0.0, step)
+                let (climb, toward) = if climbing {
+                    ((target - h).clamp(0.0, step), target)
                 } else if holding {
-                    0.0
+                    (0.0, h)
                 } else {
                     // back to h-bar once separated
-                    (p.altitude - h).clamp(-step, step)
+                    ((p.altitude - h).clamp(-step, step), p.altitude)
                 };
-                Vertical { climb, floor: None }
+                Vertical { climb, floor: None, toward: Some(toward) }
             }
             (AgentState::Quadrotor(s), AgentModel::Quadrotor(p)) if climbing => {
                 // the highest h_{k+2} its dynamics reach from here, a little
@@ -185,7 +205,7 @@ pub fn update(
                 let z1 = h + dt * s.velocity.z;
                 let reach = z1 + 0.95 * dt * p.v_max.min(s.velocity.z + dt * p.f_max);
                 let floor = target.min(reach).max(p.h_min);
-                Vertical { climb: 0.0, floor: Some(floor) }
+                Vertical { climb: 0.0, floor: Some(floor), toward: None }
             }
             _ => Vertical::default(),
         };
@@ -224,10 +244,44 @@ mod tests {
         update(&s, 1.0, &states, &models, &[true; 3], &mut m, &mut |_, _| rng.random::<bool>(), &mut out);
         assert!(m.is_empty());
         assert_eq!(out[0].climb, -2.0);
+        assert_eq!(out[0].toward, Some(p.altitude));
         // an agent out of the team is ignored
         let states = [wing(0.0, 10.0), wing(5.0, 10.0), wing(200.0, 10.0)];
         update(&s, 1.0, &states, &models, &[true, false, true], &mut m, &mut |_, _| rng.random::<bool>(), &mut out);
         assert!(m.is_empty());
+    }
+
+    #[test]
+    fn a_replayed_climb_stops_at_the_altitude_it_headed_for() {
+        let s = CollisionSettings { enabled: true, ..CollisionSettings::default() };
+        let models = [AgentModel::FixedWing(FixedWingParams::default()); 2];
+        let mut states = [wing(0.0, 10.5), wing(5.0, 10.0)];
+        let (mut m, mut out) = (Vec::new(), Vec::new());
+        update(&s, 1.0, &states, &models, &[true; 2], &mut m, &mut |_, _| true, &mut out);
+        let (climb, hold) = (out[0], out[1]);
+        assert_eq!(climb.toward, Some(10.0 + s.range));
+        assert_eq!(hold.toward, Some(10.0));
+        // the command replayed tick after tick, as a fleet's world does for
+        // an agent that stays silent: the climber rises at its rate and
+        // stops at h_j + R_CA; the holder stays where it is
+        let (mut v, mut w) = (climb, hold);
+        let mut peak: f64 = 0.0;
+        for _ in 0..50 {
+            for (st, cmd) in states.iter_mut().zip([v, w]) {
+                if let AgentState::FixedWing { altitude, .. } = st {
+                    *altitude += cmd.climb;
+                }
+            }
+            peak = peak.max(states[0].position().z);
+            v = v.replayed(states[0].position().z);
+            w = w.replayed(states[1].position().z);
+        }
+        assert_eq!(peak, 10.0 + s.range);
+        assert_eq!(states[0].position().z, 10.0 + s.range);
+        assert_eq!(states[1].position().z, 10.0);
+        // a quadrotor's floor is replayed as it was
+        let q = Vertical { climb: 0.0, floor: Some(15.0), toward: None };
+        assert_eq!(q.replayed(12.0), q);
     }
 
     #[test]
