@@ -116,6 +116,41 @@ fn gossip_over_a_lossy_network_keeps_every_target_assigned_and_covered() {
     }
 }
 
+/// (7.8)'s one-step worst case on `x_{k+2}` leaves a target that runs away
+/// for both steps out of range: seed 20 of the slow gossip runs loses
+/// target 35 at k = 45 (and for 11 steps, since its owner no longer sees
+/// it) with every tracking problem solved. With the two-step worst case
+/// (whose starts keep the wider margin, so its runs differ from k = 0 on)
+/// that seed and the ones around it keep every target covered.
+#[test]
+fn the_two_step_worst_case_keeps_a_runaway_target_covered() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/table-9-1-slow-quadrotor-gossip.toml");
+    let mut scenario = Scenario::from_file(&path).unwrap();
+    let records_of = |scenario: &Scenario| {
+        let mut sim = Simulation::new(scenario).unwrap();
+        let mut records = RecordCollector::default();
+        run(&mut sim, &mut [&mut records]);
+        records.records
+    };
+    scenario.seed = 20;
+    let lost = records_of(&scenario);
+    let first = lost.iter().position(|r| r.coverage_violations > 0).expect("the one-step worst case loses a target");
+    assert!(lost[..=first].iter().all(|r| r.softened == 0 && r.failed == 0), "lost with every problem solved");
+    scenario.tracking.worst_case = swarmtrack::core::WorstCase::TwoSteps;
+    // the same start, so the two runs part only by the worst case
+    let mut same = scenario.clone();
+    same.agents.positions = Some(lost[0].agents.clone());
+    same.targets.positions = Some(lost[0].targets.clone());
+    let kept = records_of(&same);
+    assert!(kept.iter().all(|r| r.coverage_violations == 0), "the two-step worst case keeps every target");
+    for seed in 18..=22 {
+        scenario.seed = seed;
+        for r in records_of(&scenario) {
+            assert_eq!(r.coverage_violations, 0, "seed {seed}: violation at k = {}", r.k);
+        }
+    }
+}
+
 #[test]
 fn gossip_static_and_slow_runs_keep_coverage() {
     check_table_9_1("table-9-1-static-quadrotor-gossip.toml");

@@ -46,7 +46,7 @@ pub use error::ConfigError;
 pub use fixedwing::{FixedWingModel, FixedWingParams, FixedWingState};
 pub use geometry::{Area, Vec2, Vec3, ground};
 pub use network::{AgentId, Envelope, Network, NetworkKind, NetworkSettings, NetworkStats, SimulatedNetwork};
-pub use params::{QuadrotorParams, SensingParams, TargetMotion, TargetParams, TrackingParams};
+pub use params::{QuadrotorParams, SensingParams, TargetMotion, TargetParams, TrackingParams, WorstCase};
 pub use quadrotor::{QuadrotorModel, QuadrotorState};
 pub use rng::{RngStream, stream_rng};
 pub use sensing::{Observation, sense, sense_indexed};

@@ -21,11 +21,52 @@ pub struct TrackingParams {
     pub rho: f64,
     /// Terminal weight `phi` of (2.8).
     pub phi: f64,
+    /// How far ahead the coverage constraint's worst case (7.8) looks.
+    pub worst_case: WorstCase,
 }
 
 impl Default for TrackingParams {
     fn default() -> Self {
-        Self { horizon: 3, dt: 1.0, rho: 0.01, phi: 0.01 }
+        Self { horizon: 3, dt: 1.0, rho: 0.01, phi: 0.01, worst_case: WorstCase::OneStep }
+    }
+}
+
+/// How far each target is moved away from the agent in the worst case the
+/// coverage constraint holds `x_{k+2}` to.
+///
+/// `x_{k+1}` is fixed by the state at `k` (the input `u_k` first moves
+/// `x_{k+2}`), so the constraint at `k` is the first that can act, and it
+/// acts on `x_{k+2}`, two steps after the measurement `t_k`. Problem 6
+/// pairs it with (7.8)'s one-step worst case `t*_{k+1}`, which leaves a
+/// target that runs away at full speed for both steps up to `W_max dt`
+/// beyond the range at `k + 2`: rare, and the next problems can no longer
+/// see it (docs/DECISIONS.md, "The worst case's look-ahead").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WorstCase {
+    /// (7.8) as the thesis prints it: `t_k` moved `W_max dt` away.
+    #[default]
+    OneStep,
+    /// `t_k` moved `2 W_max dt` away: every point the target can reach by
+    /// `k + 2`, so the target stays in range at `k + 2` whatever it does.
+    TwoSteps,
+}
+
+impl WorstCase {
+    /// Steps of target motion the worst case assumes (1 or 2).
+    pub fn steps(self) -> f64 {
+        match self {
+            WorstCase::OneStep => 1.0,
+            WorstCase::TwoSteps => 2.0,
+        }
+    }
+
+    /// The name a scenario or a request spells it with.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            WorstCase::OneStep => "one-step",
+            WorstCase::TwoSteps => "two-steps",
+        }
     }
 }
 

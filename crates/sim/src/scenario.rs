@@ -14,7 +14,7 @@
 //! n_min = 0.0
 //! n_max = 100.0
 //!
-//! [tracking]                    # horizon N, dt, rho, phi
+//! [tracking]                    # horizon N, dt, rho, phi, worst_case
 //! horizon = 3
 //! dt = 1.0
 //! rho = 0.01
@@ -636,6 +636,7 @@ mod tests {
             ("[sensing]\nrange = 0.0", "sensing.range"),
             ("[sensing]\nrange = -3.0", "sensing.range"),
             ("[tracking]\nhorizon = 1", "tracking.horizon"),
+            ("[tracking]\nworst_case = \"three-steps\"", "tracking.worst_case"),
             ("[targets]\npositions = [[10.0, 10.0], [150.0, 3.0]]", "targets.positions[1]"),
             ("[quadrotor]\nv_max = nan", "quadrotor.v_max"),
             ("[quadrotor]\nh_min = inf", "quadrotor.h_min"),

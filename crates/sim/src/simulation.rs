@@ -145,7 +145,10 @@ impl Simulation {
         let models: Vec<AgentModel> = (0..n).map(|i| s.model_of(i)).collect();
         // a start must keep every target covered at k = 0 and k = 1, which
         // no plan can change: the target may move W_max dt, a fixed-wing
-        // flies V_M dt straight on (a quadrotor starts at rest)
+        // flies V_M dt straight on (a quadrotor starts at rest); with the
+        // two-step worst case, the target's second step too, so that the
+        // first tracking problem starts as feasible as the later ones
+        let steps = s.tracking.worst_case.steps();
         let margins: Vec<f64> = models
             .iter()
             .map(|m| {
@@ -153,7 +156,7 @@ impl Simulation {
                     AgentModel::Quadrotor(_) => 0.0,
                     AgentModel::FixedWing(p) => p.speed,
                 };
-                (tparams.worst_case_speed() + own) * s.tracking.dt
+                (steps * tparams.worst_case_speed() + own) * s.tracking.dt
             })
             .collect();
         let fixed_altitude = |i: usize| match models[i] {

@@ -427,7 +427,8 @@ impl CentralisedSolver {
                 pr.cones.push(Cone::Nonneg(m));
                 // coverage: ||p_2 - t*|| <= R, p_2 = free(2) + dt^2 u_0
                 let mut worst = Vec::new();
-                swarmtrack_core::coverage::worst_case_targets(&s.position, covered, self.w_max, dt, &mut worst);
+                let span = dt * params.worst_case.steps();
+                swarmtrack_core::coverage::worst_case_targets(&s.position, covered, self.w_max, span, &mut worst);
                 let p2 = free(2);
                 let cover_ok = |u: &[f64]| {
                     let x = p2 + Vec3::new(u[0], u[1], u[2]) * (dt * dt);

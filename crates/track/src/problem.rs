@@ -129,9 +129,11 @@ impl LocalProblem {
     }
 
     /// The worst-case points (7.8) of the tracked targets (moved out by
-    /// their margins too) and of the escorted ones, seen from `agent`.
+    /// their margins too) and of the escorted ones, seen from `agent`, over
+    /// the steps `params.worst_case` says.
     pub fn worst_cases(&self, agent: &swarmtrack_core::Vec3, out: &mut Vec<Vec2>) {
-        let dt = self.params.dt;
+        // the time the targets may move for (`params.worst_case`)
+        let dt = self.params.dt * self.params.worst_case.steps();
         if self.margins.is_empty() {
             swarmtrack_core::worst_case_targets(agent, &self.targets, self.w_max, dt, out);
         } else {

@@ -2,7 +2,8 @@
 //! as JSON).
 //!
 //! Request (every field but `state` and `targets` optional, defaults of
-//! Table 9.1; unknown fields are refused):
+//! Table 9.1, `"worst_case": "one-step"` or `"two-steps"` among them;
+//! unknown fields are refused):
 //!
 //! ```json
 //! {"model": "quadrotor", "horizon": 3, "dt": 1.0, "rho": 0.01, "phi": 0.01,
@@ -25,7 +26,7 @@ use serde::{Deserialize, Serialize};
 use swarmtrack_core::error::ConfigError;
 use swarmtrack_core::{
     AgentModel, AgentState, FixedWingParams, FixedWingState, QuadrotorParams, QuadrotorState, TrackingParams, Vec2,
-    Vec3,
+    Vec3, WorstCase,
 };
 use swarmtrack_solvers::{BackendKind, SolverSettings};
 
@@ -102,6 +103,10 @@ pub struct SolveRequest {
     /// Target speed bound of the worst case (7.8).
     #[serde(default = "default_w_max")]
     pub w_max: f64,
+    /// How far ahead the worst case looks: `"one-step"` ((7.8), the
+    /// default) or `"two-steps"` (see [`WorstCase`]).
+    #[serde(default)]
+    pub worst_case: WorstCase,
     /// Sensing range `R`.
     #[serde(default = "default_range")]
     pub range: f64,
@@ -250,7 +255,13 @@ impl SolveRequest {
             _ => {}
         }
         let problem = LocalProblem {
-            params: TrackingParams { horizon: self.horizon, dt: self.dt, rho: self.rho, phi: self.phi },
+            params: TrackingParams {
+                horizon: self.horizon,
+                dt: self.dt,
+                rho: self.rho,
+                phi: self.phi,
+                worst_case: self.worst_case,
+            },
             model,
             state,
             targets: self.targets.iter().map(|t| Vec2::new(t[0], t[1])).collect(),
@@ -354,6 +365,9 @@ mod tests {
         assert_eq!(resp.inputs.len(), 3);
         assert!(resp.coverage_ok);
         assert!(plan.objective.is_finite());
+        let two = parse_request(&EXAMPLE.replace("\"w_max\"", "\"worst_case\": \"two-steps\", \"w_max\"")).unwrap();
+        assert_eq!(two.worst_case, WorstCase::TwoSteps);
+        assert_eq!(two.problem().unwrap().params.worst_case, WorstCase::TwoSteps);
     }
 
     #[test]
@@ -365,6 +379,7 @@ mod tests {
             (EXAMPLE.replace("\"range\": 50.0", "\"range\": -5"), "range"),
             (EXAMPLE.replace("\"h_min\": 10.0", "\"h_min\": 10.0, \"hmin\": 1"), "quadrotor.hmin"),
             (EXAMPLE.replace("\"socp\"", "\"lp\""), "formulation"),
+            (EXAMPLE.replace("\"w_max\": 3.0", "\"worst_case\": \"never\", \"w_max\": 3.0"), "worst_case"),
             (EXAMPLE.replace("[61.0, 47.5]", "[61.0, 47.5, 1.0]"), "targets[1]"),
         ];
         for (json, field) in cases {

@@ -5,7 +5,7 @@
 //! and unpruned optima agree (1e-8 relative).
 
 use proptest::prelude::*;
-use swarmtrack_core::{AgentModel, AgentState, QuadrotorParams, QuadrotorState, TrackingParams, Vec2, Vec3};
+use swarmtrack_core::{AgentModel, AgentState, QuadrotorParams, QuadrotorState, TrackingParams, Vec2, Vec3, WorstCase};
 use swarmtrack_solvers::BackendKind;
 use swarmtrack_track::fixtures::{binding_coverage_quadrotor, steady_state_quadrotor};
 use swarmtrack_track::{FormulationKind, LocalProblem, Plan, PlanStatus, TrackerSettings, make_tracker};
@@ -20,17 +20,15 @@ fn rel(a: f64, b: f64) -> f64 {
 }
 
 /// Whether the rollout's `x_{k+2}` is within range of every worst-case
-/// target, recomputed here.
+/// target (moved away for the steps `params.worst_case` says), recomputed
+/// here.
 fn covers(p: &LocalProblem, plan: &Plan) -> bool {
     let x = p.state.position();
     let x2 = plan.positions[1];
+    let step = p.w_max * p.params.dt * p.params.worst_case.steps();
     p.targets.iter().all(|t| {
         let d = t - Vec2::new(x.x, x.y);
-        let w = if d.norm() > 0.0 {
-            t + d * (p.w_max * p.params.dt / d.norm())
-        } else {
-            t + Vec2::new(p.w_max * p.params.dt, 0.0)
-        };
+        let w = if d.norm() > 0.0 { t + d * (step / d.norm()) } else { t + Vec2::new(step, 0.0) };
         ((x2.x - w.x).powi(2) + (x2.y - w.y).powi(2) + x2.z * x2.z).sqrt() <= p.range * (1.0 + 1e-7)
     })
 }
@@ -45,6 +43,7 @@ prop_compose! {
         w_max in 0.0f64..3.0,
         range in 38.0f64..60.0,
         horizon in 2usize..5,
+        two_steps in prop::bool::ANY,
     ) -> LocalProblem {
         let centre = Vec2::new(pos.0, pos.1);
         let mut targets: Vec<Vec2> = offsets.iter().map(|o| centre + Vec2::new(o.0, o.1) * spread).collect();
@@ -54,7 +53,11 @@ prop_compose! {
             centre + d / d.norm() * (0.8 * range)
         }));
         LocalProblem {
-            params: TrackingParams { horizon, ..TrackingParams::default() },
+            params: TrackingParams {
+                horizon,
+                worst_case: if two_steps { WorstCase::TwoSteps } else { WorstCase::OneStep },
+                ..TrackingParams::default()
+            },
             model: AgentModel::Quadrotor(QuadrotorParams::default()),
             state: AgentState::Quadrotor(QuadrotorState { position: Vec3::new(pos.0, pos.1, pos.2), velocity: Vec3::from(vel) }),
             targets,
@@ -228,5 +231,59 @@ fn weights_up_to_the_bound_solve_on_every_pair_and_beyond_it_are_refused() {
         let settings = TrackerSettings { formulation: FormulationKind::Sdp, ..TrackerSettings::default() };
         let err = make_tracker(&settings).expect("valid pair").solve(&p).expect_err("refused").to_string();
         assert!(err.contains(field), "{err}");
+    }
+}
+
+/// The two-step worst case holds `x_{k+2}` to every point a target can
+/// reach by `k + 2`; (7.8)'s one step leaves the far side of that reach
+/// uncovered when the constraint binds. A quadrotor at rest, pulled East
+/// by a group, keeps a lone target on its West edge: every formulation and
+/// back-end keeps the worst case it is given, and only the two-step plan
+/// keeps the target in range if it runs West at full speed for both steps.
+#[test]
+fn the_two_step_worst_case_covers_a_target_that_runs_for_both_steps() {
+    let mut p = LocalProblem {
+        params: TrackingParams::default(),
+        model: AgentModel::Quadrotor(QuadrotorParams::default()),
+        state: AgentState::Quadrotor(QuadrotorState { position: Vec3::new(50.0, 50.0, 10.0), velocity: Vec3::zeros() }),
+        targets: (0..9).map(|i| Vec2::new(75.0 + f64::from(i % 3), 49.0 + f64::from(i / 3))).collect(),
+        escort: Vec::new(),
+        w_max: 1.0,
+        range: 40.0,
+        home: None,
+        altitude_floor: None,
+        velocities: Vec::new(),
+        velocity_decay: 1.0,
+        margins: Vec::new(),
+    };
+    p.targets.push(Vec2::new(13.5, 50.0));
+    // where the lone target is at k + 2 after two steps West at W_max
+    let runaway = Vec2::new(13.5 - 2.0, 50.0);
+    let reaches = |plan: &Plan| {
+        let x2 = plan.positions[1];
+        ((x2.x - runaway.x).powi(2) + (x2.y - runaway.y).powi(2) + x2.z * x2.z).sqrt()
+    };
+    for (f, b) in [
+        (FormulationKind::Socp, BackendKind::Clarabel),
+        (FormulationKind::Sdp, BackendKind::Clarabel),
+        (FormulationKind::Qp, BackendKind::Clarabel),
+        (FormulationKind::Qp, BackendKind::Osqp),
+    ] {
+        p.params.worst_case = WorstCase::OneStep;
+        let one = solve(&p, f, b, true);
+        assert_eq!(one.status, PlanStatus::Solved, "{f}+{b}");
+        assert!(covers(&p, &one), "{f}+{b} must keep the one-step worst case");
+        if f != FormulationKind::Qp {
+            // the exact cones bind on the one-step point (the QP's prism
+            // lies inside the ball, and already keeps 39.7 m here)
+            assert!(reaches(&one) > 40.5, "{f}+{b}: the one-step plan binds, {} m", reaches(&one));
+        }
+        p.params.worst_case = WorstCase::TwoSteps;
+        let two = solve(&p, f, b, true);
+        assert_eq!(two.status, PlanStatus::Solved, "{f}+{b}");
+        assert!(covers(&p, &two), "{f}+{b} must keep the two-step worst case");
+        assert!(reaches(&two) <= 40.0 * (1.0 + 1e-6), "{f}+{b}: {} m", reaches(&two));
+        // keeping the farther point costs the two-step plan some of the pull East
+        assert!(two.objective > one.objective, "{f}+{b}");
     }
 }
