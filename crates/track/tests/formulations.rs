@@ -242,20 +242,10 @@ fn weights_up_to_the_bound_solve_on_every_pair_and_beyond_it_are_refused() {
 /// keeps the target in range if it runs West at full speed for both steps.
 #[test]
 fn the_two_step_worst_case_covers_a_target_that_runs_for_both_steps() {
-    let mut p = LocalProblem {
-        params: TrackingParams::default(),
-        model: AgentModel::Quadrotor(QuadrotorParams::default()),
-        state: AgentState::Quadrotor(QuadrotorState { position: Vec3::new(50.0, 50.0, 10.0), velocity: Vec3::zeros() }),
-        targets: (0..9).map(|i| Vec2::new(75.0 + f64::from(i % 3), 49.0 + f64::from(i / 3))).collect(),
-        escort: Vec::new(),
-        w_max: 1.0,
-        range: 40.0,
-        home: None,
-        altitude_floor: None,
-        velocities: Vec::new(),
-        velocity_decay: 1.0,
-        margins: Vec::new(),
-    };
+    // Table 9.1's problem (W_max = 1, R = 40), at rest at h_min
+    let mut p = steady_state_quadrotor(0, 1);
+    p.state = AgentState::Quadrotor(QuadrotorState { position: Vec3::new(50.0, 50.0, 10.0), velocity: Vec3::zeros() });
+    p.targets = (0..9).map(|i| Vec2::new(75.0 + f64::from(i % 3), 49.0 + f64::from(i / 3))).collect();
     p.targets.push(Vec2::new(13.5, 50.0));
     // where the lone target is at k + 2 after two steps West at W_max
     let runaway = Vec2::new(13.5 - 2.0, 50.0);
