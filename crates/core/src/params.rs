@@ -60,14 +60,6 @@ impl WorstCase {
             WorstCase::TwoSteps => 2.0,
         }
     }
-
-    /// The name a scenario or a request spells it with.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            WorstCase::OneStep => "one-step",
-            WorstCase::TwoSteps => "two-steps",
-        }
-    }
 }
 
 impl TrackingParams {
