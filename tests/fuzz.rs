@@ -15,7 +15,7 @@ const VALUES: [&str; 16] = [
 ];
 
 /// `(section, key)`: `section` empty for top-level keys.
-const SCENARIO_FIELDS: [(&str, &str); 58] = [
+const SCENARIO_FIELDS: [(&str, &str); 59] = [
     ("", "steps"),
     ("", "seed"),
     ("", "algorithm"),
@@ -28,6 +28,7 @@ const SCENARIO_FIELDS: [(&str, &str); 58] = [
     ("tracking", "dt"),
     ("tracking", "rho"),
     ("tracking", "phi"),
+    ("tracking", "worst_case"),
     ("quadrotor", "h_min"),
     ("quadrotor", "v_max"),
     ("quadrotor", "f_max"),
@@ -238,12 +239,13 @@ fn scenarios_with_several_changed_fields_run_or_are_refused_naming_one() {
     assert!(ran > 200 && refused > 200);
 }
 
-const REQUEST_FIELDS: [&str; 14] = [
+const REQUEST_FIELDS: [&str; 15] = [
     "horizon",
     "dt",
     "rho",
     "phi",
     "w_max",
+    "worst_case",
     "range",
     "quadrotor.h_min",
     "quadrotor.v_max",
