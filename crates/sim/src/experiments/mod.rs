@@ -13,6 +13,7 @@ pub mod scp_grid;
 mod solver_comparison;
 mod table_7_1;
 mod table_9_1;
+mod worst_case;
 
 use crate::observer::{RecordCollector, run};
 use crate::record::{StepRecord, Summary};
@@ -107,6 +108,9 @@ pub enum ExperimentKind {
     /// Beyond the thesis: the endurance model's refuelling rotation against
     /// a team that never refuels.
     Endurance,
+    /// Beyond the thesis: the coverage constraint's worst case one step
+    /// ahead ((7.8)) against two, over many seeds of Table 9.1's runs.
+    WorstCase,
 }
 
 impl ExperimentKind {
@@ -126,6 +130,7 @@ impl ExperimentKind {
         ExperimentKind::Refuelling,
         ExperimentKind::Endurance,
         ExperimentKind::Estimation,
+        ExperimentKind::WorstCase,
         ExperimentKind::Scaling,
     ];
 
@@ -147,6 +152,7 @@ impl ExperimentKind {
             ExperimentKind::Refuelling => "refuelling",
             ExperimentKind::Estimation => "estimation",
             ExperimentKind::Endurance => "endurance",
+            ExperimentKind::WorstCase => "worst-case",
         }
     }
 
@@ -183,6 +189,7 @@ impl ExperimentKind {
             ExperimentKind::Refuelling => emergency::run_refuelling(dir, options),
             ExperimentKind::Estimation => estimation::run_study(dir, options),
             ExperimentKind::Endurance => emergency::run_endurance(dir, options),
+            ExperimentKind::WorstCase => worst_case::run_study(dir, options),
         }
     }
 }
