@@ -312,9 +312,31 @@ pub fn mean(values: &[f64]) -> f64 {
     if values.is_empty() { f64::NAN } else { values.iter().sum::<f64>() / values.len() as f64 }
 }
 
+/// The mean of `a[s] - b[s]` over paired runs `s` (the same seeds) and its
+/// standard error (sample deviation over the square root of the count; 0
+/// for fewer than two pairs).
+pub fn paired_difference(a: &[f64], b: &[f64]) -> (f64, f64) {
+    let d: Vec<f64> = a.iter().zip(b).map(|(a, b)| a - b).collect();
+    let m = mean(&d);
+    if d.len() < 2 {
+        return (m, 0.0);
+    }
+    let var = d.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (d.len() - 1) as f64;
+    (m, (var / d.len() as f64).sqrt())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_paired_difference_is_the_mean_difference_and_its_standard_error() {
+        let (m, se) = paired_difference(&[3.0, 5.0, 10.0], &[1.0, 1.0, 4.0]);
+        // differences 2, 4, 6: mean 4, sample deviation 2, over sqrt(3)
+        assert!((m - 4.0).abs() < 1e-12);
+        assert!((se - 2.0 / 3f64.sqrt()).abs() < 1e-12);
+        assert_eq!(paired_difference(&[2.0], &[1.0]), (1.0, 0.0));
+    }
 
     #[test]
     fn the_owner_split_adds_up_to_the_owner_distances() {

@@ -176,10 +176,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
     let lower = |si: usize, xi: f64, mi: usize, metric: fn(&Cell) -> &[f64]| {
         let x = NOISE.iter().position(|v| *v == xi).unwrap_or(0);
         let (a, b) = (metric(&cells[si][x][mi]), metric(&cells[si][x][0]));
-        let d: Vec<f64> = a.iter().zip(b).map(|(a, b)| a - b).collect();
-        let m = mean(&d);
-        let var = d.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (d.len().max(2) - 1) as f64;
-        let se = (var / d.len().max(1) as f64).sqrt();
+        let (m, se) = crate::record::paired_difference(a, b);
         (m < -2.0 * se, m, se, mean(a), mean(b))
     };
     let versus = |si: usize, xi: f64, metric: fn(&Cell) -> &[f64]| {

@@ -111,8 +111,11 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
         "# {name}: Table 9.3, {seeds} seeds per level\n\n\
          Gossip (Algorithm 5), 10 quadrotors, 100 slow targets (W_max = 1), R = 40, N = 3, 60 steps \
          (`scenarios/table-9-1-slow-quadrotor-gossip.toml`), the same seeds at every level. {}\n\n\
-         | {symbol} | mean stationary cost | against {symbol} = 0 | softened TPs | failed TPs | coverage violations |\n\
-         | ---: | ---: | ---: | ---: | ---: | ---: |\n",
+         The per-seed column is the mean of each seed's stationary cost less its own at {symbol} = 0, with its \
+         standard error, in % of the mean at {symbol} = 0.\n\n\
+         | {symbol} | mean stationary cost | against {symbol} = 0 | per seed (+- SE) | softened TPs | failed TPs | \
+         coverage violations |\n\
+         | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n",
         match noise {
             Noise::Sensing =>
                 "Sensing (2.15): z = t + zeta ||x - t||, each component of zeta a Gaussian of std xi clipped at 3 xi; \
@@ -121,10 +124,16 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
                 "Actuation: u + sigma, each component of sigma a Gaussian of std mu clipped at 3 mu, then the actuator's own limit.",
         }
     );
+    // each seed against itself without noise (the same seeds at every level)
+    let paired = |l: &Level| {
+        let (d, se) = crate::record::paired_difference(&l.stationary, &levels[0].stationary);
+        (100.0 * d / base, 100.0 * se / base)
+    };
     for l in &levels {
         let m = mean(&l.stationary);
+        let (d, se) = paired(l);
         md.push_str(&format!(
-            "| {} | {m:.4e} | {:+.1} % | {} | {} | {} |\n",
+            "| {} | {m:.4e} | {:+.1} % | {d:+.1} +- {se:.1} % | {} | {} | {} |\n",
             l.value,
             100.0 * (m / base - 1.0),
             l.softened,
@@ -137,8 +146,10 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
     if noise == Noise::Sensing {
         if let Some(one) = levels.iter().find(|l| l.value == 1.0) {
             let rel = mean(&one.stationary) / base - 1.0;
+            let (_, se) = paired(one);
             checks.push(format!(
-                "xi = 1 against xi = 0: {:+.1} % ({} the 15 % the thesis's 'not compromised up to xi = 1' allows)",
+                "xi = 1 against xi = 0: {:+.1} % (per-seed standard error {se:.1} %; {} the 15 % the thesis's \
+                 'not compromised up to xi = 1' allows)",
                 100.0 * rel,
                 if rel.abs() <= 0.15 { "within" } else { "outside" }
             ));
