@@ -5,13 +5,19 @@
 use std::path::Path;
 use swarmtrack::sim::{RecordCollector, Scenario, Simulation, run};
 
+/// Every step's record of `scenario` run to its end.
+fn records_of(scenario: &Scenario) -> Vec<swarmtrack::sim::StepRecord> {
+    let mut sim = Simulation::new(scenario).expect("world sets up");
+    let mut records = RecordCollector::default();
+    run(&mut sim, &mut [&mut records]);
+    records.records
+}
+
 fn run_file(name: &str) -> (Scenario, Vec<swarmtrack::sim::StepRecord>) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(name);
     let scenario = Scenario::from_file(&path).expect("scenario loads");
-    let mut sim = Simulation::new(&scenario).expect("world sets up");
-    let mut records = RecordCollector::default();
-    run(&mut sim, &mut [&mut records]);
-    (scenario, records.records)
+    let records = records_of(&scenario);
+    (scenario, records)
 }
 
 fn check_table_9_1(name: &str) {
@@ -101,17 +107,15 @@ fn gossip_over_a_lossy_network_keeps_every_target_assigned_and_covered() {
         scenario.network.kind = swarmtrack::core::NetworkKind::Lossy;
         scenario.network.p_loss = 0.3;
         scenario.gossip.variant = variant;
-        let mut sim = Simulation::new(&scenario).unwrap();
-        let mut records = RecordCollector::default();
-        run(&mut sim, &mut [&mut records]);
+        let records = records_of(&scenario);
         // overlaps are allowed (a target tracked twice while an exchange is
         // unfinished), gaps are not
-        for r in &records.records {
+        for r in &records {
             assert_eq!(r.coverage_violations, 0, "{variant:?}: violation at k = {}", r.k);
             assert_eq!(r.targets_unassigned, 0, "{variant:?}: a target without region at k = {}", r.k);
             assert!(r.assignment.iter().all(|a| a.is_some()));
         }
-        let exchanges: usize = records.records.iter().map(|r| r.exchanges).sum();
+        let exchanges: usize = records.iter().map(|r| r.exchanges).sum();
         assert!(exchanges > 10, "{variant:?}: gossip must exchange ({exchanges})");
     }
 }
@@ -126,12 +130,6 @@ fn gossip_over_a_lossy_network_keeps_every_target_assigned_and_covered() {
 fn the_two_step_worst_case_keeps_a_runaway_target_covered() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/table-9-1-slow-quadrotor-gossip.toml");
     let mut scenario = Scenario::from_file(&path).unwrap();
-    let records_of = |scenario: &Scenario| {
-        let mut sim = Simulation::new(scenario).unwrap();
-        let mut records = RecordCollector::default();
-        run(&mut sim, &mut [&mut records]);
-        records.records
-    };
     scenario.seed = 20;
     let lost = records_of(&scenario);
     let first = lost.iter().position(|r| r.coverage_violations > 0).expect("the one-step worst case loses a target");
