@@ -60,6 +60,14 @@ impl WorstCase {
             WorstCase::TwoSteps => 2.0,
         }
     }
+
+    /// The name a scenario or a request spells it with (serde's).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            WorstCase::OneStep => "one-step",
+            WorstCase::TwoSteps => "two-steps",
+        }
+    }
 }
 
 impl TrackingParams {
@@ -260,6 +268,13 @@ pub fn finite_opt(field: &str, v: Option<f64>) -> Result<(), ConfigError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_worst_case_is_named_as_serde_spells_it() {
+        for w in [WorstCase::OneStep, WorstCase::TwoSteps] {
+            assert_eq!(serde_json::to_value(w).unwrap(), serde_json::Value::from(w.as_str()));
+        }
+    }
 
     #[test]
     fn defaults_are_table_9_1() {

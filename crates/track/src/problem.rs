@@ -133,9 +133,9 @@ impl LocalProblem {
     /// the steps `params.worst_case` says.
     pub fn worst_cases(&self, agent: &swarmtrack_core::Vec3, out: &mut Vec<Vec2>) {
         // the time the targets may move for (`params.worst_case`)
-        let dt = self.params.dt * self.params.worst_case.steps();
+        let span = self.params.dt * self.params.worst_case.steps();
         if self.margins.is_empty() {
-            swarmtrack_core::worst_case_targets(agent, &self.targets, self.w_max, dt, out);
+            swarmtrack_core::worst_case_targets(agent, &self.targets, self.w_max, span, out);
         } else {
             out.clear();
             let g = Vec2::new(agent.x, agent.y);
@@ -143,10 +143,10 @@ impl LocalProblem {
                 self.targets
                     .iter()
                     .zip(&self.margins)
-                    .map(|(t, m)| swarmtrack_core::coverage::worst_case_point(&g, t, self.w_max * dt + m)),
+                    .map(|(t, m)| swarmtrack_core::coverage::worst_case_point(&g, t, self.w_max * span + m)),
             );
         }
-        swarmtrack_core::coverage::extend_worst_case_targets(agent, &self.escort, self.w_max, dt, out);
+        swarmtrack_core::coverage::extend_worst_case_targets(agent, &self.escort, self.w_max, span, out);
     }
 
     /// Checks every field: finite numbers, horizon >= 2, positive range,

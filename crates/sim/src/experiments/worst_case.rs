@@ -55,11 +55,12 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
     let progress = Progress::for_study(options, "worst-case", (SCENARIOS.len() * cases.len() * seeds) as u64);
     let mut rows = Vec::new();
     for (label, text) in SCENARIOS {
+        let base = Scenario::from_toml(text)?;
         let mut tallies = Vec::new();
         for &case in &cases {
             let mut tally = Tally::default();
             for seed in 1..=seeds as u64 {
-                let mut s = Scenario::from_toml(text)?;
+                let mut s = base.clone();
                 s.seed = seed;
                 s.tracking.worst_case = case;
                 if let Some(k) = options.steps {
@@ -89,12 +90,9 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
     );
     for (label, tallies) in &rows {
         for (case, t) in cases.iter().zip(tallies) {
-            let name = match case {
-                WorstCase::OneStep => "one-step",
-                WorstCase::TwoSteps => "two-steps",
-            };
             md.push_str(&format!(
-                "| {label} | {name} | {} | {} | {} | {} | {:.4e} |\n",
+                "| {label} | {} | {} | {} | {} | {} | {:.4e} |\n",
+                case.as_str(),
                 t.softened,
                 t.violations,
                 t.runs_lost,
