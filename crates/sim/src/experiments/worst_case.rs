@@ -3,11 +3,10 @@
 //! `k + 2`, where the constraint acts; `tracking.worst_case`), over many
 //! seeds of Table 9.1's runs, since the difference is a rare event.
 
-use super::{ExperimentOptions, ExperimentReport, push_checks, run_records, write};
+use super::{ExperimentOptions, ExperimentReport, push_checks, run_records, study_scenario, write};
 use crate::observer::Progress;
 use crate::record::{StepRecord, mean};
 use crate::runner::RunError;
-use crate::scenario::Scenario;
 use std::path::Path;
 use swarmtrack_core::WorstCase;
 
@@ -55,7 +54,8 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
     let progress = Progress::for_study(options, "worst-case", (SCENARIOS.len() * cases.len() * seeds) as u64);
     let mut rows = Vec::new();
     for (label, text) in SCENARIOS {
-        let base = Scenario::from_toml(text)?;
+        // the study's own seed count (30 by default), not study_scenario's
+        let (_, base) = study_scenario(text, options)?;
         let mut tallies = Vec::new();
         for &case in &cases {
             let mut tally = Tally::default();
@@ -63,9 +63,6 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
                 let mut s = base.clone();
                 s.seed = seed;
                 s.tracking.worst_case = case;
-                if let Some(k) = options.steps {
-                    s.steps = k;
-                }
                 s.validate()?;
                 let (summary, records) = run_records(&s)?;
                 tally.add(summary.stationary_cost, &records);
