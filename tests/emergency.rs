@@ -316,27 +316,57 @@ fn the_sensing_noise_study_splits_the_cost_between_the_layers() {
     let options = swarmtrack::sim::ExperimentOptions { steps: Some(16), seeds: Some(1), multi: None };
     swarmtrack::sim::ExperimentKind::SensingNoise.run(&dir, &options).expect("study");
     let md = std::fs::read_to_string(dir.join("sensing_noise.md")).expect("table");
-    let split = md.split("## Where the cost goes").nth(1).expect("the split table");
+    let section = |heading: &str| {
+        let after = md.split(heading).nth(1).unwrap_or_else(|| panic!("{heading}: {md}"));
+        after.split("\n## ").next().unwrap_or(after).to_string()
+    };
+    let split = section("## Where the cost goes");
     // cells: xi, owner term, altitude, off centroid, RMS off, about centroid, in no region,
     // off their owner's plan, in another's plan; each part "value (change)"
     let value = |cell: &str| cell.split_whitespace().next().unwrap().parse::<f64>().unwrap();
-    let rows: Vec<Vec<&str>> = split
-        .lines()
-        .filter(|l| l.starts_with("| ") && !l.starts_with("| xi") && !l.starts_with("| ---"))
-        .map(|l| l.split('|').map(str::trim).filter(|c| !c.is_empty()).collect())
-        .collect();
+    // the body of the first table in `text`: the rows after its rule
+    let rows_of = |text: &str| -> Vec<Vec<String>> {
+        text.lines()
+            .skip_while(|l| !l.starts_with("| ---"))
+            .skip(1)
+            .take_while(|l| l.starts_with("| "))
+            .map(|l| l.split('|').map(str::trim).filter(|c| !c.is_empty()).map(String::from).collect())
+            .collect()
+    };
+    let rows = rows_of(&split);
     assert_eq!(rows.len(), 6, "{split}");
     for r in &rows {
-        let parts = value(r[2]) + value(r[3]) + value(r[5]);
-        assert!((value(r[1]) - parts).abs() <= 2.0, "the parts add up to the owner term: {r:?}");
-        assert!(value(r[2]) >= 100.0 * 100.0, "a hundred targets under agents at h >= 10: {r:?}");
+        let parts = value(&r[2]) + value(&r[3]) + value(&r[5]);
+        assert!((value(&r[1]) - parts).abs() <= 2.0, "the parts add up to the owner term: {r:?}");
+        assert!(value(&r[2]) >= 100.0 * 100.0, "a hundred targets under agents at h >= 10: {r:?}");
     }
-    let off = |row: &Vec<&str>| value(row[4]);
+    let off = |row: &Vec<String>| value(&row[4]);
     assert!(off(&rows[5]) > off(&rows[0]) + 1.0, "xi = 5 throws the agents off their targets' centroid: {split}");
     // without noise every agent plans on exactly the targets its region
     // holds; with it, measurements across borders move targets between plans
-    assert_eq!((rows[0][7], rows[0][8]), ("0.00", "0.00"), "{split}");
-    assert!(value(rows[5][7]) > 1.0 && value(rows[5][8]) > 1.0, "{split}");
+    assert_eq!((rows[0][7].as_str(), rows[0][8].as_str()), ("0.00", "0.00"), "{split}");
+    assert!(value(&rows[5][7]) > 1.0 && value(&rows[5][8]) > 1.0, "{split}");
     assert!(split.contains("At xi = 1 the owner distance term is"), "{split}");
+    // the same levels with (2.15) as printed: identical without noise (the
+    // disc and Q hold an exact measurement), more problems softened at xi = 5
+    let printed = section("## (2.15) as printed");
+    let rows = rows_of(&printed);
+    assert_eq!(rows.len(), 6, "{printed}");
+    assert_eq!(rows[0][1], rows[0][2], "clipping moves no exact measurement: {printed}");
+    assert_eq!(rows[0][5], "+0.0 %", "{printed}");
+    // "softened of problems": `value` reads the count
+    assert!(value(&rows[5][2]) > value(&rows[5][1]), "raw measurements beyond the range: {printed}");
+    assert!(md.contains("every TP feasible at every xi (the thesis): with (2.15) as printed"), "{md}");
+    // xi = 1 at other bounds of the bounded Gaussian: b = 3 is the default
+    // (the main table's xi = 1 row), a bound of half a deviation costs less
+    // than none in effect
+    let main = rows_of(md.split("## Where the cost goes").next().unwrap());
+    let at_one = main.iter().find(|r| r[0] == "1").expect("xi = 1 in the main table");
+    let bounds = section("## The bound of the bounded Gaussian at xi = 1");
+    let rows = rows_of(&bounds);
+    let b: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(b, ["0.5", "1", "2", "3", "10"], "{bounds}");
+    assert_eq!(rows[3][1], at_one[1], "b = 3 is the default: {bounds}");
+    assert!(value(&rows[0][1]) < value(&rows[4][1]), "{bounds}");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -1,15 +1,22 @@
 //! Section 9's noise simulations (Table 9.3: gossip, quadrotors, slow
 //! targets, 10 agents, 100 targets, R = 40, 60 steps): the sensing noise
 //! `xi` of (2.15) (Figure 9.22) and the actuator noise `mu` added to the
-//! applied input (Figure 9.23), each level over the same seeds.
+//! applied input (Figure 9.23), each level over the same seeds. The
+//! sensing study runs every level a second time with (2.15) as printed
+//! (`sensing.clip = false`) to hold the thesis's "feasibility is
+//! accomplished during the entire simulation" against it.
 
-use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, write};
+use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, study_scenario, write};
 use crate::observer::Progress;
 use crate::plot::{Series, cost_chart};
 use crate::record::{OwnerCost, mean};
 use crate::runner::RunError;
 use crate::scenario::Scenario;
 use std::path::Path;
+
+/// `sensing.noise_bound` (in standard deviations) at which the sensing
+/// study also runs xi = 1; 3 is the default, 10 is unbounded in effect.
+const BOUNDS: &[f64] = &[0.5, 1.0, 2.0, 3.0, 10.0];
 
 const TABLE_9_3: &str = include_str!("../../../../scenarios/table-9-1-slow-quadrotor-gossip.toml");
 
@@ -28,6 +35,8 @@ struct Level {
     softened: usize,
     failed: usize,
     violations: usize,
+    /// Tracking problems over the seeds (agents times steps).
+    problems: usize,
     curve: Vec<(f64, f64)>,
     /// Sum of the owner split over the stationary steps of every seed.
     split: OwnerCost,
@@ -40,6 +49,16 @@ struct Level {
 }
 
 impl Level {
+    /// This level's mean stationary cost against `base`'s, in % of
+    /// `base`'s mean: the change of the means, and the mean of each seed's
+    /// change against itself with its standard error (the same seeds at
+    /// every level).
+    fn against(&self, base: &Level) -> (f64, f64, f64) {
+        let b = mean(&base.stationary);
+        let (d, se) = crate::record::paired_difference(&self.stationary, &base.stationary);
+        (100.0 * (mean(&self.stationary) / b - 1.0), 100.0 * d / b, 100.0 * se / b)
+    }
+
     /// The owner split per stationary step (mean over steps and seeds).
     fn split_per_step(&self) -> [f64; 4] {
         let d = self.split_steps.max(1) as f64;
@@ -49,64 +68,33 @@ impl Level {
 }
 
 pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -> Result<ExperimentReport, RunError> {
-    let seeds = options.seeds.unwrap_or(5).max(1);
+    let (seeds, table_9_3) = study_scenario(TABLE_9_3, options)?;
     let (name, symbol, values, figure): (&str, &str, &[f64], &str) = match noise {
         Noise::Sensing => ("sensing-noise", "xi", &[0.0, 0.1, 0.5, 1.0, 2.0, 5.0], "Figure 9.22"),
         Noise::Actuator => ("actuator-noise", "mu", &[0.0, 0.02, 0.1, 0.3], "Figure 9.23"),
     };
-    let progress = Progress::for_study(options, name, (values.len() * seeds) as u64);
+    // the sensing study also runs every level with (2.15) as printed, to
+    // hold the thesis's feasibility claim against it, and xi = 1 with
+    // other bounds of the bounded Gaussian, which the thesis does not give
+    let runs = match noise {
+        Noise::Sensing => 2 * values.len() + BOUNDS.len(),
+        Noise::Actuator => values.len(),
+    };
+    let progress = Progress::for_study(options, name, (runs * seeds) as u64);
     let mut levels = Vec::new();
     for &value in values {
-        let mut level = Level {
-            value,
-            stationary: Vec::new(),
-            softened: 0,
-            failed: 0,
-            violations: 0,
-            curve: Vec::new(),
-            split: OwnerCost::default(),
-            split_steps: 0,
-            off_plan: 0,
-            elsewhere: 0,
-        };
-        let mut sums: Vec<f64> = Vec::new();
-        for seed in 1..=seeds as u64 {
-            let mut s = Scenario::from_toml(TABLE_9_3)?;
-            s.seed = seed;
-            if let Some(k) = options.steps {
-                s.steps = k;
-            }
-            match noise {
-                Noise::Sensing => s.sensing.noise = value,
-                Noise::Actuator => s.actuation.noise = value,
-            }
-            // what the agents planned on against the partition (metrics
-            // only: the run is the same without them)
-            s.estimation.metrics = true;
-            s.validate()?;
-            let (summary, records) = super::run_records(&s)?;
-            level.stationary.push(summary.stationary_cost);
-            level.softened += summary.softened_total;
-            level.failed += summary.failed_total;
-            level.violations += summary.coverage_violations_total;
-            // the same stationary half as `stationary_cost`
-            for r in &records[records.len() / 2..] {
-                level.split.add(&OwnerCost::of(r));
-                level.split_steps += 1;
-                level.off_plan += r.targets_off_plan.unwrap_or(0);
-                level.elsewhere += r.targets_planned_elsewhere.unwrap_or(0);
-            }
-            sums.resize(records.len(), 0.0);
-            for (acc, r) in sums.iter_mut().zip(&records) {
-                *acc += r.cost / seeds as f64;
-            }
-            progress.bar().inc(1);
+        levels.push(run_level(&table_9_3, noise, value, seeds, &progress, |_| {})?);
+    }
+    let (mut printed, mut bounded) = (Vec::new(), Vec::new());
+    if noise == Noise::Sensing {
+        for &value in values {
+            printed.push(run_level(&table_9_3, noise, value, seeds, &progress, |s| s.sensing.clip = false)?);
         }
-        level.curve = sums.iter().enumerate().map(|(k, c)| (k as f64, *c)).collect();
-        levels.push(level);
+        for &bound in BOUNDS {
+            bounded.push(run_level(&table_9_3, noise, 1.0, seeds, &progress, |s| s.sensing.noise_bound = bound)?);
+        }
     }
     progress.finish();
-    let base = mean(&levels[0].stationary);
     let mut md = format!(
         "# {name}: Table 9.3, {seeds} seeds per level\n\n\
          Gossip (Algorithm 5), 10 quadrotors, 100 slow targets (W_max = 1), R = 40, N = 3, 60 steps \
@@ -124,18 +112,12 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
                 "Actuation: u + sigma, each component of sigma a Gaussian of std mu clipped at 3 mu, then the actuator's own limit.",
         }
     );
-    // each seed against itself without noise (the same seeds at every level)
-    let paired = |l: &Level| {
-        let (d, se) = crate::record::paired_difference(&l.stationary, &levels[0].stationary);
-        (100.0 * d / base, 100.0 * se / base)
-    };
     for l in &levels {
-        let m = mean(&l.stationary);
-        let (d, se) = paired(l);
+        let (change, d, se) = l.against(&levels[0]);
         md.push_str(&format!(
-            "| {} | {m:.4e} | {:+.1} % | {d:+.1} +- {se:.1} % | {} | {} | {} |\n",
+            "| {} | {:.4e} | {change:+.1} % | {d:+.1} +- {se:.1} % | {} | {} | {} |\n",
             l.value,
-            100.0 * (m / base - 1.0),
+            mean(&l.stationary),
             l.softened,
             l.failed,
             l.violations
@@ -143,15 +125,17 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
     }
     push_split(&mut md, &levels, symbol);
     let mut checks = Vec::new();
+    if let Some(check) = push_as_printed(&mut md, &levels, &printed) {
+        checks.push(check);
+    }
+    push_bounds(&mut md, &levels, &bounded);
     if noise == Noise::Sensing {
         if let Some(one) = levels.iter().find(|l| l.value == 1.0) {
-            let rel = mean(&one.stationary) / base - 1.0;
-            let (_, se) = paired(one);
+            let (change, _, se) = one.against(&levels[0]);
             checks.push(format!(
-                "xi = 1 against xi = 0: {:+.1} % (per-seed standard error {se:.1} %; {} the 15 % the thesis's \
+                "xi = 1 against xi = 0: {change:+.1} % (per-seed standard error {se:.1} %; {} the 15 % the thesis's \
                  'not compromised up to xi = 1' allows)",
-                100.0 * rel,
-                if rel.abs() <= 0.15 { "within" } else { "outside" }
+                if change.abs() <= 15.0 { "within" } else { "outside" }
             ));
         }
         let above: Vec<&Level> = levels.iter().filter(|l| l.value >= 1.0).collect();
@@ -173,7 +157,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
             "stationary cost {}",
             levels
                 .iter()
-                .map(|l| format!("{symbol} = {}: {:+.1} %", l.value, 100.0 * (mean(&l.stationary) / base - 1.0)))
+                .map(|l| format!("{symbol} = {}: {:+.1} %", l.value, l.against(&levels[0]).0))
                 .collect::<Vec<_>>()
                 .join(", ")
         )
@@ -192,6 +176,150 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
         ],
         summary,
     })
+}
+
+/// One noise level over `seeds` seeds of `table_9_3` (the study's
+/// scenario, with the options' steps), the scenario then changed by
+/// `adjust` (the sensing study's variants; nothing otherwise).
+fn run_level(
+    table_9_3: &Scenario,
+    noise: Noise,
+    value: f64,
+    seeds: usize,
+    progress: &Progress,
+    adjust: impl Fn(&mut Scenario),
+) -> Result<Level, RunError> {
+    let mut level = Level {
+        value,
+        stationary: Vec::new(),
+        softened: 0,
+        failed: 0,
+        violations: 0,
+        problems: 0,
+        curve: Vec::new(),
+        split: OwnerCost::default(),
+        split_steps: 0,
+        off_plan: 0,
+        elsewhere: 0,
+    };
+    let mut sums: Vec<f64> = Vec::new();
+    for seed in 1..=seeds as u64 {
+        let mut s = table_9_3.clone();
+        s.seed = seed;
+        match noise {
+            Noise::Sensing => s.sensing.noise = value,
+            Noise::Actuator => s.actuation.noise = value,
+        }
+        adjust(&mut s);
+        // what the agents planned on against the partition (metrics
+        // only: the run is the same without them)
+        s.estimation.metrics = true;
+        s.validate()?;
+        let (summary, records) = super::run_records(&s)?;
+        level.stationary.push(summary.stationary_cost);
+        level.softened += summary.softened_total;
+        level.failed += summary.failed_total;
+        level.violations += summary.coverage_violations_total;
+        level.problems += summary.agents * summary.steps;
+        // the same stationary half as `stationary_cost`
+        for r in &records[records.len() / 2..] {
+            level.split.add(&OwnerCost::of(r));
+            level.split_steps += 1;
+            level.off_plan += r.targets_off_plan.unwrap_or(0);
+            level.elsewhere += r.targets_planned_elsewhere.unwrap_or(0);
+        }
+        sums.resize(records.len(), 0.0);
+        for (acc, r) in sums.iter_mut().zip(&records) {
+            *acc += r.cost / seeds as f64;
+        }
+        progress.bar().inc(1);
+    }
+    level.curve = sums.iter().enumerate().map(|(k, c)| (k as f64, *c)).collect();
+    Ok(level)
+}
+
+/// The table of the sensing levels run with (2.15) as printed (no
+/// `sensing.clip`) beside the default, and the check of the thesis's
+/// "feasibility is accomplished during the entire simulation for the
+/// different observing noises" against it. `None` when there is no such run.
+fn push_as_printed(md: &mut String, levels: &[Level], printed: &[Level]) -> Option<String> {
+    let (first, raw_first) = (levels.first()?, printed.first()?);
+    md.push_str(&format!(
+        "\n## (2.15) as printed\n\n\
+         The same levels and seeds with raw measurements (`sensing.clip = false`): a measurement beyond the \
+         sensing range makes the worst-case constraint (7.8) on it infeasible, and the problem is softened. \
+         The thesis reports every tracking problem feasible at every xi. Costs against xi = {} as printed.\n\n\
+         | xi | softened TPs, moved into the disc | softened TPs, as printed | coverage violations, as printed | \
+         mean stationary cost, as printed | against xi = {} |\n\
+         | ---: | ---: | ---: | ---: | ---: | ---: |\n",
+        raw_first.value, raw_first.value
+    ));
+    for (l, r) in levels.iter().zip(printed) {
+        md.push_str(&format!(
+            "| {} | {} of {} | {} of {} | {} | {:.4e} | {:+.1} % |\n",
+            r.value,
+            l.softened,
+            l.problems,
+            r.softened,
+            r.problems,
+            r.violations,
+            mean(&r.stationary),
+            r.against(raw_first).0
+        ));
+    }
+    // the levels at which (2.15) as printed softens no more problems than
+    // the noise-free run does (which has its own, see `worst-case`)
+    let feasible: Vec<String> =
+        printed.iter().skip(1).filter(|r| r.softened <= first.softened).map(|r| r.value.to_string()).collect();
+    let counts: Vec<String> = printed.iter().map(|r| format!("{} at {}", r.softened, r.value)).collect();
+    Some(format!(
+        "every TP feasible at every xi (the thesis): with (2.15) as printed, softened TPs {} (of {} per level); {}",
+        counts.join(", "),
+        raw_first.problems,
+        if feasible.is_empty() {
+            "every level with noise softens more than the noise-free run".to_string()
+        } else {
+            format!("as few as the noise-free run at xi = {}", feasible.join(", "))
+        }
+    ))
+}
+
+/// The table of xi = 1 at each of [`BOUNDS`] (`bounded`, in that order)
+/// against the noise-free level of `levels`; nothing when there is no
+/// such run.
+fn push_bounds(md: &mut String, levels: &[Level], bounded: &[Level]) {
+    let Some(first) = levels.first() else { return };
+    if bounded.is_empty() {
+        return;
+    }
+    md.push_str(&format!(
+        "\n## The bound of the bounded Gaussian at xi = 1\n\n\
+         (2.15) calls each component of zeta a bounded Gaussian without giving the bound (Section 9 writes a \
+         Gaussian of standard deviation xi); here it is clipped at b xi, b = 3 by default. The same seeds at \
+         xi = 1 with other b (measurements moved into the disc and Q), against xi = {} above; b = 10 is \
+         unbounded in effect.\n\n\
+         | b | mean stationary cost | against xi = {} | per seed (+- SE) | softened TPs | coverage violations |\n\
+         | ---: | ---: | ---: | ---: | ---: | ---: |\n",
+        first.value, first.value
+    ));
+    let (mut within, mut outside) = (Vec::new(), Vec::new());
+    for (b, l) in BOUNDS.iter().zip(bounded) {
+        let (change, d, se) = l.against(first);
+        md.push_str(&format!(
+            "| {b} | {:.4e} | {change:+.1} % | {d:+.1} +- {se:.1} % | {} | {} |\n",
+            mean(&l.stationary),
+            l.softened,
+            l.violations
+        ));
+        if change.abs() <= 15.0 { &mut within } else { &mut outside }.push(b.to_string());
+    }
+    let list = |v: &[String]| if v.is_empty() { "none".to_string() } else { v.join(", ") };
+    md.push_str(&format!(
+        "\nxi = 1 within 15 % of xi = {} with b = {}; outside with b = {}.\n",
+        first.value,
+        list(&within),
+        list(&outside)
+    ));
 }
 
 /// The table of where the stationary cost goes ([`OwnerCost`]), each part
