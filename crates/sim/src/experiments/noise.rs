@@ -18,6 +18,11 @@ use std::path::Path;
 /// study also runs xi = 1; 3 is the default, 10 is unbounded in effect.
 const BOUNDS: &[f64] = &[0.5, 1.0, 2.0, 3.0, 10.0];
 
+/// How far (in %) xi = 1 may cost from xi = 0 for the thesis's "not
+/// compromised up to xi = 1" (the issue's line), in the check and in the
+/// bounds table alike.
+const NOT_COMPROMISED_PCT: f64 = 15.0;
+
 const TABLE_9_3: &str = include_str!("../../../../scenarios/table-9-1-slow-quadrotor-gossip.toml");
 
 /// Which noise a study varies.
@@ -105,11 +110,16 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
          coverage violations |\n\
          | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n",
         match noise {
-            Noise::Sensing =>
-                "Sensing (2.15): z = t + zeta ||x - t||, each component of zeta a Gaussian of std xi clipped at 3 xi; \
+            Noise::Sensing => format!(
+                "Sensing (2.15): z = t + zeta ||x - t||, each component of zeta a Gaussian of std xi clipped at {} xi; \
                  each measurement then moved into the sensed disc and Q (`sensing.clip`, docs/DECISIONS.md).",
-            Noise::Actuator =>
-                "Actuation: u + sigma, each component of sigma a Gaussian of std mu clipped at 3 mu, then the actuator's own limit.",
+                table_9_3.sensing.noise_bound
+            ),
+            Noise::Actuator => format!(
+                "Actuation: u + sigma, each component of sigma a Gaussian of std mu clipped at {} mu, then the actuator's \
+                 own limit.",
+                table_9_3.actuation.noise_bound
+            ),
         }
     );
     for l in &levels {
@@ -133,9 +143,9 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
         if let Some(one) = levels.iter().find(|l| l.value == 1.0) {
             let (change, _, se) = one.against(&levels[0]);
             checks.push(format!(
-                "xi = 1 against xi = 0: {change:+.1} % (per-seed standard error {se:.1} %; {} the 15 % the thesis's \
+                "xi = 1 against xi = 0: {change:+.1} % (per-seed standard error {se:.1} %; {} the {NOT_COMPROMISED_PCT} % the thesis's \
                  'not compromised up to xi = 1' allows)",
-                if change.abs() <= 15.0 { "within" } else { "outside" }
+                if change.abs() <= NOT_COMPROMISED_PCT { "within" } else { "outside" }
             ));
         }
         let above: Vec<&Level> = levels.iter().filter(|l| l.value >= 1.0).collect();
@@ -311,11 +321,11 @@ fn push_bounds(md: &mut String, levels: &[Level], bounded: &[Level]) {
             l.softened,
             l.violations
         ));
-        if change.abs() <= 15.0 { &mut within } else { &mut outside }.push(b.to_string());
+        if change.abs() <= NOT_COMPROMISED_PCT { &mut within } else { &mut outside }.push(b.to_string());
     }
     let list = |v: &[String]| if v.is_empty() { "none".to_string() } else { v.join(", ") };
     md.push_str(&format!(
-        "\nxi = 1 within 15 % of xi = {} with b = {}; outside with b = {}.\n",
+        "\nxi = 1 within {NOT_COMPROMISED_PCT} % of xi = {} with b = {}; outside with b = {}.\n",
         first.value,
         list(&within),
         list(&outside)
