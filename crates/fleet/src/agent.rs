@@ -209,8 +209,13 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         {
             exchange.start(j, &observed, k, &mut net);
         }
+        // an exchange still in flight when the window closes holds an
+        // overlap (the responder has taken in, not yet given up): it gets
+        // up to a quarter of the tick's deadline more, so that the replies
+        // carry a partition rather than the middle of an exchange
         let until = Instant::now() + settings.exchange_window;
-        while Instant::now() < until {
+        let settle = until + settings.tick_timeout / 4;
+        while Instant::now() < until || (exchange.busy() && Instant::now() < settle) {
             std::thread::sleep(std::time::Duration::from_millis(1));
             handle(&mut exchange, &mut net, &mut inbox, &observed, k);
         }

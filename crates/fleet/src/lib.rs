@@ -28,10 +28,13 @@
 //! agent, on its tick: handles the gossip messages that arrived, retries,
 //! maybe starts an exchange with a random neighbour (probability `1 / n`),
 //! handles messages for a short window (`exchange_window`) so an exchange
-//! can finish within the tick, then plans and replies. Every message an
-//! agent handles is handled before its reply, so the regions the replies
-//! carry never leave a gap (the exchange protocol takes in before it gives
-//! up).
+//! can finish within the tick, and on past the window while its own
+//! exchange is in progress (up to a quarter of `tick_timeout`: an offer
+//! that reached a peer which had already replied waits out that bound),
+//! then plans and replies. Every message an agent handles is handled
+//! before its reply, so the regions the replies carry never leave a gap
+//! (the exchange protocol takes in before it gives up), and they overlap
+//! only when an exchange outlasts that bound.
 //!
 //! ## Membership
 //!
