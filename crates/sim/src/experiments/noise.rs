@@ -25,6 +25,12 @@ const NOT_COMPROMISED_PCT: f64 = 15.0;
 
 const TABLE_9_3: &str = include_str!("../../../../scenarios/table-9-1-slow-quadrotor-gossip.toml");
 
+/// How a run changes the study's scenario after setting its level.
+type Adjust = Box<dyn Fn(&mut Scenario)>;
+
+/// One run of a study over its seeds: the level and its change.
+type Run = (f64, Adjust);
+
 /// Which noise a study varies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Noise {
@@ -78,27 +84,30 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
         Noise::Sensing => ("sensing-noise", "xi", &[0.0, 0.1, 0.5, 1.0, 2.0, 5.0], "Figure 9.22"),
         Noise::Actuator => ("actuator-noise", "mu", &[0.0, 0.02, 0.1, 0.3], "Figure 9.23"),
     };
-    // the sensing study also runs every level with (2.15) as printed, to
-    // hold the thesis's feasibility claim against it, and xi = 1 with
-    // other bounds of the bounded Gaussian, which the thesis does not give
-    let runs = match noise {
-        Noise::Sensing => 2 * values.len() + BOUNDS.len(),
-        Noise::Actuator => values.len(),
+    // every run of the study, in the order they run: the levels; for the
+    // sensing study also every level with (2.15) as printed, to hold the
+    // thesis's feasibility claim against it, and xi = 1 with other bounds
+    // of the bounded Gaussian, which the thesis does not give
+    let keep = |v: f64| -> Run { (v, Box::new(|_| {})) };
+    let plain: Vec<Run> = values.iter().map(|&v| keep(v)).collect();
+    let (as_printed, bounds): (Vec<Run>, Vec<Run>) = match noise {
+        Noise::Sensing => (
+            values.iter().map(|&v| (v, Box::new(|s: &mut Scenario| s.sensing.clip = false) as Adjust)).collect(),
+            BOUNDS
+                .iter()
+                .map(|&b| (1.0, Box::new(move |s: &mut Scenario| s.sensing.noise_bound = b) as Adjust))
+                .collect(),
+        ),
+        Noise::Actuator => (Vec::new(), Vec::new()),
     };
+    let runs = plain.len() + as_printed.len() + bounds.len();
     let progress = Progress::for_study(options, name, (runs * seeds) as u64);
-    let mut levels = Vec::new();
-    for &value in values {
-        levels.push(run_level(&table_9_3, noise, value, seeds, &progress, |_| {})?);
-    }
-    let (mut printed, mut bounded) = (Vec::new(), Vec::new());
-    if noise == Noise::Sensing {
-        for &value in values {
-            printed.push(run_level(&table_9_3, noise, value, seeds, &progress, |s| s.sensing.clip = false)?);
-        }
-        for &bound in BOUNDS {
-            bounded.push(run_level(&table_9_3, noise, 1.0, seeds, &progress, |s| s.sensing.noise_bound = bound)?);
-        }
-    }
+    let run_all = |group: &[Run]| -> Result<Vec<Level>, RunError> {
+        group.iter().map(|(v, adjust)| run_level(&table_9_3, noise, *v, seeds, &progress, adjust)).collect()
+    };
+    let levels = run_all(&plain)?;
+    let printed = run_all(&as_printed)?;
+    let bounded = run_all(&bounds)?;
     progress.finish();
     let mut md = format!(
         "# {name}: Table 9.3, {seeds} seeds per level\n\n\
