@@ -26,10 +26,28 @@ const NOT_COMPROMISED_PCT: f64 = 15.0;
 const TABLE_9_3: &str = include_str!("../../../../scenarios/table-9-1-slow-quadrotor-gossip.toml");
 
 /// How a run changes the study's scenario after setting its level.
-type Adjust = Box<dyn Fn(&mut Scenario)>;
+#[derive(Debug, Clone, Copy)]
+enum Variant {
+    /// The scenario as it is.
+    Default,
+    /// (2.15) as printed: `sensing.clip = false`.
+    AsPrinted,
+    /// Another `sensing.noise_bound`.
+    Bound(f64),
+}
 
-/// One run of a study over its seeds: the level and its change.
-type Run = (f64, Adjust);
+impl Variant {
+    fn apply(self, s: &mut Scenario) {
+        match self {
+            Variant::Default => {}
+            Variant::AsPrinted => s.sensing.clip = false,
+            Variant::Bound(b) => s.sensing.noise_bound = b,
+        }
+    }
+}
+
+/// One run of a study over its seeds: the level and its variant.
+type Run = (f64, Variant);
 
 /// Which noise a study varies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -88,22 +106,18 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
     // sensing study also every level with (2.15) as printed, to hold the
     // thesis's feasibility claim against it, and xi = 1 with other bounds
     // of the bounded Gaussian, which the thesis does not give
-    let keep = |v: f64| -> Run { (v, Box::new(|_| {})) };
-    let plain: Vec<Run> = values.iter().map(|&v| keep(v)).collect();
+    let plain: Vec<Run> = values.iter().map(|&v| (v, Variant::Default)).collect();
     let (as_printed, bounds): (Vec<Run>, Vec<Run>) = match noise {
         Noise::Sensing => (
-            values.iter().map(|&v| (v, Box::new(|s: &mut Scenario| s.sensing.clip = false) as Adjust)).collect(),
-            BOUNDS
-                .iter()
-                .map(|&b| (1.0, Box::new(move |s: &mut Scenario| s.sensing.noise_bound = b) as Adjust))
-                .collect(),
+            values.iter().map(|&v| (v, Variant::AsPrinted)).collect(),
+            BOUNDS.iter().map(|&b| (1.0, Variant::Bound(b))).collect(),
         ),
         Noise::Actuator => (Vec::new(), Vec::new()),
     };
     let runs = plain.len() + as_printed.len() + bounds.len();
     let progress = Progress::for_study(options, name, (runs * seeds) as u64);
     let run_all = |group: &[Run]| -> Result<Vec<Level>, RunError> {
-        group.iter().map(|(v, adjust)| run_level(&table_9_3, noise, *v, seeds, &progress, adjust)).collect()
+        group.iter().map(|&(v, variant)| run_level(&table_9_3, noise, v, seeds, &progress, variant)).collect()
     };
     let levels = run_all(&plain)?;
     let printed = run_all(&as_printed)?;
@@ -199,14 +213,14 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
 
 /// One noise level over `seeds` seeds of `table_9_3` (the study's
 /// scenario, with the options' steps), the scenario then changed by
-/// `adjust` (the sensing study's variants; nothing otherwise).
+/// `variant` (the sensing study's variants; nothing otherwise).
 fn run_level(
     table_9_3: &Scenario,
     noise: Noise,
     value: f64,
     seeds: usize,
     progress: &Progress,
-    adjust: impl Fn(&mut Scenario),
+    variant: Variant,
 ) -> Result<Level, RunError> {
     let mut level = Level {
         value,
@@ -229,7 +243,7 @@ fn run_level(
             Noise::Sensing => s.sensing.noise = value,
             Noise::Actuator => s.actuation.noise = value,
         }
-        adjust(&mut s);
+        variant.apply(&mut s);
         // what the agents planned on against the partition (metrics
         // only: the run is the same without them)
         s.estimation.metrics = true;
