@@ -107,21 +107,23 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
     // thesis's feasibility claim against it, and xi = 1 with other bounds
     // of the bounded Gaussian, which the thesis does not give
     let plain: Vec<Run> = values.iter().map(|&v| (v, Variant::Default)).collect();
-    let (as_printed, bounds): (Vec<Run>, Vec<Run>) = match noise {
-        Noise::Sensing => (
+    let sensing_runs: Option<(Vec<Run>, Vec<Run>)> = (noise == Noise::Sensing).then(|| {
+        (
             values.iter().map(|&v| (v, Variant::AsPrinted)).collect(),
             BOUNDS.iter().map(|&b| (1.0, Variant::Bound(b))).collect(),
-        ),
-        Noise::Actuator => (Vec::new(), Vec::new()),
-    };
-    let runs = plain.len() + as_printed.len() + bounds.len();
+        )
+    });
+    let runs = plain.len() + sensing_runs.as_ref().map_or(0, |(printed, bounds)| printed.len() + bounds.len());
     let progress = Progress::for_study(options, name, (runs * seeds) as u64);
     let run_all = |group: &[Run]| -> Result<Vec<Level>, RunError> {
         group.iter().map(|&(v, variant)| run_level(&table_9_3, noise, v, seeds, &progress, variant)).collect()
     };
     let levels = run_all(&plain)?;
-    let printed = run_all(&as_printed)?;
-    let bounded = run_all(&bounds)?;
+    // (as printed, other bounds), for the sensing study only
+    let sensing = match &sensing_runs {
+        Some((printed, bounds)) => Some((run_all(printed)?, run_all(bounds)?)),
+        None => None,
+    };
     progress.finish();
     let mut md = format!(
         "# {name}: Table 9.3, {seeds} seeds per level\n\n\
@@ -158,11 +160,9 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
     }
     push_split(&mut md, &levels, symbol);
     let mut checks = Vec::new();
-    if let Some(check) = push_as_printed(&mut md, &levels, &printed) {
-        checks.push(check);
-    }
-    push_bounds(&mut md, &levels, &bounded);
-    if noise == Noise::Sensing {
+    if let Some((printed, bounded)) = &sensing {
+        checks.push(push_as_printed(&mut md, &levels, printed));
+        push_bounds(&mut md, &levels[0], bounded);
         if let Some(one) = levels.iter().find(|l| l.value == 1.0) {
             let (change, _, se) = one.against(&levels[0]);
             checks.push(format!(
@@ -274,9 +274,10 @@ fn run_level(
 /// The table of the sensing levels run with (2.15) as printed (no
 /// `sensing.clip`) beside the default, and the check of the thesis's
 /// "feasibility is accomplished during the entire simulation for the
-/// different observing noises" against it. `None` when there is no such run.
-fn push_as_printed(md: &mut String, levels: &[Level], printed: &[Level]) -> Option<String> {
-    let (first, raw_first) = (levels.first()?, printed.first()?);
+/// different observing noises" against it. `levels` and `printed` are the
+/// same (non-empty) list of levels, by default and as printed.
+fn push_as_printed(md: &mut String, levels: &[Level], printed: &[Level]) -> String {
+    let (first, raw_first) = (&levels[0], &printed[0]);
     md.push_str(&format!(
         "\n## (2.15) as printed\n\n\
          The same levels and seeds with raw measurements (`sensing.clip = false`): a measurement beyond the \
@@ -305,7 +306,7 @@ fn push_as_printed(md: &mut String, levels: &[Level], printed: &[Level]) -> Opti
     let feasible: Vec<String> =
         printed.iter().skip(1).filter(|r| r.softened <= first.softened).map(|r| r.value.to_string()).collect();
     let counts: Vec<String> = printed.iter().map(|r| format!("{} at {}", r.softened, r.value)).collect();
-    Some(format!(
+    format!(
         "every TP feasible at every xi (the thesis): with (2.15) as printed, softened TPs {} (of {} per level); {}",
         counts.join(", "),
         raw_first.problems,
@@ -314,17 +315,12 @@ fn push_as_printed(md: &mut String, levels: &[Level], printed: &[Level]) -> Opti
         } else {
             format!("as few as the noise-free run at xi = {}", feasible.join(", "))
         }
-    ))
+    )
 }
 
 /// The table of xi = 1 at each of [`BOUNDS`] (`bounded`, in that order)
-/// against the noise-free level of `levels`; nothing when there is no
-/// such run.
-fn push_bounds(md: &mut String, levels: &[Level], bounded: &[Level]) {
-    let Some(first) = levels.first() else { return };
-    if bounded.is_empty() {
-        return;
-    }
+/// against `first`, the noise-free level.
+fn push_bounds(md: &mut String, first: &Level, bounded: &[Level]) {
     md.push_str(&format!(
         "\n## The bound of the bounded Gaussian at xi = 1\n\n\
          (2.15) calls each component of zeta a bounded Gaussian without giving the bound (Section 9 writes a \
