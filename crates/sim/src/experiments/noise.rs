@@ -352,9 +352,10 @@ fn push_bounds(md: &mut String, first: &Level, bounded: &[Level]) {
 }
 
 /// The table of where the stationary cost goes ([`OwnerCost`]), each part
-/// per step with its change against the first level.
+/// per step with its change against the first level (`levels` is not
+/// empty: the study's own list of levels).
 fn push_split(md: &mut String, levels: &[Level], symbol: &str) {
-    let Some(first) = levels.first() else { return };
+    let first = &levels[0];
     let base = first.split_per_step();
     md.push_str(&format!(
         "\n## Where the cost goes\n\n\
