@@ -35,7 +35,8 @@
 use nalgebra::{DMatrix, DVector};
 use std::time::Instant;
 use swarmtrack::solvers::{
-    BackendKind, Cone, ConicBackend, ConicProblem, CscMatrix, Solution, SolveStatus, SolverError, SolverSettings,
+    BackendKind, Cone, ConeKind, ConicBackend, ConicProblem, CscMatrix, Solution, SolveStatus, SolverError,
+    SolverSettings,
 };
 use swarmtrack::track::{ConicTracker, QuadrotorQp, TrackingSolver, fixtures};
 
@@ -76,12 +77,8 @@ impl ConicBackend for DenseAdmm {
         "dense-admm"
     }
 
-    fn supports(&self, cone: &Cone) -> bool {
-        matches!(cone, Cone::Zero(_) | Cone::Nonneg(_))
-    }
-
-    fn supported_cones(&self) -> &'static str {
-        "zero, nonneg"
+    fn cones(&self) -> &'static [ConeKind] {
+        &[ConeKind::Zero, ConeKind::Nonneg]
     }
 
     fn solve(&mut self, problem: &ConicProblem) -> Result<Solution, SolverError> {

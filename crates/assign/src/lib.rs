@@ -29,6 +29,8 @@ pub mod partition;
 mod recompose;
 pub mod region;
 mod sync;
+#[cfg(feature = "testing")]
+pub mod testing;
 
 pub use exchange::{ExchangeAgent, ExchangeMessage, ProtocolSettings};
 pub use gossip::{GossipAssignment, GossipSettings, GossipVariant};

@@ -133,3 +133,43 @@ proptest! {
         prop_assert_eq!(partition.neighbours(), brute);
     }
 }
+
+/// The public suite ([`swarmtrack_assign::testing`]) on the built-in
+/// algorithms, as a user runs it on theirs.
+#[test]
+fn the_built_in_algorithms_pass_the_public_partition_suite() {
+    use swarmtrack_assign::testing::{PartitionSuite, check_partition_properties};
+    for (kind, overlap_allowed, energy_monotone) in [
+        (AssignmentKind::Lloyd, false, true),
+        (AssignmentKind::Sync, false, true),
+        (AssignmentKind::Gossip, true, false),
+    ] {
+        let mut make = || {
+            let net = swarmtrack_core::SimulatedNetwork::perfect(ChaCha8Rng::seed_from_u64(0));
+            kind.create(Default::default(), Box::new(net), 3)
+        };
+        let suite = PartitionSuite { cases: 12, overlap_allowed, energy_monotone, ..PartitionSuite::default() };
+        check_partition_properties(&mut make, &suite);
+    }
+}
+
+/// An algorithm that drops agent 0's region: the suite must catch it.
+struct DropsARegion;
+
+impl swarmtrack_assign::AssignmentAlgorithm for DropsARegion {
+    fn name(&self) -> &'static str {
+        "drops-a-region"
+    }
+
+    fn step(&mut self, partition: &mut Partition, _: &mut AssignContext<'_>) -> swarmtrack_assign::ExchangeStats {
+        partition.regions[0] = swarmtrack_assign::Region::empty();
+        swarmtrack_assign::ExchangeStats::default()
+    }
+}
+
+#[test]
+#[should_panic(expected = "drops-a-region, case 0")]
+fn the_public_suite_fails_an_algorithm_that_leaves_a_gap() {
+    use swarmtrack_assign::testing::{PartitionSuite, check_partition_properties};
+    check_partition_properties(&mut || Box::new(DropsARegion), &PartitionSuite::default());
+}

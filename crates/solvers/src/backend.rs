@@ -1,6 +1,6 @@
 //! The back-end trait, statuses, settings and errors.
 
-use crate::problem::{Cone, ConicProblem};
+use crate::problem::{Cone, ConeKind, ConicProblem};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -129,7 +129,7 @@ pub enum SolverError {
         /// Cone kind.
         cone: &'static str,
         /// What it does take.
-        supported: &'static str,
+        supported: String,
     },
     /// A data update that does not match the stored structure.
     #[error("data update refused: {0}")]
@@ -182,11 +182,16 @@ pub trait ConicBackend: Send {
     /// Short name (`"clarabel"`, ...).
     fn name(&self) -> &'static str;
 
-    /// Whether the back-end takes this cone.
-    fn supports(&self, cone: &Cone) -> bool;
+    /// The cone kinds it takes, declared once: [`ConicBackend::supports`],
+    /// the error for a cone it refuses, and which formulations it can run
+    /// ([`BackendKind::cones`]) all read this list.
+    fn cones(&self) -> &'static [ConeKind];
 
-    /// The cone kinds it takes, for messages.
-    fn supported_cones(&self) -> &'static str;
+    /// Whether the back-end takes this cone (its kind is in
+    /// [`ConicBackend::cones`]).
+    fn supports(&self, cone: &Cone) -> bool {
+        self.cones().contains(&cone.cone_kind())
+    }
 
     /// Whether it takes a positive *semi*definite `P` (linear programs and
     /// singular quadratics); a back-end that needs `P` positive definite
@@ -211,7 +216,7 @@ pub trait ConicBackend: Send {
             Some(c) => Err(SolverError::UnsupportedCone {
                 backend: self.name(),
                 cone: c.kind(),
-                supported: self.supported_cones(),
+                supported: ConeKind::list(self.cones()),
             }),
             None => Ok(()),
         }
@@ -237,14 +242,16 @@ pub trait UpdateData: ConicBackend {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum BackendKind {
-    /// Clarabel interior-point solver.
+    /// Clarabel interior-point solver (the default when compiled in).
     #[cfg(feature = "clarabel")]
     #[default]
     Clarabel,
     /// OSQP operator-splitting QP solver.
     #[cfg(feature = "osqp")]
     Osqp,
-    /// Dense active-set QP solver (Goldfarb-Idnani).
+    /// Dense active-set QP solver (Goldfarb-Idnani); the default of a
+    /// build without Clarabel.
+    #[cfg_attr(not(feature = "clarabel"), default)]
     DenseQp,
 }
 
@@ -269,18 +276,21 @@ impl BackendKind {
         }
     }
 
-    /// Whether this back-end takes cones of the kind of `cone`.
-    pub fn supports(&self, cone: &Cone) -> bool {
+    /// The cone kinds this back-end takes in this build: its type's own
+    /// declaration (the list its [`ConicBackend::cones`] returns).
+    pub fn cones(&self) -> &'static [ConeKind] {
         match self {
             #[cfg(feature = "clarabel")]
-            BackendKind::Clarabel => match cone {
-                Cone::Zero(_) | Cone::Nonneg(_) | Cone::Soc(_) => true,
-                Cone::PsdTriangle(_) => cfg!(feature = "sdp"),
-            },
+            BackendKind::Clarabel => crate::ClarabelBackend::CONES,
             #[cfg(feature = "osqp")]
-            BackendKind::Osqp => matches!(cone, Cone::Zero(_) | Cone::Nonneg(_)),
-            BackendKind::DenseQp => matches!(cone, Cone::Zero(_) | Cone::Nonneg(_)),
+            BackendKind::Osqp => crate::OsqpBackend::CONES,
+            BackendKind::DenseQp => crate::DenseQpBackend::CONES,
         }
+    }
+
+    /// Whether this back-end takes cones of the kind of `cone`.
+    pub fn supports(&self, cone: &Cone) -> bool {
+        self.cones().contains(&cone.cone_kind())
     }
 
     /// A fresh back-end with `settings`.

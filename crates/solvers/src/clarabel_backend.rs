@@ -14,7 +14,7 @@
 
 use crate::backend::{ConicBackend, Solution, SolveStatus, SolverError, SolverSettings, UpdateData};
 use crate::csc::CscMatrix;
-use crate::problem::{Cone, ConicProblem, Pattern};
+use crate::problem::{Cone, ConeKind, ConicProblem, Pattern};
 use clarabel::algebra as ca;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -54,6 +54,14 @@ pub struct ClarabelBackend {
 }
 
 impl ClarabelBackend {
+    /// The cone kinds Clarabel takes in this build: PSD cones only with
+    /// feature `sdp` (OpenBLAS/LAPACK).
+    pub const CONES: &'static [ConeKind] = if cfg!(feature = "sdp") {
+        &[ConeKind::Zero, ConeKind::Nonneg, ConeKind::Soc, ConeKind::PsdTriangle]
+    } else {
+        &[ConeKind::Zero, ConeKind::Nonneg, ConeKind::Soc]
+    };
+
     /// A back-end with the neutral `settings` (QDLDL factorisation).
     pub fn new(settings: SolverSettings) -> Self {
         Self { settings, linear_solver: ClarabelLinearSolver::default(), native: None, stored: None, reuses: 0 }
@@ -144,19 +152,8 @@ impl ConicBackend for ClarabelBackend {
         "clarabel"
     }
 
-    fn supports(&self, cone: &Cone) -> bool {
-        match cone {
-            Cone::Zero(_) | Cone::Nonneg(_) | Cone::Soc(_) => true,
-            Cone::PsdTriangle(_) => cfg!(feature = "sdp"),
-        }
-    }
-
-    fn supported_cones(&self) -> &'static str {
-        if cfg!(feature = "sdp") {
-            "zero, non-negative, second-order, PSD-triangle"
-        } else {
-            "zero, non-negative, second-order (build with feature `sdp` for PSD cones)"
-        }
+    fn cones(&self) -> &'static [ConeKind] {
+        Self::CONES
     }
 
     fn solve(&mut self, problem: &ConicProblem) -> Result<Solution, SolverError> {

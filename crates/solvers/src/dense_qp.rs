@@ -22,7 +22,7 @@
 //! strictly convex quadratic programs", Mathematical Programming 27 (1983).
 
 use crate::backend::{ConicBackend, Solution, SolveStatus, SolverError, SolverSettings};
-use crate::problem::{Cone, ConicProblem};
+use crate::problem::{Cone, ConeKind, ConicProblem};
 use std::time::Instant;
 
 /// The dense active-set back-end, with buffers kept between solves.
@@ -46,6 +46,9 @@ pub struct DenseQpBackend {
 }
 
 impl DenseQpBackend {
+    /// The cone kinds it takes (with `P` positive definite).
+    pub const CONES: &'static [ConeKind] = &[ConeKind::Zero, ConeKind::Nonneg];
+
     /// A back-end with `settings` (its iteration limit bounds the number of
     /// active-set changes, times the number of constraints).
     pub fn new(settings: SolverSettings) -> Self {
@@ -128,12 +131,8 @@ impl ConicBackend for DenseQpBackend {
         "dense_qp"
     }
 
-    fn supports(&self, cone: &Cone) -> bool {
-        matches!(cone, Cone::Zero(_) | Cone::Nonneg(_))
-    }
-
-    fn supported_cones(&self) -> &'static str {
-        "zero, non-negative (with P positive definite)"
+    fn cones(&self) -> &'static [ConeKind] {
+        Self::CONES
     }
 
     fn takes_semidefinite_p(&self) -> bool {

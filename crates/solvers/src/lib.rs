@@ -47,6 +47,8 @@ mod dense_qp;
 #[cfg(feature = "osqp")]
 mod osqp_backend;
 mod problem;
+#[cfg(feature = "testing")]
+pub mod testing;
 
 pub use backend::{BackendKind, ConicBackend, Solution, SolveStatus, SolverError, SolverSettings, UpdateData};
 #[cfg(feature = "clarabel")]
@@ -55,4 +57,4 @@ pub use csc::{CscMatrix, TripletMatrix};
 pub use dense_qp::DenseQpBackend;
 #[cfg(feature = "osqp")]
 pub use osqp_backend::OsqpBackend;
-pub use problem::{Cone, ConicProblem, Pattern};
+pub use problem::{Cone, ConeKind, ConicProblem, Pattern};

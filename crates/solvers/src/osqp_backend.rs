@@ -14,7 +14,7 @@
 
 use crate::backend::{ConicBackend, Solution, SolveStatus, SolverError, SolverSettings, UpdateData};
 use crate::csc::CscMatrix;
-use crate::problem::{Cone, ConicProblem, Pattern};
+use crate::problem::{Cone, ConeKind, ConicProblem, Pattern};
 use osqp::{CscMatrix as OsqpCsc, Problem, Settings, Status};
 use std::borrow::Cow;
 
@@ -52,6 +52,9 @@ fn csc(m: &CscMatrix) -> OsqpCsc<'_> {
 }
 
 impl OsqpBackend {
+    /// The cone kinds OSQP takes.
+    pub const CONES: &'static [ConeKind] = &[ConeKind::Zero, ConeKind::Nonneg];
+
     /// ADMM iterations allowed per neutral `max_iter` (interior-point
     /// iteration counts are two orders of magnitude smaller than ADMM's).
     pub const ADMM_ITERATIONS_PER_MAX_ITER: u32 = 100;
@@ -154,12 +157,8 @@ impl ConicBackend for OsqpBackend {
         "osqp"
     }
 
-    fn supports(&self, cone: &Cone) -> bool {
-        matches!(cone, Cone::Zero(_) | Cone::Nonneg(_))
-    }
-
-    fn supported_cones(&self) -> &'static str {
-        "zero, non-negative"
+    fn cones(&self) -> &'static [ConeKind] {
+        Self::CONES
     }
 
     fn solve(&mut self, problem: &ConicProblem) -> Result<Solution, SolverError> {

@@ -30,12 +30,48 @@ impl Cone {
 
     /// A short name for messages.
     pub fn kind(&self) -> &'static str {
+        self.cone_kind().as_str()
+    }
+
+    /// The kind of the cone, without its size.
+    pub fn cone_kind(&self) -> ConeKind {
         match self {
-            Cone::Zero(_) => "zero",
-            Cone::Nonneg(_) => "non-negative",
-            Cone::Soc(_) => "second-order",
-            Cone::PsdTriangle(_) => "PSD-triangle",
+            Cone::Zero(_) => ConeKind::Zero,
+            Cone::Nonneg(_) => ConeKind::Nonneg,
+            Cone::Soc(_) => ConeKind::Soc,
+            Cone::PsdTriangle(_) => ConeKind::PsdTriangle,
         }
+    }
+}
+
+/// The kinds of [`Cone`], without sizes: what a back-end declares it takes
+/// ([`crate::ConicBackend::cones`]) and a formulation declares it emits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ConeKind {
+    /// [`Cone::Zero`].
+    Zero,
+    /// [`Cone::Nonneg`].
+    Nonneg,
+    /// [`Cone::Soc`].
+    Soc,
+    /// [`Cone::PsdTriangle`].
+    PsdTriangle,
+}
+
+impl ConeKind {
+    /// A short name for messages.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ConeKind::Zero => "zero",
+            ConeKind::Nonneg => "non-negative",
+            ConeKind::Soc => "second-order",
+            ConeKind::PsdTriangle => "PSD-triangle",
+        }
+    }
+
+    /// `kinds` as a comma-separated list, for messages.
+    pub fn list(kinds: &[ConeKind]) -> String {
+        kinds.iter().map(ConeKind::as_str).collect::<Vec<_>>().join(", ")
     }
 }
 

@@ -97,6 +97,19 @@ pub enum Subproblem {
     Sdp,
 }
 
+impl Subproblem {
+    /// The cone kinds the subproblem emits, declared once (a test checks
+    /// them against what it builds).
+    pub fn cones(&self) -> &'static [swarmtrack_solvers::ConeKind] {
+        use swarmtrack_solvers::ConeKind;
+        match self {
+            Subproblem::Qp => &[ConeKind::Nonneg],
+            Subproblem::Socp => &[ConeKind::Nonneg, ConeKind::Soc],
+            Subproblem::Sdp => &[ConeKind::Nonneg, ConeKind::PsdTriangle],
+        }
+    }
+}
+
 /// Settings of Algorithm 3; defaults are Table 9.1's fixed-wing values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -876,6 +889,7 @@ impl TrackingSolver for FixedWingTracker {
                 ScpMethod::Nonlinear => "argmin-nelder-mead",
                 _ => self.backend.name(),
             },
+            failure: None,
         })
     }
 }

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use swarmtrack_core::AgentModel;
 use swarmtrack_core::error::{ConfigError, positive};
-use swarmtrack_solvers::{BackendKind, Cone, SolverSettings};
+use swarmtrack_solvers::{BackendKind, ConeKind, ConicBackend, SolverSettings};
 
 /// Solves local tracking problems, one after another, keeping its workspace
 /// (buffers, back-end structure) between time steps.
@@ -55,19 +55,20 @@ impl FormulationKind {
         }
     }
 
-    /// The cone kinds the formulation emits.
-    pub fn cones(&self) -> &'static [Cone] {
+    /// The cone kinds the formulation emits: its type's own declaration
+    /// ([`crate::ConicFormulation::cones`]).
+    pub fn cones(&self) -> &'static [ConeKind] {
         match self {
-            FormulationKind::Socp => &[Cone::Nonneg(1), Cone::Soc(4)],
-            FormulationKind::Sdp => &[Cone::Zero(1), Cone::Nonneg(1), Cone::PsdTriangle(4)],
-            FormulationKind::Qp => &[Cone::Nonneg(1)],
+            FormulationKind::Socp => QuadrotorSocp::CONES,
+            FormulationKind::Sdp => QuadrotorSdp::CONES,
+            FormulationKind::Qp => QuadrotorQp::CONES,
         }
     }
 
     /// Whether the formulation can run on `backend` (every cone it emits is
     /// one the back-end takes in this build).
     pub fn works_with(&self, backend: BackendKind) -> bool {
-        self.cones().iter().all(|c| backend.supports(c))
+        self.cones().iter().all(|c| backend.cones().contains(c))
     }
 
     /// Every (formulation, back-end) pair that works, for messages.
@@ -186,16 +187,11 @@ pub fn make_tracker_for(model: &AgentModel, settings: &TrackerSettings) -> Resul
                 Subproblem::Qp => settings.qp_backend.unwrap_or(settings.backend),
                 Subproblem::Socp | Subproblem::Sdp => settings.backend,
             };
-            let cones: &[Cone] = match settings.scp.subproblem {
-                Subproblem::Qp => &[Cone::Nonneg(1)],
-                Subproblem::Socp => &[Cone::Soc(3)],
-                Subproblem::Sdp => &[Cone::PsdTriangle(2)],
-            };
             let backend = kind.create(settings.solver);
-            if let Some(c) = cones.iter().find(|c| !backend.supports(c)) {
+            if let Some(c) = settings.scp.subproblem.cones().iter().find(|c| !backend.cones().contains(c)) {
                 return Err(TrackError::Invalid(ConfigError::new(
                     "scp.subproblem",
-                    format!("back-end `{kind}` cannot take the {} cones of this subproblem", c.kind()),
+                    format!("back-end `{kind}` cannot take the {} cones of this subproblem", c.as_str()),
                 )));
             }
             Ok(Box::new(FixedWingTracker::new(settings.scp, backend)))
@@ -222,4 +218,116 @@ pub fn make_tracker(settings: &TrackerSettings) -> Result<Box<dyn TrackingSolver
         FormulationKind::Sdp => Box::new(ConicTracker::new(QuadrotorSdp::default(), backend, prune, m)),
         FormulationKind::Qp => Box::new(ConicTracker::new(QuadrotorQp::new(settings.qp_facets), backend, prune, m)),
     })
+}
+
+impl crate::quadrotor::ConicFormulation for Box<dyn crate::quadrotor::ConicFormulation> {
+    fn name(&self) -> &'static str {
+        self.as_ref().name()
+    }
+
+    fn cones(&self) -> &'static [ConeKind] {
+        self.as_ref().cones()
+    }
+
+    fn select(&mut self, tp: &crate::quadrotor::QuadrotorTp, prune: bool) {
+        self.as_mut().select(tp, prune);
+    }
+
+    fn selected(&self) -> usize {
+        self.as_ref().selected()
+    }
+
+    fn build(
+        &mut self,
+        tp: &crate::quadrotor::QuadrotorTp,
+        soft: bool,
+        penalty: f64,
+        out: &mut swarmtrack_solvers::ConicProblem,
+    ) {
+        self.as_mut().build(tp, soft, penalty, out);
+    }
+
+    fn inputs(&self, tp: &crate::quadrotor::QuadrotorTp, x: &[f64], out: &mut Vec<f64>) {
+        self.as_ref().inputs(tp, x, out);
+    }
+}
+
+impl FormulationKind {
+    /// A fresh instance of this formulation, boxed (`qp_facets` for `qp`).
+    pub fn create(&self, settings: &TrackerSettings) -> Box<dyn crate::quadrotor::ConicFormulation> {
+        match self {
+            FormulationKind::Socp => Box::new(QuadrotorSocp::default()),
+            FormulationKind::Sdp => Box::new(QuadrotorSdp::default()),
+            FormulationKind::Qp => Box::new(QuadrotorQp::new(settings.qp_facets)),
+        }
+    }
+}
+
+/// Checks that `backend` takes every cone kind in `emitted` (what
+/// `formulation` declares it emits), naming the back-end field.
+///
+/// # Errors
+/// [`TrackError::Invalid`] naming `solver.backend` and the missing cones.
+pub fn check_pair(formulation: &str, emitted: &[ConeKind], backend: &dyn ConicBackend) -> Result<(), TrackError> {
+    let missing: Vec<ConeKind> = emitted.iter().copied().filter(|c| !backend.cones().contains(c)).collect();
+    if missing.is_empty() {
+        return Ok(());
+    }
+    Err(TrackError::Invalid(ConfigError::new(
+        "solver.backend",
+        format!(
+            "back-end `{}` cannot take the {} cones `{formulation}` emits (it takes: {})",
+            backend.name(),
+            ConeKind::list(&missing),
+            ConeKind::list(backend.cones())
+        ),
+    )))
+}
+
+/// [`make_tracker_for`] with either part replaced by the caller's own: a
+/// quadrotor formulation (`formulation`; fixed-wings ignore it) and a conic
+/// back-end (`backend`, which then solves every program: `qp_backend` is
+/// not used). With neither, exactly [`make_tracker_for`]. The pair's cones
+/// are checked from their declarations ([`crate::ConicFormulation::cones`],
+/// [`ConicBackend::cones`]).
+///
+/// # Errors
+/// [`TrackError::Invalid`] for invalid settings or a back-end that cannot
+/// take the cones the formulation (or Algorithm 3's subproblem) emits.
+pub fn make_tracker_with(
+    model: &AgentModel,
+    settings: &TrackerSettings,
+    formulation: Option<Box<dyn crate::quadrotor::ConicFormulation>>,
+    backend: Option<Box<dyn ConicBackend>>,
+) -> Result<Box<dyn TrackingSolver>, TrackError> {
+    if formulation.is_none() && backend.is_none() {
+        return make_tracker_for(model, settings);
+    }
+    settings.validate()?;
+    let (prune, m) = (settings.prune, settings.soft_penalty);
+    match model {
+        AgentModel::Quadrotor(_) => {
+            let f = formulation.unwrap_or_else(|| settings.formulation.create(settings));
+            match backend {
+                Some(b) => {
+                    check_pair(f.name(), f.cones(), b.as_ref())?;
+                    Ok(Box::new(ConicTracker::new(f, b, prune, m)))
+                }
+                None => {
+                    let b = settings.backend.create(settings.solver);
+                    check_pair(f.name(), f.cones(), b.as_ref())?;
+                    let t = ConicTracker::new(f, b, prune, m);
+                    Ok(match settings.qp_backend {
+                        Some(q) if q != settings.backend => Box::new(t.with_qp_backend(q.create(settings.solver))),
+                        _ => Box::new(t),
+                    })
+                }
+            }
+        }
+        AgentModel::FixedWing(_) => {
+            let Some(b) = backend else { return make_tracker_for(model, settings) };
+            check_pair("scp.subproblem", settings.scp.subproblem.cones(), b.as_ref())?;
+            Ok(Box::new(FixedWingTracker::new(settings.scp, b)))
+        }
+    }
 }

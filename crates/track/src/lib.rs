@@ -51,7 +51,9 @@ pub mod socp;
 
 pub use centralised::{CentralisedSettings, CentralisedSolver, JointAgent, JointPlan};
 pub use fixedwing::{FixedWingTracker, ScpIterate, ScpMethod, ScpSettings, Subproblem};
-pub use formulation::{FormulationKind, TrackerSettings, TrackingSolver, make_tracker, make_tracker_for};
+pub use formulation::{
+    FormulationKind, TrackerSettings, TrackingSolver, check_pair, make_tracker, make_tracker_for, make_tracker_with,
+};
 pub use plan::{Plan, PlanStatus};
 pub use problem::{LocalProblem, TrackError};
 pub use qp::QuadrotorQp;

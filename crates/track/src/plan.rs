@@ -57,6 +57,10 @@ pub struct Plan {
     pub coverage_constraints: usize,
     /// The back-end that solved the last program.
     pub solved_by: &'static str,
+    /// Why there is no solved plan, when the tracker returned an error
+    /// (status `Failed`; the plan then only brakes the agent). The record of
+    /// the step carries it, so a failure is never silent.
+    pub failure: Option<String>,
 }
 
 impl Plan {

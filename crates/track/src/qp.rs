@@ -26,7 +26,7 @@
 use crate::quadrotor::{ConicFormulation, QuadrotorTp};
 use crate::socp::{StateRows, condensed_cost, state_rows_b, state_rows_column};
 use swarmtrack_core::Vec2;
-use swarmtrack_solvers::{Cone, ConicProblem};
+use swarmtrack_solvers::{Cone, ConeKind, ConicProblem};
 
 /// Curvature of the slack penalty in the softened program.
 const SLACK_CURVATURE: f64 = 1.0;
@@ -44,6 +44,9 @@ pub struct QuadrotorQp {
 }
 
 impl QuadrotorQp {
+    /// The cones it emits: linear rows only.
+    pub const CONES: &'static [ConeKind] = &[ConeKind::Nonneg];
+
     /// The relaxation with `facets >= 3` facets per ball.
     ///
     /// # Panics
@@ -63,6 +66,10 @@ impl QuadrotorQp {
 impl ConicFormulation for QuadrotorQp {
     fn name(&self) -> &'static str {
         "qp"
+    }
+
+    fn cones(&self) -> &'static [ConeKind] {
+        Self::CONES
     }
 
     fn select(&mut self, tp: &QuadrotorTp, prune: bool) {

@@ -34,7 +34,7 @@ use crate::plan::{Plan, PlanStatus};
 use crate::problem::{LocalProblem, TrackError};
 use std::time::Instant;
 use swarmtrack_core::{AgentModel, AgentState, QuadrotorModel, QuadrotorParams, Vec2, Vec3};
-use swarmtrack_solvers::{Cone, ConicBackend, ConicProblem, SolveStatus};
+use swarmtrack_solvers::{Cone, ConeKind, ConicBackend, ConicProblem, SolveStatus};
 
 /// Everything the formulations need about one quadrotor problem, computed
 /// once per time step (buffers kept between steps).
@@ -181,6 +181,11 @@ impl QuadrotorTp {
 pub trait ConicFormulation: Send {
     /// Name, as in files.
     fn name(&self) -> &'static str;
+
+    /// The cone kinds [`ConicFormulation::build`] emits, hard or softened,
+    /// declared once: which back-ends can run it is read from this list
+    /// (and a test checks it against what `build` emits).
+    fn cones(&self) -> &'static [ConeKind];
 
     /// Chooses the coverage constraints to emit from `tp.worst`; with
     /// `prune`, drops only constraints that cannot change the feasible set.
@@ -351,6 +356,7 @@ impl<F: ConicFormulation> TrackingSolver for ConicTracker<F> {
             iterations,
             coverage_constraints: self.formulation.selected(),
             solved_by: self.solved_by,
+            failure: None,
         })
     }
 }
@@ -393,5 +399,44 @@ impl BallConstraints {
     /// The points selected, in emission order.
     pub fn kept(&self) -> &[Vec2] {
         &self.kept
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{QuadrotorQp, QuadrotorSdp, QuadrotorSocp, fixtures};
+
+    /// The kinds of every cone `build` emits for a problem whose coverage
+    /// binds, hard and softened.
+    fn emitted(f: &mut dyn ConicFormulation) -> Vec<ConeKind> {
+        let problem = fixtures::binding_coverage_quadrotor(24, 3);
+        let (AgentModel::Quadrotor(params), AgentState::Quadrotor(state)) = (problem.model, problem.state) else {
+            unreachable!("a quadrotor fixture")
+        };
+        let mut tp = QuadrotorTp::default();
+        tp.prepare(&problem, params, state.position, state.velocity);
+        f.select(&tp, false);
+        assert!(f.selected() > 0, "{}: the fixture has coverage constraints", f.name());
+        let mut kinds = Vec::new();
+        for soft in [false, true] {
+            let mut program = ConicProblem::default();
+            f.build(&tp, soft, 1e3, &mut program);
+            kinds.extend(program.cones.iter().filter(|c| c.dim() > 0).map(Cone::cone_kind));
+        }
+        kinds.sort_unstable();
+        kinds.dedup();
+        kinds
+    }
+
+    #[test]
+    fn each_formulation_emits_exactly_the_cones_it_declares() {
+        let formulations: [Box<dyn ConicFormulation>; 3] =
+            [Box::new(QuadrotorSocp::default()), Box::new(QuadrotorSdp::default()), Box::new(QuadrotorQp::new(8))];
+        for mut f in formulations {
+            let mut declared = f.cones().to_vec();
+            declared.sort_unstable();
+            assert_eq!(emitted(f.as_mut()), declared, "{}", f.name());
+        }
     }
 }

@@ -41,7 +41,7 @@
 //! Thesis, Problem 6 (7.9)-(7.10), (7.3)-(7.7), Section 7.1.5, (2.20).
 
 use crate::quadrotor::{BallConstraints, ConicFormulation, QuadrotorTp};
-use swarmtrack_solvers::{Cone, ConicProblem, TripletMatrix};
+use swarmtrack_solvers::{Cone, ConeKind, ConicProblem, TripletMatrix};
 
 const SQRT2: f64 = std::f64::consts::SQRT_2;
 
@@ -58,6 +58,10 @@ fn svec(i: usize, j: usize) -> usize {
 }
 
 impl QuadrotorSdp {
+    /// The cones it emits: the dynamics as equalities, the linear rows, the
+    /// epigraph and coverage LMIs as PSD cones.
+    pub const CONES: &'static [ConeKind] = &[ConeKind::Zero, ConeKind::Nonneg, ConeKind::PsdTriangle];
+
     fn u(t: usize, a: usize) -> usize {
         9 * t + a
     }
@@ -86,6 +90,10 @@ impl QuadrotorSdp {
 impl ConicFormulation for QuadrotorSdp {
     fn name(&self) -> &'static str {
         "sdp"
+    }
+
+    fn cones(&self) -> &'static [ConeKind] {
+        Self::CONES
     }
 
     fn select(&mut self, tp: &QuadrotorTp, prune: bool) {

@@ -25,7 +25,7 @@
 //! Thesis, Problem 6 (7.10), (7.3)-(7.8), (2.20).
 
 use crate::quadrotor::{BallConstraints, ConicFormulation, QuadrotorTp};
-use swarmtrack_solvers::{Cone, ConicProblem};
+use swarmtrack_solvers::{Cone, ConeKind, ConicProblem};
 
 /// The SOCP formulation and its buffers.
 #[derive(Debug, Default)]
@@ -121,9 +121,18 @@ pub(crate) fn state_rows_column(
     }
 }
 
+impl QuadrotorSocp {
+    /// The cones it emits: the linear rows, one SOC per coverage ball.
+    pub const CONES: &'static [ConeKind] = &[ConeKind::Nonneg, ConeKind::Soc];
+}
+
 impl ConicFormulation for QuadrotorSocp {
     fn name(&self) -> &'static str {
         "socp"
+    }
+
+    fn cones(&self) -> &'static [ConeKind] {
+        Self::CONES
     }
 
     fn select(&mut self, tp: &QuadrotorTp, prune: bool) {
