@@ -64,6 +64,13 @@ test: prereq prereq-browser
 	$(CARGO) run --quiet --example run_scenario >/dev/null
 	$(CARGO) run --quiet --example custom_assignment >/dev/null
 	$(CARGO) run --quiet --example custom_backend
+	# feature combinations other than the default: the facade without any
+	# optional part, and the solvers crate with each back-end alone
+	$(CARGO) build --quiet --no-default-features
+	$(CARGO) build --quiet -p swarmtrack-solvers --no-default-features
+	for f in clarabel osqp sdp; do \
+	  $(CARGO) build --quiet -p swarmtrack-solvers --no-default-features --features $$f || exit 1; \
+	done
 
 bench: prereq
 	$(CARGO) bench --workspace

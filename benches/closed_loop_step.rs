@@ -9,8 +9,8 @@ use std::hint::black_box;
 use std::time::Duration;
 use swarmtrack::assign::AssignmentKind;
 use swarmtrack::sim::Simulation;
-use swarmtrack::sim::experiments::scaling::case_scenario;
 use swarmtrack::sim::scenario::Vehicle;
+use swarmtrack::studies::scaling::case_scenario;
 
 fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("closed_loop_step");

@@ -14,6 +14,12 @@
 //! run in closed loop by the simulator ([`sim`]) over the domain model of
 //! [`core`].
 //!
+//! Features (all on by default): `plots` (figures, and the studies of
+//! `swarmtrack experiment`, `studies`), `replay` (`swarmtrack view`),
+//! `progress` (progress bars), `fleet` (agents as processes over Zenoh,
+//! `fleet`). `cargo build --no-default-features` builds the simulator and
+//! the `run` and `solve` commands without any of them.
+//!
 //! ```no_run
 //! use swarmtrack::sim::{Scenario, Simulation, run};
 //! let scenario = Scenario::from_toml("steps = 20\nalgorithm = \"lloyd\"").unwrap();
@@ -24,11 +30,14 @@
 
 pub use swarmtrack_assign as assign;
 pub use swarmtrack_core as core;
+#[cfg(feature = "fleet")]
 pub use swarmtrack_fleet as fleet;
 pub use swarmtrack_sim as sim;
 pub use swarmtrack_solvers as solvers;
+#[cfg(feature = "plots")]
+pub use swarmtrack_studies as studies;
 pub use swarmtrack_track as track;
 
 /// The scenario `swarmtrack run` uses when none is given: Table 9.1, slow
 /// targets, quadrotors, synchronous assignment.
-pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/table-9-1-slow-quadrotor-sync.toml");
+pub const DEFAULT_SCENARIO: &str = swarmtrack_sim::library::TABLE_9_1_SLOW_QUADROTOR_SYNC;

@@ -45,6 +45,7 @@ enum Command {
     },
     /// Reproduce a thesis table or figure (writes a markdown table and
     /// figures), or `all` of them with a linked report (DIR/README.md).
+    #[cfg(feature = "plots")]
     ///
     /// Studies: table-9-1, solver-comparison, assignment-convergence,
     /// table-7-1, scp-grid, chapter-9, chapter-4, centralised-scaling, sensing-noise,
@@ -65,6 +66,7 @@ enum Command {
     },
     /// Write RUN_DIR/replay.html: a self-contained page that animates a
     /// run from its trace.jsonl (step slider, play/pause, cost curve).
+    #[cfg(feature = "replay")]
     View {
         /// A directory written by `swarmtrack run`.
         run_dir: PathBuf,
@@ -84,6 +86,7 @@ enum Command {
     },
     /// Run a scenario as a fleet: the world and each agent its own process,
     /// talking over Zenoh on loopback (README, "Running as a fleet").
+    #[cfg(feature = "fleet")]
     Fleet {
         #[command(subcommand)]
         role: FleetRole,
@@ -91,6 +94,7 @@ enum Command {
 }
 
 /// Zenoh settings every fleet process shares.
+#[cfg(feature = "fleet")]
 #[derive(clap::Args, Clone)]
 struct FleetArgs {
     /// Names the run in the key expressions (`swarmtrack/<run>/...`).
@@ -107,6 +111,7 @@ struct FleetArgs {
     absent: Vec<usize>,
 }
 
+#[cfg(feature = "fleet")]
 impl FleetArgs {
     fn settings(&self) -> swarmtrack::fleet::FleetSettings {
         let mut s = swarmtrack::fleet::FleetSettings {
@@ -122,6 +127,7 @@ impl FleetArgs {
     }
 }
 
+#[cfg(feature = "fleet")]
 #[derive(Subcommand)]
 enum FleetRole {
     /// The physical world: targets, dynamics, sensing; writes trace.jsonl
@@ -228,7 +234,10 @@ fn main() -> ExitCode {
                         &files.cost_png,
                         &files.paths_png,
                     ] {
-                        say!("wrote {}", f.display());
+                        // the figures only with feature `plots`
+                        if f.is_file() {
+                            say!("wrote {}", f.display());
+                        }
                     }
                     ExitCode::SUCCESS
                 }
@@ -239,10 +248,11 @@ fn main() -> ExitCode {
                 }
             }
         }
+        #[cfg(feature = "plots")]
         Command::Experiment { name, out, steps, seeds } if name == "all" => {
             let dir = out.unwrap_or_else(|| PathBuf::from("out").join("report"));
-            let options = swarmtrack::sim::ExperimentOptions { steps, seeds, multi: None };
-            match swarmtrack::sim::run_all(&dir, &options) {
+            let options = swarmtrack::studies::ExperimentOptions { steps, seeds, multi: None };
+            match swarmtrack::studies::run_all(&dir, &options) {
                 Ok(reports) => {
                     for r in &reports {
                         say!("{}: {}", r.name, r.summary);
@@ -257,6 +267,7 @@ fn main() -> ExitCode {
                 }
             }
         }
+        #[cfg(feature = "replay")]
         Command::View { run_dir } => match swarmtrack::sim::write_replay(&run_dir) {
             Ok(path) => {
                 say!("wrote {}", path.display());
@@ -264,15 +275,16 @@ fn main() -> ExitCode {
             }
             Err(e) => bad_input(e),
         },
+        #[cfg(feature = "plots")]
         Command::Experiment { name, out, steps, seeds } => {
-            let Some(kind) = swarmtrack::sim::ExperimentKind::from_name(&name) else {
+            let Some(kind) = swarmtrack::studies::ExperimentKind::from_name(&name) else {
                 return bad_input(format!(
                     "experiment: unknown study `{name}` (studies: {})",
-                    swarmtrack::sim::ExperimentKind::names()
+                    swarmtrack::studies::ExperimentKind::names()
                 ));
             };
             let dir = out.unwrap_or_else(|| PathBuf::from("out").join(kind.as_str()));
-            let options = swarmtrack::sim::ExperimentOptions { steps, seeds, multi: None };
+            let options = swarmtrack::studies::ExperimentOptions { steps, seeds, multi: None };
             match kind.run(&dir, &options) {
                 Ok(report) => {
                     say!("{}: {}", report.name, report.summary);
@@ -288,6 +300,7 @@ fn main() -> ExitCode {
                 }
             }
         }
+        #[cfg(feature = "fleet")]
         Command::Fleet { role } => fleet(role),
         Command::Solve { problem } => {
             let text = if problem.as_os_str() == "-" {
@@ -323,10 +336,12 @@ fn main() -> ExitCode {
     }
 }
 
+#[cfg(feature = "fleet")]
 fn load(path: &std::path::Path) -> Result<Scenario, ExitCode> {
     Scenario::from_file(path).map_err(bad_input)
 }
 
+#[cfg(feature = "fleet")]
 fn fleet(role: FleetRole) -> ExitCode {
     let failed = |e: swarmtrack::fleet::FleetError| match e {
         swarmtrack::fleet::FleetError::Config(c) => bad_input(c),

@@ -26,7 +26,7 @@ fn the_experiment_help_names_every_study() {
     let out = bin().args(["experiment", "--help"]).output().unwrap();
     assert!(out.status.success());
     let help = String::from_utf8_lossy(&out.stdout);
-    for kind in swarmtrack::sim::ExperimentKind::ALL {
+    for kind in swarmtrack::studies::ExperimentKind::ALL {
         assert!(help.contains(kind.as_str()), "`experiment --help` should name `{kind}`: {help}");
     }
 }

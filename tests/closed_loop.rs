@@ -195,8 +195,8 @@ fn mixed_team_runs_to_the_end_with_coverage() {
 #[test]
 fn the_chapter_9_study_draws_the_fixed_wing_and_centralised_paths() {
     let dir = std::env::temp_dir().join(format!("swarmtrack-chapter9-{}", std::process::id()));
-    let options = swarmtrack::sim::ExperimentOptions { steps: Some(6), seeds: Some(1), multi: None };
-    let report = swarmtrack::sim::ExperimentKind::Chapter9.run(&dir, &options).expect("study");
+    let options = swarmtrack::studies::ExperimentOptions { steps: Some(6), seeds: Some(1), multi: None };
+    let report = swarmtrack::studies::ExperimentKind::Chapter9.run(&dir, &options).expect("study");
     let paths: Vec<_> = report.artifacts.iter().filter(|a| a.path.ends_with("paths.png")).collect();
     // nine fixed-wing runs and the three centralised quadrotor runs
     assert_eq!(paths.len(), 12, "{:?}", report.artifacts);
@@ -221,8 +221,8 @@ fn the_chapter_9_study_draws_the_fixed_wing_and_centralised_paths() {
 #[test]
 fn the_chapter_4_study_finds_table_4_1s_optimum_and_draws_figures_4_2_to_4_7() {
     let dir = std::env::temp_dir().join(format!("swarmtrack-chapter4-{}", std::process::id()));
-    let options = swarmtrack::sim::ExperimentOptions { steps: None, seeds: Some(2), multi: None };
-    let report = swarmtrack::sim::ExperimentKind::Chapter4.run(&dir, &options).expect("study");
+    let options = swarmtrack::studies::ExperimentOptions { steps: None, seeds: Some(2), multi: None };
+    let report = swarmtrack::studies::ExperimentKind::Chapter4.run(&dir, &options).expect("study");
     let md = std::fs::read_to_string(dir.join("chapter_4.md")).expect("table");
     // seeds 1 and 2 start where one start per step finds the optimum:
     // each quadrotor above one group's centre at h_min, J-bar (2.8) = 3612
@@ -249,8 +249,8 @@ fn the_chapter_4_study_finds_table_4_1s_optimum_and_draws_figures_4_2_to_4_7() {
 #[test]
 fn the_table_7_1_study_runs_problem_6_as_an_sdp_and_an_socp_to_the_same_plans() {
     let dir = std::env::temp_dir().join(format!("swarmtrack-table71-{}", std::process::id()));
-    let options = swarmtrack::sim::ExperimentOptions { steps: Some(30), seeds: Some(1), multi: None };
-    let report = swarmtrack::sim::ExperimentKind::Table71.run(&dir, &options).expect("study");
+    let options = swarmtrack::studies::ExperimentOptions { steps: Some(30), seeds: Some(1), multi: None };
+    let report = swarmtrack::studies::ExperimentKind::Table71.run(&dir, &options).expect("study");
     let md = std::fs::read_to_string(dir.join("table_7_1.md")).expect("table");
     assert!(report.summary.contains("(agree)"), "{}", report.summary);
     assert!(report.summary.contains("the cost falls, then settles (Figures 7.3, 7.4): stationary J-bar below the first step's in both formulations: yes"));

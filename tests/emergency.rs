@@ -4,7 +4,7 @@
 //! keep the partition valid under every assignment algorithm, lossy gossip
 //! included.
 
-use swarmtrack::sim::{Scenario, Simulation, StepRecord};
+use swarmtrack::sim::{Scenario, Simulation, StepRecord, TraceEventCause, TraceEventKind};
 
 fn scenario(name: &str) -> Scenario {
     Scenario::from_file(std::path::Path::new(&format!("{}/scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"))))
@@ -97,8 +97,8 @@ fn refuelling_keeps_a_valid_partition_and_the_cost_recovers() {
         assert!(r.charge.is_empty(), "no endurance model, no charges in the trace");
         rs.push(r);
     }
-    assert!(rs[40].events[0].contains("agent 2 departs"), "{:?}", rs[40].events);
-    assert!(rs[70].events[0].contains("agent 2 arrives"), "{:?}", rs[70].events);
+    assert!(rs[40].events[0].is(TraceEventKind::Depart, 2), "{:?}", rs[40].events);
+    assert!(rs[70].events[0].is(TraceEventKind::Arrive, 2), "{:?}", rs[70].events);
     check_team(&rs, &sim);
     let before: f64 = rs[20..40].iter().map(|r| r.cost).sum::<f64>() / 20.0;
     assert!(rs[45].cost > 1.2 * before, "two agents track worse: {} vs {before}", rs[45].cost);
@@ -242,14 +242,23 @@ fn the_endurance_scenario_staggers_its_departures() {
     let (sim, rs) = records(&s);
     for (i, k) in [(0, 8), (1, 16), (2, 24), (3, 32), (4, 40)] {
         assert!(
-            rs[k].events.iter().any(|e| e.starts_with(&format!("agent {i} departs"))),
+            rs[k]
+                .events
+                .iter()
+                .any(|e| e.is(TraceEventKind::Depart, i) && e.cause == Some(TraceEventCause::OutOfCharge)),
             "k = {k}: {:?}",
             rs[k].events
         );
         assert!(!rs[k].is_active(i) && rs[k - 1].is_active(i), "agent {i} at k = {k}");
         if k + 15 < 50 {
             let back = &rs[k + 15];
-            assert!(back.events.iter().any(|e| e.starts_with(&format!("agent {i} arrives"))), "{:?}", back.events);
+            assert!(
+                back.events
+                    .iter()
+                    .any(|e| e.is(TraceEventKind::Arrive, i) && e.cause == Some(TraceEventCause::Refuelled)),
+                "{:?}",
+                back.events
+            );
         }
     }
     check_team(&rs, &sim);
@@ -278,8 +287,8 @@ fn the_figures_mark_an_agent_that_is_away() {
 #[test]
 fn the_endurance_study_compares_the_rotations_with_a_team_that_stays() {
     let dir = std::env::temp_dir().join(format!("swarmtrack-endurance-{}", std::process::id()));
-    let options = swarmtrack::sim::ExperimentOptions { steps: Some(60), seeds: Some(2), multi: None };
-    let report = swarmtrack::sim::ExperimentKind::Endurance.run(&dir, &options).expect("study");
+    let options = swarmtrack::studies::ExperimentOptions { steps: Some(60), seeds: Some(2), multi: None };
+    let report = swarmtrack::studies::ExperimentKind::Endurance.run(&dir, &options).expect("study");
     let md = std::fs::read_to_string(dir.join("endurance.md")).expect("table");
     let rows: Vec<Vec<&str>> = md
         .lines()
@@ -313,8 +322,8 @@ fn the_endurance_study_compares_the_rotations_with_a_team_that_stays() {
 #[test]
 fn the_sensing_noise_study_splits_the_cost_between_the_layers() {
     let dir = std::env::temp_dir().join(format!("swarmtrack-sensing-split-{}", std::process::id()));
-    let options = swarmtrack::sim::ExperimentOptions { steps: Some(16), seeds: Some(1), multi: None };
-    swarmtrack::sim::ExperimentKind::SensingNoise.run(&dir, &options).expect("study");
+    let options = swarmtrack::studies::ExperimentOptions { steps: Some(16), seeds: Some(1), multi: None };
+    swarmtrack::studies::ExperimentKind::SensingNoise.run(&dir, &options).expect("study");
     let md = std::fs::read_to_string(dir.join("sensing_noise.md")).expect("table");
     let section = |heading: &str| {
         let after = md.split(heading).nth(1).unwrap_or_else(|| panic!("{heading}: {md}"));

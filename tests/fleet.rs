@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Mutex;
 use swarmtrack::assign::{Partition, Region};
-use swarmtrack::sim::{Scenario, StepRecord};
+use swarmtrack::sim::{Scenario, StepRecord, TraceEventCause, TraceEventKind};
 
 /// One fleet at a time: two cores, and each run is six processes.
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
@@ -65,15 +65,14 @@ fn a_killed_agent_s_region_is_taken_within_two_seconds() {
     let out = out_dir("kill");
     let records = launch(&scenario_file(), &out, "kill", &["--kill", "2@15"]);
     assert_eq!(records.len(), 30);
-    let lost = records.iter().position(|r| r.events.iter().any(|e| e.contains("agent 2 lost"))).expect("loss seen");
+    let lost = records.iter().position(|r| r.events.iter().any(|e| e.is(TraceEventKind::Lost, 2))).expect("loss seen");
     assert!(lost >= 15, "lost at {lost}");
     let took = records
         .iter()
         .flat_map(|r| r.events.iter())
-        .find(|e| e.contains("took agent 2's region"))
+        .find(|e| e.kind == TraceEventKind::TakeRegion && e.with == Some(2))
         .expect("a survivor took the region");
-    let secs: f64 =
-        took.split(", ").nth(1).and_then(|t| t.split(' ').next()).and_then(|v| v.parse().ok()).expect("time");
+    let secs = took.after_s.expect("the time from the loss");
     assert!(secs < 2.0, "{took}");
     for r in &records[lost..] {
         assert!(!r.is_active(2), "k = {}", r.k);
@@ -106,7 +105,12 @@ fn a_late_agent_joins_by_its_token_and_takes_half_a_region() {
     let out = out_dir("late");
     let records = launch(&scenario_file(), &out, "late", &["--late", "4@10"]);
     assert_eq!(records.len(), 30);
-    let arrived = records.iter().position(|r| r.events.iter().any(|e| e.contains("agent 4 arrived"))).expect("arrival");
+    let arrived = records
+        .iter()
+        .position(|r| {
+            r.events.iter().any(|e| e.is(TraceEventKind::Arrive, 4) && e.cause == Some(TraceEventCause::Liveliness))
+        })
+        .expect("arrival");
     assert!(arrived > 10, "arrived at {arrived}");
     for r in &records {
         let p = partition_of(r, &s.area);

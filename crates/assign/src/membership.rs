@@ -55,6 +55,45 @@ pub fn fallback_receiver(partition: &Partition, j: usize) -> Option<usize> {
         .max_by(|&a, &b| partition.regions[a].area().total_cmp(&partition.regions[b].area()))
 }
 
+/// Algorithm 7's choice of who takes departing agent `j`'s region, the one
+/// rule the simulator and a fleet share: a neighbour of `j` in `partition`
+/// that is in the team (`in_team`), the `pick(len)`-th of them in index
+/// order (`pick` is the caller's draw in `0..len`: the simulator's event
+/// stream, or in a fleet [`swarmtrack_core::rng::shared_hash`] that every
+/// process computes alike); without such a neighbour, [`fallback_receiver`].
+/// `None` when no agent in the team can take the region. `pick` is called
+/// only when there is a neighbour to pick from.
+pub fn choose_receiver(
+    partition: &Partition,
+    j: usize,
+    in_team: &[bool],
+    pick: &mut dyn FnMut(usize) -> usize,
+) -> Option<usize> {
+    let member = |i: usize| in_team.get(i).copied().unwrap_or(false);
+    let neighbours: Vec<usize> = partition.neighbours_of(j).into_iter().filter(|&i| member(i)).collect();
+    if neighbours.is_empty() {
+        fallback_receiver(partition, j).filter(|&i| member(i))
+    } else {
+        Some(neighbours[pick(neighbours.len()).min(neighbours.len() - 1)])
+    }
+}
+
+/// Algorithm 8's choice of whose region arriving agent `j` splits, the one
+/// rule the simulator and a fleet share: the `pick(len)`-th member of the
+/// team other than `j`, in index order (`pick` as in [`choose_receiver`];
+/// a member whose region is too small to split refuses in [`arrive`]).
+/// `None` when there is no other member.
+pub fn choose_host(
+    partition: &Partition,
+    j: usize,
+    in_team: &[bool],
+    pick: &mut dyn FnMut(usize) -> usize,
+) -> Option<usize> {
+    let members: Vec<usize> =
+        (0..partition.len()).filter(|&i| i != j && in_team.get(i).copied().unwrap_or(false)).collect();
+    (!members.is_empty()).then(|| members[pick(members.len()).min(members.len() - 1)])
+}
+
 /// Algorithm 8: newcomer `j` (empty region) takes one half of `v_i`.
 /// `observed_i`: the targets `i` measures (those in `v_i` are clustered);
 /// `ground_i`, `ground_j`: the two agents' ground positions. Returns

@@ -41,6 +41,20 @@ pub fn stream_rng(seed: u64, stream: RngStream) -> ChaCha8Rng {
     rng
 }
 
+/// A number every process of a fleet computes alike from the seed and
+/// `words` (a step, agent identities, ...), without talking: for choices a
+/// simulator draws from a shared stream but separate processes cannot.
+/// SplitMix64's finaliser over the seed and each word in turn.
+pub fn shared_hash(seed: u64, words: &[u64]) -> u64 {
+    const GOLDEN: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mix = |mut z: u64| {
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    };
+    words.iter().fold(mix(seed.wrapping_add(GOLDEN)), |h, w| mix(h ^ w.wrapping_add(GOLDEN)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -53,5 +67,14 @@ mod tests {
         let c: f64 = stream_rng(7, RngStream::Sensing).random();
         assert_eq!(a, b);
         assert_ne!(a, c);
+    }
+
+    #[test]
+    fn the_shared_hash_depends_on_every_word() {
+        let h = shared_hash(7, &[1, 2, 3]);
+        assert_eq!(h, shared_hash(7, &[1, 2, 3]));
+        for other in [shared_hash(8, &[1, 2, 3]), shared_hash(7, &[1, 2, 4]), shared_hash(7, &[2, 1, 3])] {
+            assert_ne!(h, other);
+        }
     }
 }

@@ -1,6 +1,8 @@
 //! `swarmtrack fleet agent --id I SCENARIO`: one agent as its own process.
 
-use crate::{Beacon, FleetError, FleetSettings, Grant, Reply, Tick, ZenohNetwork, id_in_key, initial_team, zerr};
+use crate::{
+    Beacon, FleetError, FleetSettings, Grant, Reply, Tick, ZenohNetwork, id_in_key, initial_team, shared_pick, zerr,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
@@ -78,6 +80,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
     let area = scenario.area;
     let eps = sim.partition.eps();
     let tol = sim.partition.touch_tolerance();
+    let seed = scenario.seed;
     let dt = scenario.tracking.dt;
 
     let session = settings.open(false)?;
@@ -123,18 +126,18 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         while let Some(s) = alive.try_recv().map_err(zerr)? {
             let Some(j) = id_in_key(s.key_expr().as_str(), "alive") else { continue };
             if j < n && j != id && s.kind() == SampleKind::Delete && team.alive[j] {
-                depart(&mut team, &mut exchange, id, j, eps, tol, &mut merged_since);
+                depart(&mut team, &mut exchange, id, j, area, seed, eps, &mut merged_since);
             }
             if j < n && j != id && s.kind() == SampleKind::Put && !team.alive[j] {
                 // an arrival (Algorithm 8): the agent whose region holds the
                 // newcomer's position splits it
                 let p = sim.agents[j].state.position();
                 let at = Vec2::new(p.x, p.y);
-                team.alive[j] = true;
                 team.regions[id] = exchange.held().clone();
-                let owner = (0..n).find(|&i| i != j && team.alive[i] && team.regions[i].contains(&at, eps));
-                if owner == Some(id) {
-                    let mut local = Partition { area, regions: team.regions.clone() };
+                let mut local = Partition { area, regions: team.regions.clone() };
+                let host = membership::choose_host(&local, j, &team.alive, &mut shared_pick(seed, j));
+                team.alive[j] = true;
+                if host == Some(id) {
                     let me = team.positions[id];
                     if membership::arrive(&mut local, id, j, &observed, Vec2::new(me.x, me.y), at) {
                         exchange.reset_region(local.regions[id].clone());
@@ -276,6 +279,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             network: swarmtrack_core::Network::stats(&net),
             vertical: sim.agents[id].vertical(),
             avoiding: manoeuvres.iter().map(|m| [m.climber, m.holder]).collect(),
+            failure: plan.failure.clone(),
         };
         let bytes = serde_json::to_vec(&reply).unwrap_or_default();
         session.put(settings.key(&format!("agent/{id}/reply")), bytes).wait().map_err(zerr)?;
@@ -329,16 +333,20 @@ fn handle(exchange: &mut ExchangeAgent, net: &mut ZenohNetwork, inbox: &mut Vec<
     }
 }
 
-/// Algorithm 7 without a coordinator: of the live agents whose region
-/// touches the departed agent's last known one, the lowest identity takes
-/// it whole. An exchange in progress with it is dropped.
+/// Algorithm 7 without a coordinator: every live agent applies the
+/// simulator's rule ([`membership::choose_receiver`]) to its view of the
+/// team with the pick all of them compute alike ([`shared_pick`]); the one
+/// chosen takes the region whole. An exchange in progress with it is
+/// dropped.
+#[allow(clippy::too_many_arguments)]
 fn depart(
     team: &mut Team,
     exchange: &mut ExchangeAgent,
     me: usize,
     j: usize,
+    area: swarmtrack_core::Area,
+    seed: u64,
     eps: f64,
-    tol: f64,
     merged_since: &mut Vec<usize>,
 ) {
     team.alive[j] = false;
@@ -348,7 +356,9 @@ fn depart(
         exchange.reset_region(held);
     }
     team.regions[me] = exchange.held().clone();
-    let taker = (0..team.regions.len()).find(|&i| team.alive[i] && team.regions[i].touches(&lost, tol));
+    let mut view = Partition { area, regions: team.regions.clone() };
+    view.regions[j] = lost.clone();
+    let taker = membership::choose_receiver(&view, j, &team.alive, &mut shared_pick(seed, j));
     if taker == Some(me) {
         let merged = membership::merged(exchange.held(), &lost, eps);
         exchange.reset_region(merged.clone());

@@ -96,6 +96,7 @@ pub use world::run_world;
 
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
+use swarmtrack_assign::membership;
 use swarmtrack_core::{AgentState, NetworkStats};
 use swarmtrack_sim::manoeuvre::Vertical;
 use zenoh::Wait;
@@ -239,6 +240,9 @@ pub struct Reply {
     /// The manoeuvres it takes part in, `[climber, holder]`.
     #[serde(default)]
     pub avoiding: Vec<[usize; 2]>,
+    /// Why its tracker gave no plan (status `failed`), in words.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failure: Option<String>,
 }
 
 /// Agent -> newcomer: the half of its region a newcomer takes (Algorithm 8).
@@ -266,28 +270,32 @@ pub struct Beacon {
 }
 
 /// The team at the start, the same in every process: the scenario's
-/// initial partition with each absent agent's region handed to its
-/// lowest-numbered neighbour (Algorithm 7 with a deterministic pick).
-/// Returns who is in the team.
+/// initial partition with each absent agent's region handed over by
+/// Algorithm 7 ([`membership::choose_receiver`], the simulator's rule, with
+/// the pick every process computes alike: [`shared_pick`]). Returns who is
+/// in the team.
 pub(crate) fn initial_team(sim: &mut swarmtrack_sim::Simulation, absent: &[usize]) -> Vec<bool> {
     let n = sim.agents.len();
+    let seed = sim.scenario.seed;
     let mut alive = vec![true; n];
     for &a in absent.iter().filter(|&&a| a < n) {
         if !alive[a] || alive.iter().filter(|x| **x).count() <= 1 {
             continue;
         }
-        let receiver = sim
-            .partition
-            .neighbours_of(a)
-            .into_iter()
-            .find(|&i| alive[i])
-            .or_else(|| swarmtrack_assign::membership::fallback_receiver(&sim.partition, a));
-        if let Some(i) = receiver {
-            swarmtrack_assign::membership::depart(&mut sim.partition, a, i);
+        let in_team: Vec<bool> = (0..n).map(|i| alive[i] && i != a).collect();
+        if let Some(i) = membership::choose_receiver(&sim.partition, a, &in_team, &mut shared_pick(seed, a)) {
+            membership::depart(&mut sim.partition, a, i);
             alive[a] = false;
         }
     }
     alive
+}
+
+/// The draw in `0..len` that every process of a fleet makes alike for a
+/// membership change of agent `j` (Algorithms 7 and 8): a hash of the seed
+/// and `j`, where the simulator draws from its event stream.
+pub(crate) fn shared_pick(seed: u64, j: usize) -> impl FnMut(usize) -> usize {
+    move |len| (swarmtrack_core::rng::shared_hash(seed, &[j as u64]) % len.max(1) as u64) as usize
 }
 
 /// The agent identity in a key `.../<kind>/<id>[/...]`.

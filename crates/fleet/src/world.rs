@@ -8,7 +8,9 @@ use std::time::Instant;
 use swarmtrack_assign::{ExchangeStats, Region};
 use swarmtrack_core::{AgentModel, AgentState, Vec2, Vec3};
 use swarmtrack_sim::manoeuvre::{self, Manoeuvre};
-use swarmtrack_sim::{Scenario, Simulation, StepRecord, Summary, run_sim_to_dir};
+use swarmtrack_sim::{
+    Scenario, Simulation, StepRecord, Summary, TraceEvent, TraceEventCause, TraceEventKind, run_sim_to_dir,
+};
 use swarmtrack_track::Plan;
 use zenoh::Wait;
 use zenoh::sample::SampleKind;
@@ -152,7 +154,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                         ledger.lost_at[j] = Some(Instant::now());
                         ledger.regions[j] = Region::empty();
                         ledger.unmerged.push(j);
-                        events.push(format!("agent {j} lost: its liveliness token is gone"));
+                        events.push(TraceEvent::new(TraceEventKind::Lost, j).cause(TraceEventCause::Liveliness));
                     } else if let Some(j) = id_in_key(s.key_expr().as_str(), "alive")
                         && j < n
                         && s.kind() == SampleKind::Put
@@ -163,7 +165,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                         ledger.alive[j] = true;
                         ledger.unsplit.push(j);
                         ledger.plans[j] = Plan::default();
-                        events.push(format!("agent {j} arrived: its liveliness token appeared"));
+                        events.push(TraceEvent::new(TraceEventKind::Arrive, j).cause(TraceEventCause::Liveliness));
                         bytes += send_tick(sim, &ledger.alive, j);
                     }
                 }
@@ -206,12 +208,9 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                     Some(r) => {
                         for j in &r.merged {
                             let after = ledger.lost_at.get(*j).copied().flatten().map(|t| t.elapsed().as_secs_f64());
-                            events.push(match after {
-                                Some(s) => {
-                                    format!("agent {i} took agent {j}'s region, {s:.3} s after its token was lost")
-                                }
-                                None => format!("agent {i} took agent {j}'s region"),
-                            });
+                            let mut took = TraceEvent::new(TraceEventKind::TakeRegion, i).with(*j);
+                            took.after_s = after;
+                            events.push(took);
                         }
                         ledger.regions[i] = Region::from_rings(&r.region);
                         ledger.centroids[i] = Vec2::new(r.centroid[0], r.centroid[1]);
@@ -227,13 +226,14 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                             input_dim: r.input_dim,
                             positions: r.positions.iter().map(|p| Vec3::new(p[0], p[1], p[2])).collect(),
                             solve_time_s: r.solve_time_s,
+                            failure: r.failure.clone(),
                             ..Plan::default()
                         };
                         sim.agents[i].set_vertical(r.vertical);
                         ledger.avoiding[i] = r.avoiding;
                     }
                     None => {
-                        events.push(format!("agent {i} missed the deadline; it keeps its last plan"));
+                        events.push(TraceEvent::new(TraceEventKind::MissedDeadline, i));
                         ledger.plans[i] = shifted(&ledger.plans[i]);
                         // its autopilot keeps heading for the altitude of
                         // its last vertical command, and stops there

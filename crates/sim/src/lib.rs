@@ -3,7 +3,12 @@
 //! The closed-loop simulator of the two-layer method (Algorithms 4 and 5 of
 //! the thesis): scenarios in TOML ([`Scenario`]), the world and its agents
 //! ([`Simulation`]), per-step metrics and traces ([`StepRecord`],
-//! [`Summary`]), observers ([`Observer`]) and figures ([`plot`]).
+//! [`Summary`]), observers ([`Observer`]) and, with feature `plots`,
+//! figures (`plot`); the built-in scenario files ([`library`]).
+//!
+//! Features (all on by default): `plots` (figures with plotters: `run`'s
+//! `cost.svg`, `paths.svg`), `progress` (progress bars with indicatif),
+//! `replay` (the self-contained replay page of a trace).
 //!
 //! Metrics per step, all against the true target positions at `k`:
 //! `cost` (J-bar (2.8) of all agents' plans with the min over agents),
@@ -12,22 +17,31 @@
 //! `tp_solve_time_s` (max over agents) and `step_time_s`.
 #![deny(missing_docs)]
 
+pub mod builder;
 pub mod estimation;
 pub mod events;
-pub mod experiments;
+pub mod library;
 pub mod manoeuvre;
 pub mod observer;
+pub mod palette;
+#[cfg(feature = "plots")]
 pub mod plot;
 pub mod record;
+#[cfg(feature = "replay")]
 pub mod replay;
 pub mod runner;
 pub mod scenario;
 pub mod simulation;
+pub mod trace_event;
 
-pub use experiments::{ExperimentKind, ExperimentOptions, ExperimentReport, run_all};
-pub use observer::{Observer, Progress, RecordCollector, SummaryAccumulator, TraceWriter, run, run_with};
-pub use record::{StepRecord, Summary};
+pub use builder::SimulationBuilder;
+#[cfg(feature = "progress")]
+pub use observer::Progress;
+pub use observer::{Observer, RecordCollector, SummaryAccumulator, TraceWriter, run, run_with};
+pub use record::{StepRecord, Summary, TrackingFailure};
+#[cfg(feature = "replay")]
 pub use replay::write_replay;
 pub use runner::{RunError, RunFiles, run_sim_to_dir, run_to_dir};
 pub use scenario::Scenario;
 pub use simulation::{AgentRuntime, Simulation, TrackingInputs};
+pub use trace_event::{TraceEvent, TraceEventCause, TraceEventKind, TraceEventRefusal};

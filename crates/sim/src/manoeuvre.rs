@@ -76,17 +76,7 @@ pub fn traffic_radius(settings: &CollisionSettings, dt: f64, models: &[AgentMode
 /// draw from no shared stream. `true`: the lower-numbered one climbs.
 pub fn shared_coin(seed: u64, k: u64, i: usize, j: usize) -> bool {
     let (a, b) = (i.min(j) as u64, i.max(j) as u64);
-    // SplitMix64's finaliser over the four words, one after the other
-    let mix = |mut z: u64| {
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    };
-    let mut h = mix(seed.wrapping_add(0x9e37_79b9_7f4a_7c15));
-    for w in [k, a, b] {
-        h = mix(h ^ w.wrapping_add(0x9e37_79b9_7f4a_7c15));
-    }
-    h & 1 == 1
+    swarmtrack_core::rng::shared_hash(seed, &[k, a, b]) & 1 == 1
 }
 
 /// Pairs `(i, j)`, `i < j`, of members closer than `radius(i, j)` (at most

@@ -3,9 +3,10 @@
 
 use crate::record::{StepRecord, Summary, mean, median};
 use crate::simulation::Simulation;
+#[cfg(feature = "progress")]
 use indicatif::{ProgressBar, ProgressStyle};
 use std::fs::File;
-use std::io::{BufWriter, IsTerminal, Write};
+use std::io::{BufWriter, Write};
 use std::path::Path;
 
 /// Sees a run step by step.
@@ -166,17 +167,24 @@ impl Observer for RecordCollector {
     }
 }
 
-/// A progress bar on standard error, drawn only on a terminal.
+/// A progress bar on standard error, drawn only on a terminal (feature
+/// `progress`).
+#[cfg(feature = "progress")]
 pub struct Progress {
     bar: ProgressBar,
     keep: bool,
 }
 
+#[cfg(feature = "progress")]
 impl Progress {
     /// A bar for `steps` steps labelled `label`; hidden when standard error
     /// is not a terminal.
     pub fn new(label: &str, steps: u64) -> Self {
-        let bar = if std::io::stderr().is_terminal() { ProgressBar::new(steps) } else { ProgressBar::hidden() };
+        let bar = if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+            ProgressBar::new(steps)
+        } else {
+            ProgressBar::hidden()
+        };
         if let Ok(style) = ProgressStyle::with_template("{prefix:>28} [{bar:30}] {pos}/{len} {elapsed} {msg}") {
             bar.set_style(style.progress_chars("=> "));
         }
@@ -184,12 +192,12 @@ impl Progress {
         Self { bar, keep: false }
     }
 
-    /// A bar for a study of `len` items: inside `options.multi` (where it
-    /// stays when finished, one line per study) or on its own.
-    pub fn for_study(options: &crate::ExperimentOptions, label: &str, len: u64) -> Self {
+    /// A bar for `len` items: inside `multi` (where it stays when finished,
+    /// one line per bar: the studies of `experiment all`) or on its own.
+    pub fn in_multi(multi: Option<&indicatif::MultiProgress>, label: &str, len: u64) -> Self {
         let p = Self::new(label, len);
-        if let Some(multi) = &options.multi
-            && std::io::stderr().is_terminal()
+        if let Some(multi) = multi
+            && std::io::IsTerminal::is_terminal(&std::io::stderr())
         {
             let bar = multi.add(p.bar.clone());
             return Self { bar, keep: true };
@@ -209,6 +217,7 @@ impl Progress {
     }
 }
 
+#[cfg(feature = "progress")]
 impl Observer for Progress {
     fn on_step(&mut self, _sim: &Simulation, record: &StepRecord) {
         self.bar.inc(1);

@@ -72,23 +72,10 @@ macro_rules! on_backend {
     }};
 }
 
-/// A qualitative palette (distinct hues, readable on white).
-pub const PALETTE: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-];
-
-/// Colour `i` of [`PALETTE`], cycling.
+/// Colour `i` of the shared palette ([`crate::palette::RGB`]), cycling.
 pub fn colour(i: usize) -> RGBColor {
-    PALETTE[i % PALETTE.len()]
+    let (r, g, b) = crate::palette::RGB[i % crate::palette::RGB.len()];
+    RGBColor(r, g, b)
 }
 
 /// One named line of a line chart.

@@ -4,6 +4,16 @@
 use serde::{Deserialize, Serialize};
 use swarmtrack_core::Area;
 
+/// A tracking problem that ended without a plan: the agent braked (a
+/// fixed-wing flew straight on) for the reason its tracker gave.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TrackingFailure {
+    /// The agent whose problem failed.
+    pub agent: usize,
+    /// The tracker's error, in words.
+    pub reason: String,
+}
+
 /// Metrics and state of one closed-loop step `k`.
 ///
 /// State is as it was at time `k` (before the step's inputs were applied);
@@ -27,7 +37,8 @@ pub struct StepRecord {
     pub coverage_violations: usize,
     /// Tracking problems solved in softened form this step.
     pub softened: usize,
-    /// Tracking problems with no plan this step (agent braked).
+    /// Tracking problems with no plan this step (agent braked); each is
+    /// listed with its reason in `tracking_failures`.
     pub failed: usize,
     /// Assignment messages sent this step.
     pub messages: usize,
@@ -62,9 +73,9 @@ pub struct StepRecord {
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub active: Vec<bool>,
     /// Events applied at the start of step `k` (departures, arrivals,
-    /// swaps), in words.
+    /// swaps; in the fleet also losses and missed deadlines), as data.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub events: Vec<String>,
+    pub events: Vec<crate::trace_event::TraceEvent>,
     /// Endurance model (`[endurance]`): steps of charge each agent has left
     /// after step `k` (0 for one away refuelling, or overdue). Empty
     /// without the model.
@@ -78,6 +89,10 @@ pub struct StepRecord {
     /// `null` with fewer than two.
     #[serde(default)]
     pub min_separation: Option<f64>,
+    /// The tracking problems of step `k` that ended without a plan, each
+    /// with the tracker's reason (`failed` counts them). Empty when none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tracking_failures: Vec<TrackingFailure>,
     /// RMSE of the target positions the agents planned on (their own
     /// region's, measured or estimated) against the truth (m), when
     /// `estimation.metrics`.

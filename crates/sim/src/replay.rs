@@ -105,7 +105,7 @@ pub fn write_replay(run_dir: &Path) -> Result<PathBuf, RunError> {
     let data = ReplayData {
         name: name.clone(),
         area: [area.e_min, area.e_max, area.n_min, area.n_max],
-        palette: crate::plot::PALETTE.iter().map(|c| format!("#{:02x}{:02x}{:02x}", c.0, c.1, c.2)).collect(),
+        palette: (0..crate::palette::RGB.len()).map(crate::palette::hex).collect(),
         frames,
     };
     // non-finite costs (a step without any plan) are written as null

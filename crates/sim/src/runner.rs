@@ -1,6 +1,7 @@
 //! `swarmtrack run`: one scenario to a directory of results.
 
-use crate::observer::{Observer, Progress, TraceWriter, run_with};
+use crate::observer::{Observer, TraceWriter, run_with};
+#[cfg(feature = "plots")]
 use crate::plot::{PartitionFigure, Series, cost_chart, partition_figure};
 use crate::record::{StepRecord, Summary};
 use crate::scenario::Scenario;
@@ -23,6 +24,7 @@ pub enum RunError {
         message: String,
     },
     /// Drawing a figure failed.
+    #[cfg(feature = "plots")]
     #[error("{0}")]
     Plot(#[from] crate::plot::PlotError),
 }
@@ -63,6 +65,7 @@ impl RunFiles {
 }
 
 /// Keeps what the two figures need.
+#[cfg(feature = "plots")]
 #[derive(Default)]
 struct FigureData {
     cost: Vec<(f64, f64)>,
@@ -70,6 +73,7 @@ struct FigureData {
     last: Option<StepRecord>,
 }
 
+#[cfg(feature = "plots")]
 impl Observer for FigureData {
     fn on_step(&mut self, _sim: &Simulation, r: &StepRecord) {
         self.cost.push((r.k as f64, r.cost));
@@ -104,17 +108,33 @@ pub fn run_sim_to_dir(
     dir: &Path,
     step: &mut dyn FnMut(&mut Simulation) -> StepRecord,
 ) -> Result<(Summary, RunFiles), RunError> {
+    #[cfg(any(feature = "plots", feature = "progress"))]
     let scenario = &sim.scenario.clone();
     std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
     let files = RunFiles::in_dir(dir);
     let mut trace = TraceWriter::create(&files.trace).map_err(|e| io(&files.trace, e))?;
-    let mut progress = Progress::new(&scenario.name, scenario.steps as u64);
+    let mut observers: Vec<&mut dyn Observer> = vec![&mut trace];
+    #[cfg(feature = "plots")]
     let mut figures = FigureData::default();
-    let summary = run_with(sim, &mut [&mut trace, &mut progress, &mut figures], step);
+    #[cfg(feature = "plots")]
+    observers.push(&mut figures);
+    #[cfg(feature = "progress")]
+    let mut progress = crate::observer::Progress::new(&scenario.name, scenario.steps as u64);
+    #[cfg(feature = "progress")]
+    observers.push(&mut progress);
+    let summary = run_with(sim, &mut observers, step);
+    drop(observers);
     trace.close().map_err(|e| io(&files.trace, e))?;
     let json = serde_json::to_string_pretty(&summary).map_err(|e| io(&files.summary, e))?;
     std::fs::write(&files.summary, json + "\n").map_err(|e| io(&files.summary, e))?;
+    #[cfg(feature = "plots")]
+    draw_figures(sim, scenario, &files, figures)?;
+    Ok((summary, files))
+}
 
+/// `cost.svg`, `paths.svg` and their PNG twins from what `figures` kept.
+#[cfg(feature = "plots")]
+fn draw_figures(sim: &Simulation, scenario: &Scenario, files: &RunFiles, figures: FigureData) -> Result<(), RunError> {
     let title = format!("{}: cost J-bar (2.8) against k", scenario.name);
     let series = [Series { label: scenario.algorithm.as_str(), points: &figures.cost }];
     for path in [&files.cost_plot, &files.cost_png] {
@@ -156,5 +176,5 @@ pub fn run_sim_to_dir(
     for path in [&files.paths_plot, &files.paths_png] {
         partition_figure(path, &figure)?;
     }
-    Ok((summary, files))
+    Ok(())
 }

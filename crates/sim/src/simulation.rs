@@ -22,11 +22,12 @@ use crate::events::EventKind;
 use crate::manoeuvre::{Manoeuvre, Vertical};
 use crate::record::StepRecord;
 use crate::scenario::{Placement, RecordDetail, Scenario, StartCoverage};
+use crate::trace_event::{TraceEvent, TraceEventCause, TraceEventKind, TraceEventRefusal};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use std::time::Instant;
-use swarmtrack_assign::{AssignContext, AssignmentAlgorithm, ExchangeStats, Partition, RegionIndex};
+use swarmtrack_assign::{AssignContext, AssignmentAlgorithm, ExchangeStats, Partition, RegionIndex, membership};
 use swarmtrack_core::cost::{PlannedPath, closest_agent_sum_indexed, horizon_cost_indexed};
 use swarmtrack_core::coverage::covered_mask_indexed;
 use swarmtrack_core::error::ConfigError;
@@ -34,9 +35,7 @@ use swarmtrack_core::{
     AgentModel, AgentState, Area, FixedWingState, Observation, PointGrid, QuadrotorState, RngStream, TargetSet, Vec2,
     Vec3, sense_indexed, stream_rng,
 };
-use swarmtrack_track::{
-    CentralisedSolver, JointAgent, LocalProblem, Plan, PlanStatus, TrackingSolver, make_tracker_for,
-};
+use swarmtrack_track::{CentralisedSolver, JointAgent, LocalProblem, Plan, PlanStatus, TrackingSolver};
 
 /// One agent in the simulator: its state, its tracking workspace and what
 /// it saw and planned this step.
@@ -127,6 +126,20 @@ impl Simulation {
     /// A [`ConfigError`] for an invalid scenario or when no random start
     /// covers every target.
     pub fn new(scenario: &Scenario) -> Result<Self, ConfigError> {
+        Self::builder(scenario).build()
+    }
+
+    /// A builder for a simulation of `scenario` whose parts the caller may
+    /// replace with their own: the assignment algorithm, the tracking
+    /// solver, the quadrotor formulation, the conic back-end
+    /// ([`crate::builder::SimulationBuilder`]). What the scenario names is
+    /// the default of each; `Simulation::new(s)` is `builder(s).build()`.
+    pub fn builder(scenario: &Scenario) -> crate::builder::SimulationBuilder {
+        crate::builder::SimulationBuilder::new(scenario)
+    }
+
+    /// [`Simulation::new`] with the builder's parts.
+    pub(crate) fn assemble(scenario: &Scenario, parts: &mut crate::builder::Parts) -> Result<Self, ConfigError> {
         scenario.validate()?;
         let s = scenario;
         let area = s.area;
@@ -231,8 +244,7 @@ impl Simulation {
                         altitude: f.altitude,
                     },
                 };
-                let tracker =
-                    make_tracker_for(&model, &s.solver).map_err(|e| ConfigError::new("solver", e.to_string()))?;
+                let tracker = parts.tracker(i, &model, &s.solver)?;
                 Ok(AgentRuntime {
                     state,
                     model,
@@ -262,7 +274,10 @@ impl Simulation {
             })
             .collect::<Result<Vec<_>, ConfigError>>()?;
         let network = swarmtrack_core::SimulatedNetwork::new(&s.network, stream_rng(s.seed, RngStream::Network));
-        let assignment = s.algorithm.create(s.gossip, Box::new(network), s.network.rounds_per_step);
+        let assignment = match parts.assignment.take() {
+            Some(a) => a,
+            None => s.algorithm.create(s.gossip, Box::new(network), s.network.rounds_per_step),
+        };
         Ok(Simulation {
             scenario: s.clone(),
             k: 0,
@@ -354,8 +369,8 @@ impl Simulation {
     /// Applies the scenario's events due at step `k`, in file order, then
     /// the endurance model's arrivals and departures, and tells the
     /// assignment algorithm which regions changed. Returns what happened,
-    /// in words, for the trace.
-    fn apply_events(&mut self) -> Vec<String> {
+    /// for the trace.
+    fn apply_events(&mut self) -> Vec<TraceEvent> {
         let k = self.k;
         let due: Vec<crate::events::Event> = self.scenario.events.iter().filter(|e| e.step == k).cloned().collect();
         let mut notes = Vec::new();
@@ -363,22 +378,29 @@ impl Simulation {
         for e in due {
             let j = e.agent;
             match e.kind {
-                EventKind::Depart if self.active[j] => notes.push(self.depart(j, &mut changed).unwrap_or_else(|n| n)),
-                EventKind::Arrive if !self.active[j] => {
-                    notes.push(self.arrive(j, e.position, &mut changed).unwrap_or_else(|n| n));
-                }
+                EventKind::Depart if self.active[j] => notes.push(self.depart(j, &mut changed)),
+                EventKind::Arrive if !self.active[j] => notes.push(self.arrive(j, e.position, &mut changed)),
                 EventKind::SwapRegions => {
                     let w = e.with.unwrap_or(j);
-                    if w == j || !self.active[j] || !self.active[w] {
-                        notes.push(format!("agents {j} and {w} cannot swap regions"));
+                    let swap = TraceEvent::new(TraceEventKind::SwapRegions, j).with(w);
+                    if w == j {
+                        notes.push(swap.refused(TraceEventRefusal::SameAgent));
+                        continue;
+                    }
+                    if !self.active[j] || !self.active[w] {
+                        notes.push(swap.refused(TraceEventRefusal::NotInTeam));
                         continue;
                     }
                     self.partition.regions.swap(j, w);
                     changed.extend([j, w]);
-                    notes.push(format!("agents {j} and {w} swap regions"));
+                    notes.push(swap);
                 }
-                EventKind::Depart => notes.push(format!("agent {j} cannot depart: it is not in the team")),
-                EventKind::Arrive => notes.push(format!("agent {j} cannot arrive: it is in the team")),
+                EventKind::Depart => {
+                    notes.push(TraceEvent::new(TraceEventKind::Depart, j).refused(TraceEventRefusal::NotInTeam));
+                }
+                EventKind::Arrive => {
+                    notes.push(TraceEvent::new(TraceEventKind::Arrive, j).refused(TraceEventRefusal::InTeam));
+                }
             }
         }
         if self.scenario.endurance.enabled {
@@ -396,42 +418,40 @@ impl Simulation {
     /// [`crate::events`]): agents due back arrive with a full charge, then
     /// agents out of charge depart; then every agent in the team uses one
     /// step of charge.
-    fn apply_endurance(&mut self, notes: &mut Vec<String>, changed: &mut Vec<usize>) {
+    fn apply_endurance(&mut self, notes: &mut Vec<TraceEvent>, changed: &mut Vec<usize>) {
         let k = self.k;
         let e = self.scenario.endurance;
         for j in 0..self.agents.len() {
             if self.active[j] || self.due_back[j].is_none_or(|b| b > k) {
                 continue;
             }
-            match self.arrive(j, None, changed) {
-                Ok(note) => {
-                    self.charge[j] = e.flight_steps;
-                    self.due_back[j] = None;
-                    notes.push(format!("{note} (refuelled)"));
-                }
-                Err(note) => notes.push(note),
+            let note = self.arrive(j, None, changed).cause(TraceEventCause::Refuelled);
+            if note.took_effect() {
+                self.charge[j] = e.flight_steps;
+                self.due_back[j] = None;
             }
+            notes.push(note);
         }
         for j in 0..self.agents.len() {
             if !self.active[j] || self.charge[j] > 0 {
                 continue;
             }
             let away = self.agents.len() - self.team_size();
+            let out = TraceEvent::new(TraceEventKind::Depart, j).cause(TraceEventCause::OutOfCharge);
             if self.team_size() == 1 {
-                notes.push(format!("agent {j} is out of charge but stays: it is the last agent in the team"));
+                notes.push(out.refused(TraceEventRefusal::LastInTeam));
             } else if let Some(m) = e.max_away.filter(|&m| away >= m) {
-                notes.push(format!(
-                    "agent {j} is out of charge but stays: {away} away already (endurance.max_away = {m})"
-                ));
+                let mut stay = out.refused(TraceEventRefusal::MaxAway);
+                stay.away = Some([away, m]);
+                notes.push(stay);
             } else {
-                match self.depart(j, changed) {
-                    Ok(note) => {
-                        let back = k + e.turnaround_steps;
-                        self.due_back[j] = Some(back);
-                        notes.push(format!("{note} (out of charge; back at k = {back})"));
-                    }
-                    Err(note) => notes.push(note),
+                let mut note = self.depart(j, changed).cause(TraceEventCause::OutOfCharge);
+                if note.took_effect() {
+                    let back = k + e.turnaround_steps;
+                    self.due_back[j] = Some(back);
+                    note.back_at = Some(back);
                 }
+                notes.push(note);
             }
         }
         for j in 0..self.agents.len() {
@@ -443,18 +463,16 @@ impl Simulation {
 
     /// Algorithm 7 for agent `j` (in the team): a random neighbour takes its
     /// region. Adds the changed regions to `changed` and says what happened,
-    /// for the trace; `Err` when no agent can take the region (`j` stays).
-    fn depart(&mut self, j: usize, changed: &mut Vec<usize>) -> Result<String, String> {
-        let neighbours = self.partition.neighbours_of(j);
-        let receiver = if neighbours.is_empty() {
-            swarmtrack_assign::membership::fallback_receiver(&self.partition, j)
-        } else {
-            Some(neighbours[self.rng_events.random_range(0..neighbours.len())])
+    /// for the trace (refused when no agent can take the region: `j` stays).
+    fn depart(&mut self, j: usize, changed: &mut Vec<usize>) -> TraceEvent {
+        let event = TraceEvent::new(TraceEventKind::Depart, j);
+        let rng = &mut self.rng_events;
+        let receiver =
+            membership::choose_receiver(&self.partition, j, &self.active, &mut |len| rng.random_range(0..len));
+        let Some(i) = receiver else {
+            return event.refused(TraceEventRefusal::NoReceiver);
         };
-        let Some(i) = receiver.filter(|&i| self.active[i]) else {
-            return Err(format!("agent {j} cannot depart: no agent can take its region"));
-        };
-        swarmtrack_assign::membership::depart(&mut self.partition, j, i);
+        membership::depart(&mut self.partition, j, i);
         self.active[j] = false;
         self.departed[j] = Some(self.agents[j].state);
         let a = &mut self.agents[j];
@@ -464,23 +482,26 @@ impl Simulation {
         self.observed[j].clear();
         self.manoeuvres.retain(|m| m.climber != j && m.holder != j);
         changed.extend([i, j]);
-        Ok(format!("agent {j} departs; agent {i} takes its region"))
+        event.with(i)
     }
 
     /// Algorithm 8 for agent `j` (departed): it enters at `position` (default
     /// where it left) and a random member's region is split in two. Adds the
-    /// changed regions to `changed` and says what happened, for the trace;
-    /// `Err` when the region is too small to split (`j` stays away).
-    fn arrive(&mut self, j: usize, position: Option<[f64; 3]>, changed: &mut Vec<usize>) -> Result<String, String> {
-        let members: Vec<usize> = (0..self.agents.len()).filter(|&i| self.active[i]).collect();
-        let i = members[self.rng_events.random_range(0..members.len())];
+    /// changed regions to `changed` and says what happened, for the trace
+    /// (refused when the region is too small to split: `j` stays away).
+    fn arrive(&mut self, j: usize, position: Option<[f64; 3]>, changed: &mut Vec<usize>) -> TraceEvent {
+        let rng = &mut self.rng_events;
+        let Some(i) = membership::choose_host(&self.partition, j, &self.active, &mut |len| rng.random_range(0..len))
+        else {
+            return TraceEvent::new(TraceEventKind::Arrive, j).refused(TraceEventRefusal::NoHost);
+        };
         let before = self.departed[j].unwrap_or(self.agents[j].state);
         let entry = match position {
             Some(p) => Vec3::new(p[0], p[1], p[2]),
             None => before.position(),
         };
         let ground_i = self.agents[i].state.position();
-        let ok = swarmtrack_assign::membership::arrive(
+        let ok = membership::arrive(
             &mut self.partition,
             i,
             j,
@@ -489,7 +510,7 @@ impl Simulation {
             Vec2::new(entry.x, entry.y),
         );
         if !ok {
-            return Err(format!("agent {j} cannot arrive: agent {i}'s region is too small to split"));
+            return TraceEvent::new(TraceEventKind::Arrive, j).with(i).refused(TraceEventRefusal::RegionTooSmall);
         }
         let a = &mut self.agents[j];
         a.state = match (a.model, before) {
@@ -516,7 +537,7 @@ impl Simulation {
         self.active[j] = true;
         self.departed[j] = None;
         changed.extend([i, j]);
-        Ok(format!("agent {j} arrives; it takes half of agent {i}'s region"))
+        TraceEvent::new(TraceEventKind::Arrive, j).with(i)
     }
 
     /// Runs step `k` and returns its record.
@@ -592,9 +613,10 @@ impl Simulation {
                         a.plan = Plan { solve_time_s: share, ..p };
                     }
                 }
-                Err(_) => {
+                Err(e) => {
+                    let why = format!("centralised baseline: {e}");
                     for a in self.agents.iter_mut() {
-                        a.plan = braking_plan(&a.state, &a.model, &s.tracking);
+                        a.plan = braking_plan(&a.state, &a.model, &s.tracking, why.clone());
                     }
                 }
             }
@@ -649,7 +671,7 @@ impl Simulation {
     pub fn conclude(
         &mut self,
         start: Instant,
-        events: Vec<String>,
+        events: Vec<TraceEvent>,
         stats: ExchangeStats,
         centroids: &[Vec2],
         index: &RegionIndex,
@@ -736,6 +758,18 @@ impl Simulation {
             charge: if s.endurance.enabled { self.charge.clone() } else { Vec::new() },
             avoiding: self.manoeuvres.iter().map(|m| [m.climber, m.holder]).collect(),
             min_separation: crate::manoeuvre::min_separation(&positions, &self.active),
+            tracking_failures: self
+                .agents
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| self.active[*i])
+                .filter_map(|(agent, a)| {
+                    a.plan
+                        .failure
+                        .as_ref()
+                        .map(|reason| crate::record::TrackingFailure { agent, reason: reason.clone() })
+                })
+                .collect(),
             ..StepRecord::default()
         };
         let record = self.estimation_record(record, plan);
@@ -886,7 +920,7 @@ fn track_one(i: usize, a: &mut AgentRuntime, x: &TrackingInputs<'_>) {
     a.problem.home = Some(x.centroids[i]);
     a.plan = match a.tracker.solve(&a.problem) {
         Ok(plan) => plan,
-        Err(_) => braking_plan(&a.state, &a.model, x.params),
+        Err(e) => braking_plan(&a.state, &a.model, x.params, e.to_string()),
     };
 }
 
@@ -976,9 +1010,10 @@ fn start_covers(
     })
 }
 
-/// A plan that brakes the agent, for a tracker that could not even start.
-fn braking_plan(state: &AgentState, model: &AgentModel, params: &swarmtrack_core::TrackingParams) -> Plan {
-    match (state, model) {
+/// A plan that brakes the agent, for a tracker that could not even start
+/// (`why` is the tracker's error, kept in the plan for the trace).
+fn braking_plan(state: &AgentState, model: &AgentModel, params: &swarmtrack_core::TrackingParams, why: String) -> Plan {
+    let plan = match (state, model) {
         (AgentState::Quadrotor(s), AgentModel::Quadrotor(p)) => {
             let m = swarmtrack_core::QuadrotorModel { params: *p, dt: params.dt };
             let mut st = *s;
@@ -1011,13 +1046,46 @@ fn braking_plan(state: &AgentState, model: &AgentModel, params: &swarmtrack_core
             }
         }
         _ => Plan { status: PlanStatus::Failed, ..Plan::default() },
-    }
+    };
+    Plan { failure: Some(why), ..plan }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    /// A tracker that cannot describe any problem.
+    struct Refuses;
+
+    impl TrackingSolver for Refuses {
+        fn name(&self) -> &'static str {
+            "refuses"
+        }
+
+        fn solve(&mut self, _: &swarmtrack_track::LocalProblem) -> Result<Plan, swarmtrack_track::TrackError> {
+            Err(swarmtrack_track::TrackError::Invalid(ConfigError::new("problem.targets", "refused on purpose")))
+        }
+    }
+
+    #[test]
+    fn a_tracker_error_reaches_the_record_with_its_reason() {
+        let s = crate::library::scenario("table-9-1-slow-quadrotor-gossip").expect("scenario");
+        let mut sim = Simulation::new(&s).expect("set up");
+        sim.agents[3].tracker = Box::new(Refuses);
+        let r = sim.step();
+        assert_eq!(r.failed, 1);
+        assert_eq!(r.tracking_failures.len(), 1);
+        assert_eq!(r.tracking_failures[0].agent, 3);
+        assert!(r.tracking_failures[0].reason.contains("refused on purpose"), "{:?}", r.tracking_failures);
+        // the agent brakes: its plan is the braking plan, flagged failed
+        assert_eq!(sim.agents[3].plan.status, PlanStatus::Failed);
+        let line = serde_json::to_string(&r).expect("json");
+        assert!(line.contains(r#""tracking_failures":[{"agent":3,"reason":"#), "{line}");
+        // and an agent whose tracker works records nothing
+        let ok = sim.step();
+        assert!(ok.tracking_failures.iter().all(|f| f.agent == 3));
+    }
 
     #[test]
     fn grid_start_places_every_agent_in_its_own_cell() {

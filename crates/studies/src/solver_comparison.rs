@@ -3,12 +3,12 @@
 //! a steady-state problem and on one where coverage binds.
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, write};
-use crate::observer::Progress;
-use crate::plot::{Scale, Series, line_chart};
-use crate::record::median;
-use crate::runner::RunError;
 use std::path::Path;
 use std::time::Instant;
+use swarmtrack_sim::observer::Progress;
+use swarmtrack_sim::plot::{Scale, Series, line_chart};
+use swarmtrack_sim::record::median;
+use swarmtrack_sim::runner::RunError;
 use swarmtrack_solvers::BackendKind;
 use swarmtrack_track::fixtures::{binding_coverage_quadrotor, steady_state_quadrotor};
 use swarmtrack_track::{FormulationKind, LocalProblem, TrackerSettings, make_tracker};
@@ -56,7 +56,8 @@ pub(super) fn run(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentR
         .flat_map(|f| BackendKind::ALL.iter().map(move |b| (*f, *b)))
         .filter(|(f, b)| f.works_with(*b))
         .collect();
-    let progress = Progress::for_study(options, "solver-comparison", (pairs.len() * SIZES.len() * 2) as u64);
+    let progress =
+        Progress::in_multi(options.multi.as_ref(), "solver-comparison", (pairs.len() * SIZES.len() * 2) as u64);
     let mut rows = Vec::new();
     for &(f, b) in &pairs {
         for (instance, make) in [

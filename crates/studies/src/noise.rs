@@ -7,12 +7,12 @@
 //! accomplished during the entire simulation" against it.
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, study_scenario, write};
-use crate::observer::Progress;
-use crate::plot::{Series, cost_chart};
-use crate::record::{OwnerCost, mean};
-use crate::runner::RunError;
-use crate::scenario::Scenario;
 use std::path::Path;
+use swarmtrack_sim::observer::Progress;
+use swarmtrack_sim::plot::{Series, cost_chart};
+use swarmtrack_sim::record::{OwnerCost, mean};
+use swarmtrack_sim::runner::RunError;
+use swarmtrack_sim::scenario::Scenario;
 
 /// `sensing.noise_bound` (in standard deviations) at which the sensing
 /// study also runs xi = 1; 3 is the default, 10 is unbounded in effect.
@@ -23,7 +23,7 @@ const BOUNDS: &[f64] = &[0.5, 1.0, 2.0, 3.0, 10.0];
 /// bounds table alike.
 const NOT_COMPROMISED_PCT: f64 = 15.0;
 
-const TABLE_9_3: &str = include_str!("../../../../scenarios/table-9-1-slow-quadrotor-gossip.toml");
+const TABLE_9_3: &str = swarmtrack_sim::library::TABLE_9_1_SLOW_QUADROTOR_GOSSIP;
 
 /// How a run changes the study's scenario after setting its level.
 #[derive(Debug, Clone, Copy)]
@@ -84,7 +84,7 @@ impl Level {
     /// every level).
     fn against(&self, base: &Level) -> (f64, f64, f64) {
         let b = mean(&base.stationary);
-        let (d, se) = crate::record::paired_difference(&self.stationary, &base.stationary);
+        let (d, se) = swarmtrack_sim::record::paired_difference(&self.stationary, &base.stationary);
         (100.0 * (mean(&self.stationary) / b - 1.0), 100.0 * d / b, 100.0 * se / b)
     }
 
@@ -114,7 +114,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions, noise: Noise) -
         )
     });
     let runs = plain.len() + sensing_runs.as_ref().map_or(0, |(printed, bounds)| printed.len() + bounds.len());
-    let progress = Progress::for_study(options, name, (runs * seeds) as u64);
+    let progress = Progress::in_multi(options.multi.as_ref(), name, (runs * seeds) as u64);
     let run_all = |group: &[Run]| -> Result<Vec<Level>, RunError> {
         group.iter().map(|&(v, variant)| run_level(&table_9_3, noise, v, seeds, &progress, variant)).collect()
     };

@@ -5,15 +5,15 @@
 //! (summary, trace, paths, `replay.html`).
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, seed_run, study_scenario, write};
-use crate::observer::Progress;
-use crate::plot::{Scale, Series, cost_chart, line_chart};
-use crate::record::{StepRecord, mean};
-use crate::runner::RunError;
 use std::path::Path;
 use swarmtrack_assign::{Partition, Region};
+use swarmtrack_sim::observer::Progress;
+use swarmtrack_sim::plot::{Scale, Series, cost_chart, line_chart};
+use swarmtrack_sim::record::{StepRecord, mean};
+use swarmtrack_sim::runner::RunError;
 
-const COLLISION: &str = include_str!("../../../../scenarios/emergency-collision-fixedwing-gossip.toml");
-const REFUELLING: &str = include_str!("../../../../scenarios/emergency-refuelling-quadrotor-gossip.toml");
+const COLLISION: &str = swarmtrack_sim::library::EMERGENCY_COLLISION_FIXEDWING_GOSSIP;
+const REFUELLING: &str = swarmtrack_sim::library::EMERGENCY_REFUELLING_QUADROTOR_GOSSIP;
 
 fn ground_distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
@@ -69,7 +69,7 @@ pub(super) fn run_collision(dir: &Path, options: &ExperimentOptions) -> Result<E
     off.collision.enabled = false;
     let (r_ca, h_bar) = (scenario.collision.range, scenario.fixed_wing.altitude);
     let swap = scenario.events.first().map_or(0, |e| e.step);
-    let progress = Progress::for_study(options, "collision", 2 * seeds as u64);
+    let progress = Progress::in_multi(options.multi.as_ref(), "collision", 2 * seeds as u64);
     let mut rows = Vec::new();
     let mut first: Option<(Vec<StepRecord>, Vec<StepRecord>)> = None;
     for seed in 1..=seeds as u64 {
@@ -261,9 +261,11 @@ struct Refuel {
 
 pub(super) fn run_refuelling(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
     let (seeds, scenario) = study_scenario(REFUELLING, options)?;
-    let depart = scenario.events.iter().find(|e| e.kind == crate::events::EventKind::Depart).map_or(40, |e| e.step);
-    let ret = scenario.events.iter().find(|e| e.kind == crate::events::EventKind::Arrive).map_or(70, |e| e.step);
-    let progress = Progress::for_study(options, "refuelling", seeds as u64);
+    let depart =
+        scenario.events.iter().find(|e| e.kind == swarmtrack_sim::events::EventKind::Depart).map_or(40, |e| e.step);
+    let ret =
+        scenario.events.iter().find(|e| e.kind == swarmtrack_sim::events::EventKind::Arrive).map_or(70, |e| e.step);
+    let progress = Progress::in_multi(options.multi.as_ref(), "refuelling", seeds as u64);
     let mut rows = Vec::new();
     for seed in 1..=seeds as u64 {
         let (_, rs) = seed_run(&dir.join(&scenario.name), &scenario, seed)?;
@@ -366,7 +368,7 @@ pub(super) fn run_refuelling(dir: &Path, options: &ExperimentOptions) -> Result<
     })
 }
 
-const ENDURANCE: &str = include_str!("../../../../scenarios/emergency-endurance-quadrotor-gossip.toml");
+const ENDURANCE: &str = swarmtrack_sim::library::EMERGENCY_ENDURANCE_QUADROTOR_GOSSIP;
 
 /// One endurance variant over the seeds.
 struct Rotation {
@@ -396,7 +398,7 @@ pub(super) fn run_endurance(dir: &Path, options: &ExperimentOptions) -> Result<E
         ("all at once", "together", true, false, None),
         ("all at once, one away at a time", "one-away", true, false, Some(1)),
     ];
-    let progress = Progress::for_study(options, "endurance", (variants.len() * seeds) as u64);
+    let progress = Progress::in_multi(options.multi.as_ref(), "endurance", (variants.len() * seeds) as u64);
     let mut rows = Vec::new();
     for (label, slug, enabled, stagger, max_away) in variants {
         let mut scenario = base.clone();

@@ -13,25 +13,27 @@
 //! fixed-wing panels are drawn by the `chapter-9` study.
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, write};
-use crate::observer::Progress;
-use crate::plot::{BarGroup, PartitionFigure, Scale, Series, bar_chart, cost_chart, line_chart, partition_figure};
-use crate::record::{StepRecord, Summary};
-use crate::replay::{read_trace, write_replay};
-use crate::runner::{RunError, run_to_dir};
-use crate::scenario::Scenario;
 use std::path::Path;
+use swarmtrack_sim::observer::Progress;
+use swarmtrack_sim::plot::{
+    BarGroup, PartitionFigure, Scale, Series, bar_chart, cost_chart, line_chart, partition_figure,
+};
+use swarmtrack_sim::record::{StepRecord, Summary};
+use swarmtrack_sim::replay::{read_trace, write_replay};
+use swarmtrack_sim::runner::{RunError, run_to_dir};
+use swarmtrack_sim::scenario::Scenario;
 
 /// `(speed, algorithm, scenario file)`, in table order.
 const RUNS: [(&str, &str, &str); 9] = [
-    ("static", "lloyd", include_str!("../../../../scenarios/table-9-1-static-quadrotor-lloyd.toml")),
-    ("static", "sync", include_str!("../../../../scenarios/table-9-1-static-quadrotor-sync.toml")),
-    ("static", "gossip", include_str!("../../../../scenarios/table-9-1-static-quadrotor-gossip.toml")),
-    ("slow", "lloyd", include_str!("../../../../scenarios/table-9-1-slow-quadrotor-lloyd.toml")),
-    ("slow", "sync", include_str!("../../../../scenarios/table-9-1-slow-quadrotor-sync.toml")),
-    ("slow", "gossip", include_str!("../../../../scenarios/table-9-1-slow-quadrotor-gossip.toml")),
-    ("fast", "lloyd", include_str!("../../../../scenarios/table-9-1-fast-quadrotor-lloyd.toml")),
-    ("fast", "sync", include_str!("../../../../scenarios/table-9-1-fast-quadrotor-sync.toml")),
-    ("fast", "gossip", include_str!("../../../../scenarios/table-9-1-fast-quadrotor-gossip.toml")),
+    ("static", "lloyd", swarmtrack_sim::library::TABLE_9_1_STATIC_QUADROTOR_LLOYD),
+    ("static", "sync", swarmtrack_sim::library::TABLE_9_1_STATIC_QUADROTOR_SYNC),
+    ("static", "gossip", swarmtrack_sim::library::TABLE_9_1_STATIC_QUADROTOR_GOSSIP),
+    ("slow", "lloyd", swarmtrack_sim::library::TABLE_9_1_SLOW_QUADROTOR_LLOYD),
+    ("slow", "sync", swarmtrack_sim::library::TABLE_9_1_SLOW_QUADROTOR_SYNC),
+    ("slow", "gossip", swarmtrack_sim::library::TABLE_9_1_SLOW_QUADROTOR_GOSSIP),
+    ("fast", "lloyd", swarmtrack_sim::library::TABLE_9_1_FAST_QUADROTOR_LLOYD),
+    ("fast", "sync", swarmtrack_sim::library::TABLE_9_1_FAST_QUADROTOR_SYNC),
+    ("fast", "gossip", swarmtrack_sim::library::TABLE_9_1_FAST_QUADROTOR_GOSSIP),
 ];
 
 const SPEEDS: [(&str, &str, &str); 3] = [
@@ -58,7 +60,7 @@ fn one_run(dir: &Path, scenario: &Scenario) -> Result<(Summary, Vec<StepRecord>)
 }
 
 pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
-    let progress = Progress::for_study(options, "table-9-1", RUNS.len() as u64);
+    let progress = Progress::in_multi(options.multi.as_ref(), "table-9-1", RUNS.len() as u64);
     let mut runs = Vec::new();
     for &(speed, algorithm, toml) in &RUNS {
         let mut scenario = Scenario::from_toml(toml)?;

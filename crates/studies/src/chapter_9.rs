@@ -9,12 +9,12 @@
 //! `table-9-1` does not draw.
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, run_records, seed_run, write};
-use crate::observer::Progress;
-use crate::plot::{Series, cost_chart};
-use crate::record::{mean, median};
-use crate::runner::RunError;
-use crate::scenario::Scenario;
 use std::path::Path;
+use swarmtrack_sim::observer::Progress;
+use swarmtrack_sim::plot::{Series, cost_chart};
+use swarmtrack_sim::record::{mean, median};
+use swarmtrack_sim::runner::RunError;
+use swarmtrack_sim::scenario::Scenario;
 
 const SPEEDS: [&str; 3] = ["static", "slow", "fast"];
 const MODELS: [(&str, &str); 2] = [("quadrotor", "quadrotors"), ("fixedwing", "fixed-wings")];
@@ -25,22 +25,7 @@ const ALGORITHMS: [&str; 3] = ["centralised", "sync", "gossip"];
 const THESIS_TIME: [(&str, [f64; 3]); 2] = [("quadrotor", [146.0, 0.82, 0.79]), ("fixedwing", [94.0, 0.94, 0.93])];
 
 fn scenario_text(model: &str, speed: &str, algorithm: &str) -> &'static str {
-    macro_rules! files {
-        ($($m:literal, $s:literal, $a:literal);* $(;)?) => {
-            match (model, speed, algorithm) {
-                $(($m, $s, $a) => include_str!(concat!("../../../../scenarios/table-9-1-", $s, "-", $m, "-", $a, ".toml")),)*
-                _ => "",
-            }
-        };
-    }
-    files!(
-        "quadrotor", "static", "centralised"; "quadrotor", "static", "sync"; "quadrotor", "static", "gossip";
-        "quadrotor", "slow", "centralised"; "quadrotor", "slow", "sync"; "quadrotor", "slow", "gossip";
-        "quadrotor", "fast", "centralised"; "quadrotor", "fast", "sync"; "quadrotor", "fast", "gossip";
-        "fixedwing", "static", "centralised"; "fixedwing", "static", "sync"; "fixedwing", "static", "gossip";
-        "fixedwing", "slow", "centralised"; "fixedwing", "slow", "sync"; "fixedwing", "slow", "gossip";
-        "fixedwing", "fast", "centralised"; "fixedwing", "fast", "sync"; "fixedwing", "fast", "gossip";
-    )
+    swarmtrack_sim::library::text(&format!("table-9-1-{speed}-{model}-{algorithm}")).unwrap_or("")
 }
 
 /// The thesis figures a run's paths appear in: per speed (static, slow,
@@ -69,7 +54,7 @@ struct Case {
 
 /// Agents that are no target's closest at the last step (idle in the
 /// centralised problem: their share of the cost is their input cost only).
-fn idle_agents(last: &crate::record::StepRecord) -> usize {
+fn idle_agents(last: &swarmtrack_sim::record::StepRecord) -> usize {
     last.closest_to_a_target().iter().filter(|c| !**c).count()
 }
 
@@ -97,7 +82,7 @@ fn run_case(dir: &Path, scenario: &Scenario, seed: u64, starts: usize) -> Result
 pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
     let seeds = options.seeds.unwrap_or(1).max(1);
     let total = (SPEEDS.len() * MODELS.len() * ALGORITHMS.len() + MODELS.len()) * seeds;
-    let progress = Progress::for_study(options, "chapter-9", total as u64);
+    let progress = Progress::in_multi(options.multi.as_ref(), "chapter-9", total as u64);
     let mut cases: Vec<Case> = Vec::new();
     for &(model, _) in &MODELS {
         for &speed in &SPEEDS {

@@ -11,15 +11,15 @@
 //! is left out of the means (and counted).
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, write};
-use crate::observer::Progress;
-use crate::plot::{Scale, Series, line_chart};
-use crate::record::mean;
-use crate::runner::RunError;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
 use swarmtrack_assign::{AssignContext, AssignmentKind, GossipSettings, GossipVariant, Partition, ProtocolSettings};
 use swarmtrack_core::{Area, NetworkKind, NetworkSettings, RngStream, SimulatedNetwork, Vec2, stream_rng};
+use swarmtrack_sim::observer::Progress;
+use swarmtrack_sim::plot::{Scale, Series, line_chart};
+use swarmtrack_sim::record::mean;
+use swarmtrack_sim::runner::RunError;
 
 const AGENTS: usize = 10;
 const TARGETS: usize = 100;
@@ -143,7 +143,8 @@ pub(super) fn run(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentR
     let targets = draw(TARGETS, &mut rng);
     let starts: Vec<Vec<Vec2>> = (0..runs).map(|_| draw(AGENTS, &mut rng)).collect();
 
-    let progress = Progress::for_study(options, "assignment-convergence", (ALGORITHMS.len() * runs) as u64);
+    let progress =
+        Progress::in_multi(options.multi.as_ref(), "assignment-convergence", (ALGORITHMS.len() * runs) as u64);
     let mut all: Vec<(Algorithm, Vec<Run>)> = Vec::new();
     for alg in ALGORITHMS {
         let runs: Vec<Run> = starts

@@ -1,5 +1,11 @@
-//! `swarmtrack experiment NAME`: the thesis's tables and figures, each
-//! reproduced by one study that writes a markdown table and SVGs.
+//! # swarmtrack-studies
+//!
+//! `swarmtrack experiment NAME`: the thesis's tables and figures, and the
+//! studies beyond it, each reproduced by one study that writes a markdown
+//! table and SVGs ([`ExperimentKind`], [`run_all`]). Every study runs the
+//! simulator's public API (`swarmtrack-sim`) on the built-in scenario files
+//! ([`swarmtrack_sim::library`]); nothing here is part of the closed loop.
+#![deny(missing_docs)]
 
 mod assignment_convergence;
 mod centralised_scaling;
@@ -15,14 +21,14 @@ mod table_7_1;
 mod table_9_1;
 mod worst_case;
 
-use crate::observer::{RecordCollector, run};
-use crate::record::{StepRecord, Summary};
-use crate::replay::{read_trace, write_replay};
-use crate::runner::{RunError, run_to_dir};
-use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::{Path, PathBuf};
+use swarmtrack_sim::observer::{RecordCollector, run};
+use swarmtrack_sim::record::{StepRecord, Summary};
+use swarmtrack_sim::replay::{read_trace, write_replay};
+use swarmtrack_sim::runner::{RunError, run_to_dir};
+use swarmtrack_sim::scenario::Scenario;
 
 /// Options every study understands (each uses what applies to it).
 #[derive(Debug, Clone, Default)]
@@ -264,7 +270,7 @@ pub(crate) fn write(path: &Path, text: &str) -> Result<(), RunError> {
 
 /// A study's scenario from its file, with the options' steps, and the
 /// number of seeds (default 5).
-pub(super) fn study_scenario(text: &str, options: &ExperimentOptions) -> Result<(usize, Scenario), RunError> {
+pub(crate) fn study_scenario(text: &str, options: &ExperimentOptions) -> Result<(usize, Scenario), RunError> {
     let mut scenario = Scenario::from_toml(text)?;
     if let Some(k) = options.steps {
         scenario.steps = k;
@@ -275,7 +281,7 @@ pub(super) fn study_scenario(text: &str, options: &ExperimentOptions) -> Result<
 /// `scenario` at `seed`: the run's summary and records. Seed 1 is run into
 /// `dir` (summary, trace, figures, `replay.html`), so that a study's first
 /// seed can be looked at; the others run in memory.
-pub(super) fn seed_run(dir: &Path, scenario: &Scenario, seed: u64) -> Result<(Summary, Vec<StepRecord>), RunError> {
+pub(crate) fn seed_run(dir: &Path, scenario: &Scenario, seed: u64) -> Result<(Summary, Vec<StepRecord>), RunError> {
     let mut s = scenario.clone();
     s.seed = seed;
     s.validate()?;
@@ -289,8 +295,8 @@ pub(super) fn seed_run(dir: &Path, scenario: &Scenario, seed: u64) -> Result<(Su
 
 /// `scenario` run to its end in memory: its summary and every step's
 /// record.
-pub(super) fn run_records(scenario: &Scenario) -> Result<(Summary, Vec<StepRecord>), RunError> {
-    let mut sim = crate::simulation::Simulation::new(scenario)?;
+pub(crate) fn run_records(scenario: &Scenario) -> Result<(Summary, Vec<StepRecord>), RunError> {
+    let mut sim = swarmtrack_sim::simulation::Simulation::new(scenario)?;
     let mut records = RecordCollector::default();
     let summary = run(&mut sim, &mut [&mut records]);
     Ok((summary, records.records))

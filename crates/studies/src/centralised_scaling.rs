@@ -3,18 +3,18 @@
 //! Table 9.1's other parameters, 10 steps, the first left out).
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, write};
-use crate::observer::Progress;
-use crate::plot::{Scale, Series, line_chart};
-use crate::record::median;
-use crate::runner::RunError;
-use crate::scenario::{Scenario, Vehicle};
 use std::path::Path;
 use swarmtrack_assign::AssignmentKind;
+use swarmtrack_sim::observer::Progress;
+use swarmtrack_sim::plot::{Scale, Series, line_chart};
+use swarmtrack_sim::record::median;
+use swarmtrack_sim::runner::RunError;
+use swarmtrack_sim::scenario::{Scenario, Vehicle};
 
 pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
     let steps = options.steps.unwrap_or(10).max(2);
     let fleets: Vec<usize> = (2..=20).step_by(2).collect();
-    let progress = Progress::for_study(options, "centralised-scaling", (2 * fleets.len()) as u64);
+    let progress = Progress::in_multi(options.multi.as_ref(), "centralised-scaling", (2 * fleets.len()) as u64);
     let mut md = String::from(
         "# Centralised solver: time per step against n\n\n\
          100 slow targets (W_max = 1), Table 9.1's parameters but R = 150 (so that a random start of two agents \

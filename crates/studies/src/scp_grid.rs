@@ -13,14 +13,14 @@
 //! half of each run, averaged over the seeds.
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, write};
-use crate::observer::Progress;
-use crate::plot::{Scale, Series, cost_chart, line_chart};
-use crate::record::{mean, median};
-use crate::runner::RunError;
-use crate::scenario::{Scenario, Vehicle};
 use std::path::Path;
 use swarmtrack_assign::AssignmentKind;
 use swarmtrack_core::Area;
+use swarmtrack_sim::observer::Progress;
+use swarmtrack_sim::plot::{Scale, Series, cost_chart, line_chart};
+use swarmtrack_sim::record::{mean, median};
+use swarmtrack_sim::runner::RunError;
+use swarmtrack_sim::scenario::{Scenario, Vehicle};
 use swarmtrack_track::{ScpMethod, ScpSettings};
 
 /// The thesis's (i_max, tau) pairs and its results (time per step in s,
@@ -123,7 +123,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         }
     }
     cases.push(Case::new("non-convex reference".into(), ScpMethod::Nonlinear, 1, 0.8, None));
-    let progress = Progress::for_study(options, "scp-grid", (cases.len() * seeds) as u64);
+    let progress = Progress::in_multi(options.multi.as_ref(), "scp-grid", (cases.len() * seeds) as u64);
     for case in &mut cases {
         for seed in 1..=seeds as u64 {
             case.runs.run(&case_scenario(case.method, case.i_max, case.tau, seed, steps))?;

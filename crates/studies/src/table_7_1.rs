@@ -9,12 +9,12 @@
 
 use super::scp_grid::OneAgentRuns;
 use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, write};
-use crate::observer::Progress;
-use crate::plot::{Scale, Series, cost_chart, line_chart};
-use crate::record::{mean, median};
-use crate::runner::RunError;
-use crate::scenario::Scenario;
 use std::path::Path;
+use swarmtrack_sim::observer::Progress;
+use swarmtrack_sim::plot::{Scale, Series, cost_chart, line_chart};
+use swarmtrack_sim::record::{mean, median};
+use swarmtrack_sim::runner::RunError;
+use swarmtrack_sim::scenario::Scenario;
 use swarmtrack_track::FormulationKind;
 
 /// The thesis's time per step (SeDuMi 1.3, MATLAB R2012a).
@@ -36,7 +36,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
     let steps = options.steps.unwrap_or(80);
     let seeds = options.seeds.unwrap_or(5).max(1);
     let formulations = [FormulationKind::Sdp, FormulationKind::Socp];
-    let progress = Progress::for_study(options, "table-7-1", (formulations.len() * seeds) as u64);
+    let progress = Progress::in_multi(options.multi.as_ref(), "table-7-1", (formulations.len() * seeds) as u64);
     let mut cases = Vec::new();
     for formulation in formulations {
         let mut case = Case { formulation, runs: OneAgentRuns::default() };

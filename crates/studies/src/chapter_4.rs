@@ -13,18 +13,18 @@
 //!   and the cost against `k` (Figure 4.7).
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, seed_run, study_scenario, write};
-use crate::observer::Progress;
-use crate::plot::{Scale, Series, cost_chart, line_chart};
-use crate::record::{StepRecord, mean, median};
-use crate::runner::RunError;
-use crate::scenario::{Scenario, Vehicle};
 use std::path::Path;
+use swarmtrack_sim::observer::Progress;
+use swarmtrack_sim::plot::{Scale, Series, cost_chart, line_chart};
+use swarmtrack_sim::record::{StepRecord, mean, median};
+use swarmtrack_sim::runner::RunError;
+use swarmtrack_sim::scenario::{Scenario, Vehicle};
 
-const TABLE_4_1: &str = include_str!("../../../../scenarios/table-4-1-static-quadrotor-centralised.toml");
+const TABLE_4_1: &str = swarmtrack_sim::library::TABLE_4_1_STATIC_QUADROTOR_CENTRALISED;
 /// Table 4.2's parameters are Table 9.1's fast ones.
 const TABLE_4_2: [(&str, &str, &str); 2] = [
-    ("quadrotors", "Figure 4.5", include_str!("../../../../scenarios/table-9-1-fast-quadrotor-centralised.toml")),
-    ("fixed-wings", "Figure 4.6", include_str!("../../../../scenarios/table-9-1-fast-fixedwing-centralised.toml")),
+    ("quadrotors", "Figure 4.5", swarmtrack_sim::library::TABLE_9_1_FAST_QUADROTOR_CENTRALISED),
+    ("fixed-wings", "Figure 4.6", swarmtrack_sim::library::TABLE_9_1_FAST_FIXEDWING_CENTRALISED),
 ];
 /// The thesis's stationary J-bar after the transient (Section 4.2) and its
 /// time per step (fmincon), quadrotors then fixed-wings.
@@ -76,7 +76,8 @@ impl StaticRun {
 
 pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
     let (seeds, base) = study_scenario(TABLE_4_1, options)?;
-    let progress = Progress::for_study(options, "chapter-4", (2 * seeds + TABLE_4_2.len() * seeds) as u64);
+    let progress =
+        Progress::in_multi(options.multi.as_ref(), "chapter-4", (2 * seeds + TABLE_4_2.len() * seeds) as u64);
     let targets = base.targets.positions.clone().unwrap_or_default();
     // the two groups of four: the first four targets and the last four
     let centres: Vec<[f64; 2]> = targets

@@ -4,18 +4,18 @@
 //! seeds of Table 9.1's runs, since the difference is a rare event.
 
 use super::{ExperimentOptions, ExperimentReport, push_checks, run_records, study_scenario, write};
-use crate::observer::Progress;
-use crate::record::{StepRecord, mean};
-use crate::runner::RunError;
 use std::path::Path;
 use swarmtrack_core::WorstCase;
+use swarmtrack_sim::observer::Progress;
+use swarmtrack_sim::record::{StepRecord, mean};
+use swarmtrack_sim::runner::RunError;
 
 const SCENARIOS: [(&str, &str); 5] = [
-    ("slow quadrotor gossip", include_str!("../../../../scenarios/table-9-1-slow-quadrotor-gossip.toml")),
-    ("fast quadrotor gossip", include_str!("../../../../scenarios/table-9-1-fast-quadrotor-gossip.toml")),
-    ("fast quadrotor sync", include_str!("../../../../scenarios/table-9-1-fast-quadrotor-sync.toml")),
-    ("slow fixed-wing gossip", include_str!("../../../../scenarios/table-9-1-slow-fixedwing-gossip.toml")),
-    ("fast fixed-wing sync", include_str!("../../../../scenarios/table-9-1-fast-fixedwing-sync.toml")),
+    ("slow quadrotor gossip", swarmtrack_sim::library::TABLE_9_1_SLOW_QUADROTOR_GOSSIP),
+    ("fast quadrotor gossip", swarmtrack_sim::library::TABLE_9_1_FAST_QUADROTOR_GOSSIP),
+    ("fast quadrotor sync", swarmtrack_sim::library::TABLE_9_1_FAST_QUADROTOR_SYNC),
+    ("slow fixed-wing gossip", swarmtrack_sim::library::TABLE_9_1_SLOW_FIXEDWING_GOSSIP),
+    ("fast fixed-wing sync", swarmtrack_sim::library::TABLE_9_1_FAST_FIXEDWING_SYNC),
 ];
 
 /// What the runs of one scenario and one worst case showed, summed over
@@ -51,7 +51,8 @@ impl Tally {
 pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentReport, RunError> {
     let seeds = options.seeds.unwrap_or(30).max(1);
     let cases = [WorstCase::OneStep, WorstCase::TwoSteps];
-    let progress = Progress::for_study(options, "worst-case", (SCENARIOS.len() * cases.len() * seeds) as u64);
+    let progress =
+        Progress::in_multi(options.multi.as_ref(), "worst-case", (SCENARIOS.len() * cases.len() * seeds) as u64);
     let mut rows = Vec::new();
     for (label, text) in SCENARIOS {
         // the study's own seed count (30 by default), not study_scenario's

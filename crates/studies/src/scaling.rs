@@ -14,15 +14,15 @@
 //! each case), so it includes the few MiB the process holds anyway.
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, push_checks, write};
-use crate::observer::Progress;
-use crate::plot::{Scale, Series, line_chart};
-use crate::record::median;
-use crate::runner::RunError;
-use crate::scenario::{Placement, RecordDetail, Scenario};
-use crate::simulation::Simulation;
 use std::path::Path;
 use swarmtrack_assign::AssignmentKind;
 use swarmtrack_core::Area;
+use swarmtrack_sim::observer::Progress;
+use swarmtrack_sim::plot::{Scale, Series, line_chart};
+use swarmtrack_sim::record::median;
+use swarmtrack_sim::runner::RunError;
+use swarmtrack_sim::scenario::{Placement, RecordDetail, Scenario};
+use swarmtrack_sim::simulation::Simulation;
 
 const FLEETS: [usize; 3] = [10, 100, 1000];
 const TARGET_COUNTS: [usize; 3] = [100, 10_000, 100_000];
@@ -136,7 +136,7 @@ pub(super) fn run(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentR
             }
         }
     }
-    let progress = Progress::for_study(options, "scaling", plan.len() as u64);
+    let progress = Progress::in_multi(options.multi.as_ref(), "scaling", plan.len() as u64);
     let mut cases = Vec::new();
     let mut tp_points: Vec<(usize, f64)> = Vec::new();
     for &(n, m, alg, threads) in &plan {

@@ -3,19 +3,19 @@
 //! Table 9.3's setting (gossip, 10 quadrotors, 100 slow targets, R = 40,
 //! 60 steps), with fast targets (W_max = 3), and with fast targets whose
 //! velocity persists (`targets.motion = "persistent"`, beyond the thesis),
-//! over sensing noise levels and seeds ([`crate::estimation`]).
+//! over sensing noise levels and seeds ([`swarmtrack_sim::estimation`]).
 
 use super::{Artifact, ExperimentOptions, ExperimentReport, write};
-use crate::estimation::{Association, EstimationMode};
-use crate::observer::Progress;
-use crate::plot::{Scale, Series, line_chart};
-use crate::record::{StepRecord, mean};
-use crate::runner::RunError;
-use crate::scenario::Scenario;
 use std::path::Path;
 use swarmtrack_core::TargetMotion;
+use swarmtrack_sim::estimation::{Association, EstimationMode};
+use swarmtrack_sim::observer::Progress;
+use swarmtrack_sim::plot::{Scale, Series, line_chart};
+use swarmtrack_sim::record::{StepRecord, mean};
+use swarmtrack_sim::runner::RunError;
+use swarmtrack_sim::scenario::Scenario;
 
-const TABLE_9_3: &str = include_str!("../../../../scenarios/table-9-1-slow-quadrotor-gossip.toml");
+const TABLE_9_3: &str = swarmtrack_sim::library::TABLE_9_1_SLOW_QUADROTOR_GOSSIP;
 const NOISE: [f64; 5] = [0.0, 0.5, 1.0, 2.0, 5.0];
 const MODES: [(EstimationMode, Association, &str); 5] = [
     (EstimationMode::Raw, Association::Identity, "raw"),
@@ -62,8 +62,11 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         ("fast (W_max = 3)", 3.0, TargetMotion::RandomWalk),
         ("fast persistent (W_max = 3, a = 0.9)", 3.0, TargetMotion::Persistent),
     ];
-    let progress =
-        Progress::for_study(options, "estimation", (settings.len() * NOISE.len() * MODES.len() * seeds) as u64);
+    let progress = Progress::in_multi(
+        options.multi.as_ref(),
+        "estimation",
+        (settings.len() * NOISE.len() * MODES.len() * seeds) as u64,
+    );
     // cells[setting][xi][mode]
     let mut cells: Vec<Vec<Vec<Cell>>> = Vec::new();
     for &(_, w_max, motion) in &settings {
@@ -176,7 +179,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
     let lower = |si: usize, xi: f64, mi: usize, metric: fn(&Cell) -> &[f64]| {
         let x = NOISE.iter().position(|v| *v == xi).unwrap_or(0);
         let (a, b) = (metric(&cells[si][x][mi]), metric(&cells[si][x][0]));
-        let (m, se) = crate::record::paired_difference(a, b);
+        let (m, se) = swarmtrack_sim::record::paired_difference(a, b);
         (m < -2.0 * se, m, se, mean(a), mean(b))
     };
     let versus = |si: usize, xi: f64, metric: fn(&Cell) -> &[f64]| {
