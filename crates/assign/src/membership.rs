@@ -69,13 +69,8 @@ pub fn choose_receiver(
     in_team: &[bool],
     pick: &mut dyn FnMut(usize) -> usize,
 ) -> Option<usize> {
-    let member = |i: usize| in_team.get(i).copied().unwrap_or(false);
-    let neighbours: Vec<usize> = partition.neighbours_of(j).into_iter().filter(|&i| member(i)).collect();
-    if neighbours.is_empty() {
-        fallback_receiver(partition, j).filter(|&i| member(i))
-    } else {
-        Some(neighbours[pick(neighbours.len()).min(neighbours.len() - 1)])
-    }
+    let neighbours: Vec<usize> = partition.neighbours_of(j).into_iter().filter(|&i| member(in_team, i)).collect();
+    pick_one(&neighbours, pick).or_else(|| fallback_receiver(partition, j).filter(|&i| member(in_team, i)))
 }
 
 /// Algorithm 8's choice of whose region arriving agent `j` splits, the one
@@ -89,9 +84,20 @@ pub fn choose_host(
     in_team: &[bool],
     pick: &mut dyn FnMut(usize) -> usize,
 ) -> Option<usize> {
-    let members: Vec<usize> =
-        (0..partition.len()).filter(|&i| i != j && in_team.get(i).copied().unwrap_or(false)).collect();
-    (!members.is_empty()).then(|| members[pick(members.len()).min(members.len() - 1)])
+    let members: Vec<usize> = (0..partition.len()).filter(|&i| i != j && member(in_team, i)).collect();
+    pick_one(&members, pick)
+}
+
+/// Whether agent `i` is in the team (`false` beyond the list).
+fn member(in_team: &[bool], i: usize) -> bool {
+    in_team.get(i).copied().unwrap_or(false)
+}
+
+/// The `pick(len)`-th of `candidates` (clamped to the last), `None` without
+/// calling `pick` when there are none.
+fn pick_one(candidates: &[usize], pick: &mut dyn FnMut(usize) -> usize) -> Option<usize> {
+    let last = candidates.len().checked_sub(1)?;
+    Some(candidates[pick(candidates.len()).min(last)])
 }
 
 /// Algorithm 8: newcomer `j` (empty region) takes one half of `v_i`.

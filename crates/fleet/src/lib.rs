@@ -282,8 +282,8 @@ pub(crate) fn initial_team(sim: &mut swarmtrack_sim::Simulation, absent: &[usize
         if !alive[a] || alive.iter().filter(|x| **x).count() <= 1 {
             continue;
         }
-        let in_team: Vec<bool> = (0..n).map(|i| alive[i] && i != a).collect();
-        if let Some(i) = membership::choose_receiver(&sim.partition, a, &in_team, &mut shared_pick(seed, a)) {
+        // `a` is never its own receiver: neither a neighbour nor the fallback
+        if let Some(i) = membership::choose_receiver(&sim.partition, a, &alive, &mut shared_pick(seed, a)) {
             membership::depart(&mut sim.partition, a, i);
             alive[a] = false;
         }

@@ -75,11 +75,7 @@ pub fn scenario(stem: &str) -> Result<Scenario, ConfigError> {
         let stems: Vec<&str> = FILES.iter().map(|(s, _)| *s).collect();
         ConfigError::new("scenario", format!("no built-in scenario `{stem}` (there are: {})", stems.join(", ")))
     })?;
-    let mut s = Scenario::from_toml(text)?;
-    if s.name == "default" || s.name.is_empty() {
-        s.name = stem.to_string();
-    }
-    Ok(s)
+    Ok(Scenario::from_toml(text)?.named_after(stem))
 }
 
 #[cfg(test)]

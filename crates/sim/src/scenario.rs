@@ -403,13 +403,21 @@ impl Scenario {
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| ConfigError::new("scenario", format!("cannot read {}: {e}", path.display())))?;
-        let mut s = Self::from_toml(&text)?;
-        if (s.name == "default" || s.name.is_empty())
-            && let Some(stem) = path.file_stem()
-        {
-            s.name = stem.to_string_lossy().into_owned();
+        let s = Self::from_toml(&text)?;
+        Ok(match path.file_stem() {
+            Some(stem) => s.named_after(&stem.to_string_lossy()),
+            None => s,
+        })
+    }
+
+    /// The scenario with its name set to `stem` (its file's stem) unless
+    /// the file names it: how [`Scenario::from_file`] and the built-in
+    /// [`crate::library`] name a scenario.
+    pub(crate) fn named_after(mut self, stem: &str) -> Self {
+        if self.name == "default" || self.name.is_empty() {
+            self.name = stem.to_string();
         }
-        Ok(s)
+        self
     }
 
     /// Checks every field.

@@ -209,11 +209,7 @@ pub fn make_tracker(settings: &TrackerSettings) -> Result<Box<dyn TrackingSolver
     let (prune, m) = (settings.prune, settings.soft_penalty);
     Ok(match settings.formulation {
         FormulationKind::Socp => {
-            let t = ConicTracker::new(QuadrotorSocp::default(), backend, prune, m);
-            match settings.qp_backend {
-                Some(q) if q != settings.backend => Box::new(t.with_qp_backend(q.create(settings.solver))),
-                _ => Box::new(t),
-            }
+            with_scenario_qp_backend(ConicTracker::new(QuadrotorSocp::default(), backend, prune, m), settings)
         }
         FormulationKind::Sdp => Box::new(ConicTracker::new(QuadrotorSdp::default(), backend, prune, m)),
         FormulationKind::Qp => Box::new(ConicTracker::new(QuadrotorQp::new(settings.qp_facets), backend, prune, m)),
@@ -284,6 +280,18 @@ pub fn check_pair(formulation: &str, emitted: &[ConeKind], backend: &dyn ConicBa
     )))
 }
 
+/// `tracker` boxed, handing its quadratic programs to `settings.qp_backend`
+/// when that names another back-end than `settings.backend`.
+fn with_scenario_qp_backend<F: crate::quadrotor::ConicFormulation + 'static>(
+    tracker: ConicTracker<F>,
+    settings: &TrackerSettings,
+) -> Box<dyn TrackingSolver> {
+    match settings.qp_backend {
+        Some(q) if q != settings.backend => Box::new(tracker.with_qp_backend(q.create(settings.solver))),
+        _ => Box::new(tracker),
+    }
+}
+
 /// [`make_tracker_for`] with either part replaced by the caller's own: a
 /// quadrotor formulation (`formulation`; fixed-wings ignore it) and a conic
 /// back-end (`backend`, which then solves every program: `qp_backend` is
@@ -316,11 +324,7 @@ pub fn make_tracker_with(
                 None => {
                     let b = settings.backend.create(settings.solver);
                     check_pair(f.name(), f.cones(), b.as_ref())?;
-                    let t = ConicTracker::new(f, b, prune, m);
-                    Ok(match settings.qp_backend {
-                        Some(q) if q != settings.backend => Box::new(t.with_qp_backend(q.create(settings.solver))),
-                        _ => Box::new(t),
-                    })
+                    Ok(with_scenario_qp_backend(ConicTracker::new(f, b, prune, m), settings))
                 }
             }
         }
