@@ -58,12 +58,15 @@ run: prereq
 
 test: prereq prereq-browser
 	$(CARGO) fmt --all -- --check
+	$(CARGO) fmt --manifest-path examples/out_of_tree/Cargo.toml -- --check
 	$(CARGO) test --workspace
-	# the examples run too (built by the tests; custom_backend fails when its
-	# back-end's objectives differ from Clarabel's by more than 1e-6)
+	# the example runs too (built by the tests)
 	$(CARGO) run --quiet --example run_scenario >/dev/null
-	$(CARGO) run --quiet --example custom_assignment >/dev/null
-	$(CARGO) run --quiet --example custom_backend
+	# a user's crate outside the workspace (examples/out_of_tree): its own
+	# assignment, formulation, back-end, vehicle and controller in the
+	# closed loop through the public API; it shares target/ with the
+	# workspace, so only its own crate and the facade are built again
+	CARGO_TARGET_DIR=$(CURDIR)/target $(CARGO) test --manifest-path examples/out_of_tree/Cargo.toml
 	# feature combinations other than the default: the facade without any
 	# optional part, and the solvers crate with each back-end alone
 	$(CARGO) build --quiet --no-default-features
@@ -77,6 +80,7 @@ bench: prereq
 
 lint: prereq
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
+	CARGO_TARGET_DIR=$(CURDIR)/target $(CARGO) clippy --manifest-path examples/out_of_tree/Cargo.toml --all-targets -- -D warnings
 
 doc: prereq
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps

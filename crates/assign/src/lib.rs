@@ -112,6 +112,41 @@ impl AssignContext<'_> {
 
 /// One step of an assignment algorithm: updates the partition in place and
 /// reports its communication. The simulator owns the loop.
+///
+/// An algorithm of the caller's own (here: the pairwise update (6.14) on
+/// the first neighbour pair only, each step), stepped as the simulator
+/// steps it:
+///
+/// ```
+/// use swarmtrack_assign::{AssignContext, AssignmentAlgorithm, ExchangeStats, Partition};
+/// use swarmtrack_core::{Area, Vec2};
+/// use rand::SeedableRng;
+///
+/// struct FirstPair;
+///
+/// impl AssignmentAlgorithm for FirstPair {
+///     fn name(&self) -> &'static str {
+///         "first-pair"
+///     }
+///     fn step(&mut self, partition: &mut Partition, ctx: &mut AssignContext<'_>) -> ExchangeStats {
+///         let Some(&(i, j)) = partition.neighbours().first() else { return ExchangeStats::default() };
+///         let c = ctx.centroids(partition);
+///         let moved = partition.pairwise_update(i, j, &c[i], ctx.weights[i], &c[j], ctx.weights[j]);
+///         ExchangeStats { exchanges: usize::from(moved), messages: 2, bytes: 0 }
+///     }
+/// }
+///
+/// let area = Area::default();
+/// let mut partition = Partition::voronoi(&area, &[Vec2::new(20.0, 50.0), Vec2::new(40.0, 50.0)]);
+/// // both agents see targets on the right: the border moves right
+/// let seen = vec![vec![Vec2::new(60.0, 50.0), Vec2::new(70.0, 40.0)]; 2];
+/// let weights = [0.0, 0.0];
+/// let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+/// let before = partition.regions[0].area();
+/// let mut ctx = AssignContext { observations: &seen, weights: &weights, rng: &mut rng };
+/// FirstPair.step(&mut partition, &mut ctx);
+/// assert!(partition.regions[0].area() > before);
+/// ```
 pub trait AssignmentAlgorithm: Send {
     /// The algorithm's name.
     fn name(&self) -> &'static str;
@@ -161,32 +196,20 @@ impl AssignmentKind {
     }
 
     /// A fresh instance of the algorithm; gossip talks over `network`.
+    /// `None` for `centralised`, which names no assignment layer (the
+    /// simulator's centralised baseline is a controller of its own).
     pub fn create(
         &self,
         gossip: GossipSettings,
         network: Box<dyn swarmtrack_core::Network>,
         rounds_per_step: usize,
-    ) -> Box<dyn AssignmentAlgorithm> {
+    ) -> Option<Box<dyn AssignmentAlgorithm>> {
         match self {
-            AssignmentKind::Lloyd => Box::new(LloydAssignment),
-            AssignmentKind::Sync => Box::new(SyncAssignment),
-            AssignmentKind::Gossip => Box::new(GossipAssignment::new(gossip, network, rounds_per_step)),
-            AssignmentKind::Centralised => Box::new(NoAssignment),
+            AssignmentKind::Lloyd => Some(Box::new(LloydAssignment)),
+            AssignmentKind::Sync => Some(Box::new(SyncAssignment)),
+            AssignmentKind::Gossip => Some(Box::new(GossipAssignment::new(gossip, network, rounds_per_step))),
+            AssignmentKind::Centralised => None,
         }
-    }
-}
-
-/// The assignment step of the centralised baseline: nothing (the joint
-/// problem charges each target to its closest agent by itself).
-struct NoAssignment;
-
-impl AssignmentAlgorithm for NoAssignment {
-    fn name(&self) -> &'static str {
-        "centralised"
-    }
-
-    fn step(&mut self, _partition: &mut Partition, _ctx: &mut AssignContext<'_>) -> ExchangeStats {
-        ExchangeStats::default()
     }
 }
 

@@ -11,7 +11,7 @@
 //! use rand::SeedableRng;
 //! let mut make = || {
 //!     let net = swarmtrack_core::SimulatedNetwork::perfect(rand_chacha::ChaCha8Rng::seed_from_u64(0));
-//!     AssignmentKind::Lloyd.create(Default::default(), Box::new(net), 1)
+//!     AssignmentKind::Lloyd.create(Default::default(), Box::new(net), 1).expect("lloyd is an algorithm")
 //! };
 //! check_partition_properties(&mut make, &PartitionSuite { cases: 4, ..PartitionSuite::default() });
 //! ```

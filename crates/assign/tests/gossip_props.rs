@@ -85,7 +85,7 @@ proptest! {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let net = || Box::new(SimulatedNetwork::perfect(ChaCha8Rng::seed_from_u64(seed))) as Box<dyn Network>;
         let mut algo: Box<dyn AssignmentAlgorithm> = match alg {
-            0 => AssignmentKind::Sync.create(GossipSettings::default(), net(), 3),
+            0 => AssignmentKind::Sync.create(GossipSettings::default(), net(), 3).expect("sync is an algorithm"),
             1 => Box::new(gossip(GossipVariant::Pairwise, net(), 3)),
             _ => Box::new(gossip(GossipVariant::PerAgent, net(), 3)),
         };

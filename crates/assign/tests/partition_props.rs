@@ -33,11 +33,13 @@ fn run(kind: AssignmentKind, agents: &[Vec2], targets: &[Vec2], steps: usize) ->
     let observations = vec![targets.to_vec(); agents.len()];
     let weights = vec![0.0; agents.len()];
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut algo = kind.create(
-        Default::default(),
-        Box::new(swarmtrack_core::SimulatedNetwork::perfect(ChaCha8Rng::seed_from_u64(0))),
-        3,
-    );
+    let mut algo = kind
+        .create(
+            Default::default(),
+            Box::new(swarmtrack_core::SimulatedNetwork::perfect(ChaCha8Rng::seed_from_u64(0))),
+            3,
+        )
+        .expect("sync is an algorithm");
     let mut energies = vec![partition.energy(targets)];
     for k in 0..steps {
         let mut ctx = AssignContext { observations: &observations, weights: &weights, rng: &mut rng };
@@ -82,11 +84,13 @@ fn long_sync_runs_do_not_fragment_regions() {
     let mut partition = Partition::voronoi(&area, &agents);
     let observations = vec![targets.clone(); agents.len()];
     let weights = vec![0.0; agents.len()];
-    let mut algo = AssignmentKind::Sync.create(
-        Default::default(),
-        Box::new(swarmtrack_core::SimulatedNetwork::perfect(ChaCha8Rng::seed_from_u64(0))),
-        3,
-    );
+    let mut algo = AssignmentKind::Sync
+        .create(
+            Default::default(),
+            Box::new(swarmtrack_core::SimulatedNetwork::perfect(ChaCha8Rng::seed_from_u64(0))),
+            3,
+        )
+        .expect("sync is an algorithm");
     for _ in 0..200 {
         let mut ctx = AssignContext { observations: &observations, weights: &weights, rng: &mut rng };
         algo.step(&mut partition, &mut ctx);
@@ -111,7 +115,7 @@ proptest! {
         let observations = vec![probes.clone(); agents.len()];
         let weights = vec![0.0; agents.len()];
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let mut algo = AssignmentKind::Sync.create(Default::default(), Box::new(swarmtrack_core::SimulatedNetwork::perfect(ChaCha8Rng::seed_from_u64(0))), 3);
+        let mut algo = AssignmentKind::Sync.create(Default::default(), Box::new(swarmtrack_core::SimulatedNetwork::perfect(ChaCha8Rng::seed_from_u64(0))), 3).expect("sync is an algorithm");
         for _ in 0..steps {
             let mut ctx = AssignContext { observations: &observations, weights: &weights, rng: &mut rng };
             algo.step(&mut partition, &mut ctx);
@@ -146,7 +150,7 @@ fn the_built_in_algorithms_pass_the_public_partition_suite() {
     ] {
         let mut make = || {
             let net = swarmtrack_core::SimulatedNetwork::perfect(ChaCha8Rng::seed_from_u64(0));
-            kind.create(Default::default(), Box::new(net), 3)
+            kind.create(Default::default(), Box::new(net), 3).expect("an assignment algorithm")
         };
         let suite = PartitionSuite { cases: 12, overlap_allowed, energy_monotone, ..PartitionSuite::default() };
         check_partition_properties(&mut make, &suite);

@@ -2,12 +2,94 @@
 //!
 //! The model only changes an agent's own tracking problem (Section 8.3); the
 //! assignment layer sees nothing but ground positions.
+//!
+//! Besides the thesis's two vehicles, a model of the caller's own
+//! ([`VehicleDynamics`]) flies as [`AgentModel::Custom`] with its state in
+//! [`AgentState::Custom`]: the simulator moves it by its own dynamics and
+//! its own tracking solver plans for it (both given to the simulation's
+//! builder). Custom models are code, not data: scenario files cannot name
+//! them and they do not serialise.
 
 use crate::fixedwing::{FixedWingModel, FixedWingParams, FixedWingState};
 use crate::geometry::Vec3;
 use crate::params::QuadrotorParams;
 use crate::quadrotor::{QuadrotorModel, QuadrotorState};
 use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// A vehicle model of the caller's own: its dynamics and limits, as the
+/// world needs them. (Its tracking solver is a
+/// `swarmtrack_track::TrackingSolver` given beside it to the builder.)
+pub trait VehicleDynamics: Send + Sync {
+    /// The model's name.
+    fn name(&self) -> &'static str;
+
+    /// Numbers per input `u_k`.
+    fn input_dim(&self) -> usize;
+
+    /// The state of an agent that starts at `position` facing `heading`
+    /// (rad, from East towards North).
+    fn initial(&self, position: Vec3, heading: f64) -> CustomState;
+
+    /// The state after `dt` seconds under `input` (the model clips the
+    /// input to its own limits; a short or long input is the model's to
+    /// read as it sees fit, the simulator passes `input_dim` numbers).
+    fn step(&self, state: &CustomState, input: &[f64], dt: f64) -> CustomState;
+
+    /// Largest ground speed (m/s): the margins of the start placement and
+    /// of the hand-over escort assume the agent may move this far per
+    /// second.
+    fn max_ground_speed(&self) -> f64;
+
+    /// The altitude it always flies at, if fixed (a start at any other is
+    /// moved to it); `None`: the start band's.
+    fn fixed_altitude(&self) -> Option<f64> {
+        None
+    }
+
+    /// The input of a plan that could not be computed: the vehicle's safest
+    /// (default: all zeros).
+    fn fallback_input(&self, state: &CustomState) -> Vec<f64> {
+        let _ = state;
+        vec![0.0; self.input_dim()]
+    }
+}
+
+/// The state of a custom vehicle: its position and up to four more numbers
+/// of its own (a heading, a speed, ...), whose meaning is the model's.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CustomState {
+    /// Position `(E, N, h)`.
+    pub position: Vec3,
+    /// The rest of the state, as the model defines it.
+    pub extra: [f64; 4],
+}
+
+/// A custom vehicle model: a shared reference to its dynamics (a `static`,
+/// or `Box::leak` of a model built at run time), so that models stay
+/// `Copy` like the built-in ones. Two are equal when they are the same
+/// object.
+#[derive(Clone, Copy)]
+pub struct CustomModel(pub &'static dyn VehicleDynamics);
+
+impl CustomModel {
+    /// The model of `dynamics`, kept for the rest of the program.
+    pub fn leak(dynamics: impl VehicleDynamics + 'static) -> Self {
+        Self(Box::leak(Box::new(dynamics)))
+    }
+}
+
+impl PartialEq for CustomModel {
+    fn eq(&self, other: &Self) -> bool {
+        std::ptr::addr_eq(self.0 as *const dyn VehicleDynamics, other.0 as *const dyn VehicleDynamics)
+    }
+}
+
+impl fmt::Debug for CustomModel {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "CustomModel({})", self.0.name())
+    }
+}
 
 /// Which vehicle model an agent flies, with its limits.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -17,6 +99,9 @@ pub enum AgentModel {
     Quadrotor(QuadrotorParams),
     /// Dubins vehicle at constant speed and altitude (2.11)-(2.12).
     FixedWing(FixedWingParams),
+    /// A model of the caller's own (module docs).
+    #[serde(skip)]
+    Custom(CustomModel),
 }
 
 impl AgentModel {
@@ -25,6 +110,7 @@ impl AgentModel {
         match self {
             AgentModel::Quadrotor(_) => "quadrotor",
             AgentModel::FixedWing(_) => "fixed_wing",
+            AgentModel::Custom(m) => m.0.name(),
         }
     }
 
@@ -33,6 +119,7 @@ impl AgentModel {
         match self {
             AgentModel::Quadrotor(_) => 3,
             AgentModel::FixedWing(_) => 1,
+            AgentModel::Custom(m) => m.0.input_dim(),
         }
     }
 }
@@ -52,6 +139,9 @@ pub enum AgentState {
         /// the Dubins model.
         altitude: f64,
     },
+    /// The state of a custom model.
+    #[serde(skip)]
+    Custom(CustomState),
 }
 
 impl AgentState {
@@ -60,6 +150,7 @@ impl AgentState {
         match self {
             AgentState::Quadrotor(s) => s.position,
             AgentState::FixedWing { state, altitude } => Vec3::new(state.position.x, state.position.y, *altitude),
+            AgentState::Custom(s) => s.position,
         }
     }
 
@@ -83,6 +174,7 @@ impl AgentState {
                 let u = m.clamp_input(input.first().copied().unwrap_or(0.0));
                 Some(AgentState::FixedWing { state: m.step(state, u), altitude: *altitude })
             }
+            (AgentState::Custom(s), AgentModel::Custom(m)) => Some(AgentState::Custom(m.0.step(s, input, dt))),
             _ => None,
         }
     }

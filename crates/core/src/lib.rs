@@ -40,7 +40,14 @@ pub mod sensing;
 pub mod spatial;
 pub mod target;
 
-pub use agent::{AgentModel, AgentState};
+/// The crates whose types appear in the public API (vectors, the random
+/// streams handed to algorithms), re-exported so that a user's crate uses
+/// the very versions swarmtrack was built with.
+pub use nalgebra;
+pub use rand;
+pub use rand_chacha;
+
+pub use agent::{AgentModel, AgentState, CustomModel, CustomState, VehicleDynamics};
 pub use coverage::{covered_mask, worst_case_targets};
 pub use error::ConfigError;
 pub use fixedwing::{FixedWingModel, FixedWingParams, FixedWingState};

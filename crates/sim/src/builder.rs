@@ -22,6 +22,11 @@
 //! assert_eq!(r.failed, 0);
 //! ```
 //!
+//! The controller ([`SimulationBuilder::controller`], [`crate::controller`])
+//! decides the plans from what the agents know; by default the two-layer
+//! team on the scenario's (or the caller's) assignment algorithm, or the
+//! centralised baseline when the scenario names it.
+//!
 //! Precedence, per agent: a whole tracking solver ([`SimulationBuilder::tracker`])
 //! replaces everything else; otherwise the formulation (quadrotors) and the
 //! back-end are the caller's where given and the scenario's where not, and
@@ -29,11 +34,13 @@
 //! solves every program of that agent (the scenario's `qp_backend` is not
 //! used with it). The scenario itself must still be valid as written.
 
+use crate::baseline::CentralisedBaseline;
+use crate::controller::{Controller, TwoLayer};
 use crate::scenario::Scenario;
 use crate::simulation::Simulation;
 use swarmtrack_assign::AssignmentAlgorithm;
-use swarmtrack_core::AgentModel;
 use swarmtrack_core::error::ConfigError;
+use swarmtrack_core::{AgentModel, CustomModel, RngStream, stream_rng};
 use swarmtrack_solvers::ConicBackend;
 use swarmtrack_track::{ConicFormulation, TrackError, TrackerSettings, TrackingSolver, make_tracker_with};
 
@@ -47,16 +54,58 @@ pub type FormulationFactory = Box<dyn FnMut(&TrackerSettings) -> Box<dyn ConicFo
 /// Makes agent `i`'s conic back-end.
 pub type BackendFactory = Box<dyn FnMut(usize, &TrackerSettings) -> Box<dyn ConicBackend>>;
 
+/// Makes agent `i`'s tracking solver for a custom vehicle.
+pub type VehicleTrackerFactory = Box<dyn FnMut(usize, &TrackerSettings) -> Box<dyn TrackingSolver>>;
+
 /// The parts a builder was given.
 #[derive(Default)]
 pub(crate) struct Parts {
-    pub(crate) assignment: Option<Box<dyn AssignmentAlgorithm>>,
+    assignment: Option<Box<dyn AssignmentAlgorithm>>,
+    controller: Option<Box<dyn Controller>>,
     tracker: Option<TrackerFactory>,
     formulation: Option<FormulationFactory>,
     backend: Option<BackendFactory>,
+    vehicle: Option<(CustomModel, VehicleTrackerFactory)>,
 }
 
 impl Parts {
+    /// The controller: the caller's, or the two-layer team on the caller's
+    /// assignment algorithm, or what the scenario names.
+    pub(crate) fn controller(&mut self, s: &Scenario) -> Result<Box<dyn Controller>, ConfigError> {
+        match (self.controller.take(), self.assignment.take()) {
+            (Some(_), Some(_)) => Err(ConfigError::new(
+                "assignment",
+                "a caller's controller replaces the two-layer team, and with it the assignment algorithm; \
+                 give the algorithm to the controller instead",
+            )),
+            (Some(c), None) => Ok(c),
+            (None, Some(a)) => Ok(Box::new(TwoLayer::new(a))),
+            (None, None) if self.vehicle.is_some() && s.algorithm == swarmtrack_assign::AssignmentKind::Centralised => {
+                Err(ConfigError::new(
+                    "algorithm",
+                    "the centralised baseline plans quadrotors and fixed-wings only; a custom vehicle needs an \
+                 assignment algorithm or a controller of its own",
+                ))
+            }
+            (None, None) => {
+                let network =
+                    swarmtrack_core::SimulatedNetwork::new(&s.network, stream_rng(s.seed, RngStream::Network));
+                Ok(match s.algorithm.create(s.gossip, Box::new(network), s.network.rounds_per_step) {
+                    Some(a) => Box::new(TwoLayer::new(a)),
+                    None => Box::new(CentralisedBaseline::new(s.centralised, stream_rng(s.seed, RngStream::Study))),
+                })
+            }
+        }
+    }
+
+    /// Agent `i`'s vehicle model: the caller's, or the scenario's.
+    pub(crate) fn model(&self, i: usize, s: &Scenario) -> AgentModel {
+        match &self.vehicle {
+            Some((m, _)) => AgentModel::Custom(*m),
+            None => s.model_of(i),
+        }
+    }
+
     /// Agent `i`'s tracking solver, from the caller's parts where given.
     pub(crate) fn tracker(
         &mut self,
@@ -71,6 +120,9 @@ impl Parts {
         };
         if let Some(make) = &mut self.tracker {
             return make(i, model, settings).map_err(named);
+        }
+        if let (AgentModel::Custom(_), Some((_, make))) = (model, &mut self.vehicle) {
+            return Ok(make(i, settings));
         }
         if self.formulation.is_none() && self.backend.is_none() {
             // the scenario's own parts, as `Simulation::new` always made them
@@ -95,12 +147,43 @@ impl SimulationBuilder {
         Self { scenario: scenario.clone(), parts: Parts::default() }
     }
 
-    /// The assignment algorithm (instead of `algorithm`). It starts from the
-    /// scenario's initial partition; the centralised baseline, if the
-    /// scenario names it, still plans jointly.
+    /// The two-layer team on this assignment algorithm (instead of
+    /// `algorithm`, `centralised` included). It starts from the scenario's
+    /// initial partition. Not with [`SimulationBuilder::controller`], which
+    /// replaces the team as a whole.
     #[must_use]
     pub fn assignment(mut self, algorithm: Box<dyn AssignmentAlgorithm>) -> Self {
         self.parts.assignment = Some(algorithm);
+        self
+    }
+
+    /// Every agent flies `model`, a vehicle of the caller's own
+    /// ([`swarmtrack_core::VehicleDynamics`]), instead of the scenario's
+    /// (`agents.model`, `agents.models`), planned by the tracking solvers
+    /// `tracker(i, settings)` makes (unless [`SimulationBuilder::tracker`]
+    /// gives whole solvers). The scenario's ranges, placement, targets and
+    /// the rest apply as written. Not with `collision.enabled` (Algorithm 6
+    /// commands the built-in vehicles' altitude) nor the centralised
+    /// baseline, which plans the built-in vehicles only: both are refused
+    /// at build, naming the field.
+    #[must_use]
+    pub fn vehicle(
+        mut self,
+        model: CustomModel,
+        tracker: impl FnMut(usize, &TrackerSettings) -> Box<dyn TrackingSolver> + 'static,
+    ) -> Self {
+        self.parts.vehicle = Some((model, Box::new(tracker)));
+        self
+    }
+
+    /// The controller that decides the plans ([`crate::controller`]),
+    /// instead of the one the scenario names (the two-layer team on its
+    /// `algorithm`, or the centralised baseline). The agents' tracking
+    /// solvers are still made (from the scenario or the caller's parts) and
+    /// are the controller's to use through [`crate::controller::Team`].
+    #[must_use]
+    pub fn controller(mut self, controller: Box<dyn Controller>) -> Self {
+        self.parts.controller = Some(controller);
         self
     }
 
@@ -140,6 +223,13 @@ impl SimulationBuilder {
     /// target set, or parts that do not fit (a back-end that cannot take
     /// the formulation's cones names `solver.backend`).
     pub fn build(mut self) -> Result<Simulation, ConfigError> {
+        if self.parts.vehicle.is_some() && self.scenario.collision.enabled {
+            return Err(ConfigError::new(
+                "collision.enabled",
+                "collision avoidance (Algorithm 6) commands the built-in vehicles' altitude; a custom vehicle \
+                 has none to command: disable it, or avoid collisions in a controller of your own",
+            ));
+        }
         Simulation::assemble(&self.scenario, &mut self.parts)
     }
 }

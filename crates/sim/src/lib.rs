@@ -17,7 +17,9 @@
 //! `tp_solve_time_s` (max over agents) and `step_time_s`.
 #![deny(missing_docs)]
 
+pub mod baseline;
 pub mod builder;
+pub mod controller;
 pub mod estimation;
 pub mod events;
 pub mod library;
@@ -34,7 +36,9 @@ pub mod scenario;
 pub mod simulation;
 pub mod trace_event;
 
+pub use baseline::CentralisedBaseline;
 pub use builder::SimulationBuilder;
+pub use controller::{Controller, Planned, Team, TwoLayer};
 #[cfg(feature = "progress")]
 pub use observer::Progress;
 pub use observer::{Observer, RecordCollector, SummaryAccumulator, TraceWriter, run, run_with};
@@ -43,5 +47,5 @@ pub use record::{StepRecord, Summary, TrackingFailure};
 pub use replay::write_replay;
 pub use runner::{RunError, RunFiles, run_sim_to_dir, run_to_dir};
 pub use scenario::Scenario;
-pub use simulation::{AgentRuntime, Simulation, TrackingInputs};
+pub use simulation::{AgentRuntime, Simulation, TrackingInputs, braking_plan};
 pub use trace_event::{TraceEvent, TraceEventCause, TraceEventKind, TraceEventRefusal};

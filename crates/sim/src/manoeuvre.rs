@@ -49,6 +49,7 @@ pub fn ground_speed(model: &AgentModel) -> f64 {
     match model {
         AgentModel::Quadrotor(p) => p.v_max * std::f64::consts::SQRT_2,
         AgentModel::FixedWing(p) => p.speed,
+        AgentModel::Custom(m) => m.0.max_ground_speed(),
     }
 }
 
@@ -57,7 +58,7 @@ pub fn ground_speed(model: &AgentModel) -> f64 {
 fn vertical_speed(model: &AgentModel, c: f64) -> f64 {
     match model {
         AgentModel::Quadrotor(p) => c.min(p.v_max),
-        AgentModel::FixedWing(_) => c,
+        AgentModel::FixedWing(_) | AgentModel::Custom(_) => c,
     }
 }
 

@@ -150,9 +150,10 @@ fn draw_figures(sim: &Simulation, scenario: &Scenario, files: &RunFiles, figures
     }
     let last = figures.last.unwrap_or_default();
     let away: Vec<bool> = last.active.iter().map(|on| !on).collect();
-    // the centralised baseline uses no partition: no regions, each target
-    // in the colour of its closest agent (the min in (2.8))
-    let centralised = scenario.algorithm == swarmtrack_assign::AssignmentKind::Centralised;
+    // a controller that does not follow the partition (the centralised
+    // baseline): no regions, each target in the colour of its closest
+    // agent (the min in (2.8))
+    let centralised = !sim.controller().follows_partition();
     let closest: Vec<Option<usize>>;
     let (title, regions, assignment) = if centralised {
         closest = last.targets.iter().map(|t| last.closest_agent(t)).collect();

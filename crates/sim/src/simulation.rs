@@ -25,7 +25,6 @@ use crate::scenario::{Placement, RecordDetail, Scenario, StartCoverage};
 use crate::trace_event::{TraceEvent, TraceEventCause, TraceEventKind, TraceEventRefusal};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use std::time::Instant;
 use swarmtrack_assign::{AssignContext, AssignmentAlgorithm, ExchangeStats, Partition, RegionIndex, membership};
 use swarmtrack_core::cost::{PlannedPath, closest_agent_sum_indexed, horizon_cost_indexed};
@@ -35,7 +34,7 @@ use swarmtrack_core::{
     AgentModel, AgentState, Area, FixedWingState, Observation, PointGrid, QuadrotorState, RngStream, TargetSet, Vec2,
     Vec3, sense_indexed, stream_rng,
 };
-use swarmtrack_track::{CentralisedSolver, JointAgent, LocalProblem, Plan, PlanStatus, TrackingSolver};
+use swarmtrack_track::{LocalProblem, Plan, PlanStatus, TrackingSolver};
 
 /// One agent in the simulator: its state, its tracking workspace and what
 /// it saw and planned this step.
@@ -88,7 +87,9 @@ pub struct Simulation {
     pub targets: TargetSet,
     /// The current partition of `Q`.
     pub partition: Partition,
-    assignment: Box<dyn AssignmentAlgorithm>,
+    controller: Box<dyn crate::controller::Controller>,
+    /// Whether the last plans came from one joint solve.
+    joint_plans: bool,
     rng_motion: ChaCha8Rng,
     rng_sensing: ChaCha8Rng,
     rng_actuation: ChaCha8Rng,
@@ -98,7 +99,6 @@ pub struct Simulation {
     target_grid: PointGrid,
     candidates: Vec<usize>,
     pool: Option<rayon::ThreadPool>,
-    centralised: Option<CentralisedSolver>,
     /// Whether each agent is in the team.
     pub active: Vec<bool>,
     /// Each departed agent's state when it left.
@@ -155,7 +155,7 @@ impl Simulation {
         let range = s.sensing.range;
         let ranges: Vec<f64> = (0..n).map(|i| s.range_of(i)).collect();
         let weights: Vec<f64> = ranges.iter().map(|r| s.power.weight(*r)).collect();
-        let models: Vec<AgentModel> = (0..n).map(|i| s.model_of(i)).collect();
+        let models: Vec<AgentModel> = (0..n).map(|i| parts.model(i, s)).collect();
         // a start must keep every target covered at k = 0 and k = 1, which
         // no plan can change: the target may move W_max dt, a fixed-wing
         // flies V_M dt straight on (a quadrotor starts at rest); with the
@@ -168,6 +168,8 @@ impl Simulation {
                 let own = match m {
                     AgentModel::Quadrotor(_) => 0.0,
                     AgentModel::FixedWing(p) => p.speed,
+                    // it may start moving: its full speed
+                    AgentModel::Custom(c) => c.0.max_ground_speed(),
                 };
                 (steps * tparams.worst_case_speed() + own) * s.tracking.dt
             })
@@ -175,6 +177,7 @@ impl Simulation {
         let fixed_altitude = |i: usize| match models[i] {
             AgentModel::FixedWing(p) => Some(p.altitude),
             AgentModel::Quadrotor(_) => None,
+            AgentModel::Custom(c) => c.0.fixed_altitude(),
         };
         let positions: Vec<Vec3> = match &s.agents.positions {
             Some(p) => {
@@ -243,6 +246,7 @@ impl Simulation {
                         state: FixedWingState { position: Vec2::new(p.x, p.y), heading: headings[i] },
                         altitude: f.altitude,
                     },
+                    AgentModel::Custom(c) => AgentState::Custom(c.0.initial(*p, headings[i])),
                 };
                 let tracker = parts.tracker(i, &model, &s.solver)?;
                 Ok(AgentRuntime {
@@ -273,11 +277,7 @@ impl Simulation {
                 })
             })
             .collect::<Result<Vec<_>, ConfigError>>()?;
-        let network = swarmtrack_core::SimulatedNetwork::new(&s.network, stream_rng(s.seed, RngStream::Network));
-        let assignment = match parts.assignment.take() {
-            Some(a) => a,
-            None => s.algorithm.create(s.gossip, Box::new(network), s.network.rounds_per_step),
-        };
+        let controller = parts.controller(s)?;
         Ok(Simulation {
             scenario: s.clone(),
             k: 0,
@@ -286,7 +286,8 @@ impl Simulation {
             agents,
             targets,
             partition,
-            assignment,
+            controller,
+            joint_plans: false,
             rng_motion: stream_rng(s.seed, RngStream::TargetMotion),
             rng_sensing: stream_rng(s.seed, RngStream::Sensing),
             rng_actuation: stream_rng(s.seed, RngStream::Actuation),
@@ -297,8 +298,6 @@ impl Simulation {
                 1 => None,
                 t => rayon::ThreadPoolBuilder::new().num_threads(t).build().ok(),
             },
-            centralised: (s.algorithm == swarmtrack_assign::AssignmentKind::Centralised)
-                .then(|| CentralisedSolver::new(s.centralised, stream_rng(s.seed, RngStream::Study))),
             active: vec![true; n],
             departed: vec![None; n],
             charge: (0..n).map(|i| s.endurance.initial_charge(i, n)).collect(),
@@ -326,17 +325,24 @@ impl Simulation {
         self.k >= self.scenario.steps
     }
 
-    /// Replaces the assignment algorithm with one of the caller's own (see
-    /// `examples/custom_assignment.rs`); everything else, the partition
-    /// included, stays as set up. Call it before the first step for a run
-    /// that is the new algorithm's from the start.
+    /// Replaces the controller with the two-layer team on an assignment
+    /// algorithm of the caller's own (see `examples/out_of_tree`);
+    /// everything else, the partition included, stays as set up. Call it
+    /// before the first step for a run that is the new algorithm's from
+    /// the start ([`Simulation::builder`] does this at construction).
     pub fn set_assignment(&mut self, algorithm: Box<dyn AssignmentAlgorithm>) {
-        self.assignment = algorithm;
+        self.controller = Box::new(crate::controller::TwoLayer::new(algorithm));
     }
 
-    /// The name of the assignment algorithm in use.
+    /// The name of the controller in use: a two-layer team's is its
+    /// assignment algorithm's.
     pub fn assignment_name(&self) -> &'static str {
-        self.assignment.name()
+        self.controller.name()
+    }
+
+    /// The controller in use.
+    pub fn controller(&self) -> &dyn crate::controller::Controller {
+        self.controller.as_ref()
     }
 
     /// The estimation counts and, when `estimation.metrics`, what the
@@ -409,7 +415,7 @@ impl Simulation {
         if !changed.is_empty() {
             changed.sort_unstable();
             changed.dedup();
-            self.assignment.membership_changed(&self.partition, &changed, &self.active);
+            self.controller.membership_changed(&self.partition, &changed, &self.active);
         }
         notes
     }
@@ -531,6 +537,13 @@ impl Simulation {
                     altitude: p.altitude,
                 }
             }
+            (AgentModel::Custom(c), _) => {
+                // facing the centre of its new region
+                let goal = self.partition.regions[j].area_centroid().unwrap_or(self.scenario.area.centre());
+                let d = goal - Vec2::new(entry.x, entry.y);
+                let at = Vec3::new(entry.x, entry.y, c.0.fixed_altitude().unwrap_or(entry.z));
+                AgentState::Custom(c.0.initial(at, d.y.atan2(d.x)))
+            }
         };
         a.plan = Plan::default();
         a.covered_ids.clear();
@@ -557,7 +570,7 @@ impl Simulation {
         let (stats, centroids) = {
             let mut ctx =
                 AssignContext { observations: &self.observed, weights: &self.weights, rng: &mut self.rng_assign };
-            let stats: ExchangeStats = self.assignment.step(&mut self.partition, &mut ctx);
+            let stats: ExchangeStats = self.controller.assign(&mut self.partition, &mut ctx);
             (stats, ctx.centroids(&self.partition))
         };
         let index = self.partition.index();
@@ -587,7 +600,7 @@ impl Simulation {
         }
         let positions: Vec<Vec3> = self.agents.iter().map(|a| a.state.position()).collect();
         let reach: Vec<f64> = self.agents.iter().map(|a| a.reach(dt)).collect();
-        let shared = TrackingInputs {
+        let inputs = TrackingInputs {
             partition: &self.partition,
             index: &index,
             positions: &positions,
@@ -600,34 +613,14 @@ impl Simulation {
                 .then_some(s.estimation.margin_sigmas),
             velocity_decay: self.estimator.as_ref().map_or(1.0, |e| e.model().decay),
         };
-        if let Some(solver) = &mut self.centralised {
-            // the baseline plans every agent jointly with every target's
-            // true position (Chapter 4), no assignment, no coverage
-            let joint: Vec<JointAgent> =
-                self.agents.iter().map(|a| JointAgent { model: a.model, state: a.state, range: a.range }).collect();
-            let w_max = s.targets.params().worst_case_speed();
-            match solver.solve_covering(&joint, &s.tracking, &self.targets.positions, w_max) {
-                Ok(plan) => {
-                    let share = plan.solve_time_s;
-                    for (a, p) in self.agents.iter_mut().zip(plan.plans) {
-                        a.plan = Plan { solve_time_s: share, ..p };
-                    }
-                }
-                Err(e) => {
-                    let why = format!("centralised baseline: {e}");
-                    for a in self.agents.iter_mut() {
-                        a.plan = braking_plan(&a.state, &a.model, &s.tracking, why.clone());
-                    }
-                }
-            }
-        } else {
-            match &self.pool {
-                Some(pool) => pool.install(|| {
-                    self.agents.par_iter_mut().enumerate().for_each(|(i, a)| a.plan_step(i, &shared));
-                }),
-                None => self.agents.iter_mut().enumerate().for_each(|(i, a)| a.plan_step(i, &shared)),
-            }
-        }
+        let mut team = crate::controller::Team {
+            agents: &mut self.agents,
+            inputs,
+            truth: &self.targets.positions,
+            w_max: s.targets.params().worst_case_speed(),
+            pool: self.pool.as_ref(),
+        };
+        self.joint_plans = self.controller.plan(&mut team).joint;
         self.conclude(start, events, stats, &centroids, &index)
     }
 
@@ -692,7 +685,7 @@ impl Simulation {
             tp_max = tp_max.max(a.plan.solve_time_s);
             tp_total += a.plan.solve_time_s;
         }
-        if self.centralised.is_some() {
+        if self.joint_plans {
             // one joint solve: its time is the step's, not a sum over agents
             tp_total = tp_max;
         }
@@ -1010,9 +1003,15 @@ fn start_covers(
     })
 }
 
-/// A plan that brakes the agent, for a tracker that could not even start
-/// (`why` is the tracker's error, kept in the plan for the trace).
-fn braking_plan(state: &AgentState, model: &AgentModel, params: &swarmtrack_core::TrackingParams, why: String) -> Plan {
+/// A plan that brakes the agent (a fixed-wing flies straight on), for a
+/// tracker or controller that could not plan: `why`, its error, is kept
+/// in the plan for the trace. Public for a caller's own controller.
+pub fn braking_plan(
+    state: &AgentState,
+    model: &AgentModel,
+    params: &swarmtrack_core::TrackingParams,
+    why: String,
+) -> Plan {
     let plan = match (state, model) {
         (AgentState::Quadrotor(s), AgentModel::Quadrotor(p)) => {
             let m = swarmtrack_core::QuadrotorModel { params: *p, dt: params.dt };
@@ -1044,6 +1043,20 @@ fn braking_plan(state: &AgentState, model: &AgentModel, params: &swarmtrack_core
                 input_dim: 1,
                 ..Plan::default()
             }
+        }
+        (AgentState::Custom(s), AgentModel::Custom(c)) => {
+            // the model's own fallback, held over the horizon
+            let mut st = *s;
+            let mut inputs = Vec::new();
+            let positions = (0..params.horizon)
+                .map(|_| {
+                    let u = c.0.fallback_input(&st);
+                    st = c.0.step(&st, &u, params.dt);
+                    inputs.extend_from_slice(&u);
+                    st.position
+                })
+                .collect();
+            Plan { status: PlanStatus::Failed, positions, inputs, input_dim: c.0.input_dim(), ..Plan::default() }
         }
         _ => Plan { status: PlanStatus::Failed, ..Plan::default() },
     };

@@ -178,6 +178,54 @@ impl Default for SolverSettings {
 /// A conic solver. Implementations translate a [`ConicProblem`] into their
 /// native form; they may keep state (factorisations, buffers) between
 /// solves, which is why `solve` takes `&mut self`.
+///
+/// A back-end of the caller's own (here one that hands every program to the
+/// built-in dense QP solver and counts its solves; `examples/out_of_tree`
+/// has a whole ADMM solver):
+///
+/// ```
+/// use swarmtrack_solvers::{
+///     BackendKind, Cone, ConeKind, ConicBackend, ConicProblem, Solution, SolverError, SolverSettings, TripletMatrix,
+/// };
+///
+/// struct Counting { inner: Box<dyn ConicBackend>, solves: usize }
+///
+/// impl ConicBackend for Counting {
+///     fn name(&self) -> &'static str {
+///         "counting"
+///     }
+///     fn cones(&self) -> &'static [ConeKind] {
+///         &[ConeKind::Zero, ConeKind::Nonneg]
+///     }
+///     fn takes_semidefinite_p(&self) -> bool {
+///         false
+///     }
+///     fn solve(&mut self, problem: &ConicProblem) -> Result<Solution, SolverError> {
+///         problem.validate()?;
+///         self.check_cones(problem)?;
+///         self.solves += 1;
+///         self.inner.solve(problem)
+///     }
+/// }
+///
+/// // min 1/2 (x^2 + y^2) - 3x - y  s.t.  x + y <= 1, x >= 0: (1.5, -0.5), -2.75
+/// let csc = |n: usize, entries: &[(usize, usize, f64)]| {
+///     let mut t = TripletMatrix::new(n, 2);
+///     entries.iter().for_each(|&(r, c, v)| t.push(r, c, v));
+///     t.to_csc()
+/// };
+/// let problem = ConicProblem {
+///     p: csc(2, &[(0, 0, 1.0), (1, 1, 1.0)]),
+///     q: vec![-3.0, -1.0],
+///     a: csc(2, &[(0, 0, 1.0), (0, 1, 1.0), (1, 0, -1.0)]),
+///     b: vec![1.0, 0.0],
+///     cones: vec![Cone::Nonneg(2)],
+/// };
+/// let mut b = Counting { inner: BackendKind::DenseQp.create(SolverSettings::default()), solves: 0 };
+/// let sol = b.solve(&problem).unwrap();
+/// assert!(sol.status.is_solved() && (sol.objective + 2.75).abs() < 1e-9);
+/// assert_eq!(b.solves, 1);
+/// ```
 pub trait ConicBackend: Send {
     /// Short name (`"clarabel"`, ...).
     fn name(&self) -> &'static str;

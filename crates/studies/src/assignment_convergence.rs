@@ -105,10 +105,12 @@ fn run_one(alg: &Algorithm, area: &Area, agents: &[Vec2], targets: &[Vec2], step
     };
     let network = SimulatedNetwork::new(&net_settings, stream_rng(seed, RngStream::Network));
     let gossip = GossipSettings { variant: alg.variant, p_gossip: None, protocol: ProtocolSettings::default() };
-    let mut algo = alg.kind.create(gossip, Box::new(network), net_settings.rounds_per_step);
+    let algo = alg.kind.create(gossip, Box::new(network), net_settings.rounds_per_step);
     let mut rng = stream_rng(seed, RngStream::Assignment);
     let mut run =
         Run { energy: vec![partition.energy(targets)], exchanges: Vec::new(), messages: Vec::new(), bytes: Vec::new() };
+    // (`centralised` names no assignment layer: the partition never moves)
+    let Some(mut algo) = algo else { return run };
     for _ in 0..steps {
         let mut ctx = AssignContext { observations: &observations, weights: &weights, rng: &mut rng };
         let stats = algo.step(&mut partition, &mut ctx);

@@ -210,6 +210,14 @@ impl CentralisedSolver {
     ) -> Result<JointPlan, TrackError> {
         let start = Instant::now();
         params.validate()?;
+        if let Some(AgentModel::Custom(m)) = agents.iter().map(|a| a.model).find(|m| matches!(m, AgentModel::Custom(_)))
+        {
+            return Err(TrackError::UnsupportedModel {
+                formulation: "centralised",
+                model: m.0.name(),
+                supported: "quadrotor, fixed_wing",
+            });
+        }
         let n_steps = params.horizon;
         // the warm start: the last plan shifted by one step
         let mut first: Vec<Vec<f64>> = agents
@@ -240,6 +248,7 @@ impl CentralisedSolver {
                         let bound = match a.model {
                             AgentModel::Quadrotor(p) => p.f_max,
                             AgentModel::FixedWing(p) => p.u_max,
+                            AgentModel::Custom(_) => 0.0,
                         };
                         (0..input_dim(&a.model) * n_steps).map(|_| self.rng.random_range(-bound..=bound)).collect()
                     })
@@ -502,6 +511,8 @@ fn clip_inputs(agents: &[JointAgent], inputs: &mut [Vec<f64>]) {
         let bound = match a.model {
             AgentModel::Quadrotor(p) => p.f_max,
             AgentModel::FixedWing(p) => p.u_max,
+            // refused by `solve` before any input is made
+            AgentModel::Custom(_) => 0.0,
         };
         for v in u.iter_mut() {
             *v = if v.is_finite() { v.clamp(-bound, bound) } else { 0.0 };

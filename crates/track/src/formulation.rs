@@ -196,6 +196,11 @@ pub fn make_tracker_for(model: &AgentModel, settings: &TrackerSettings) -> Resul
             }
             Ok(Box::new(FixedWingTracker::new(settings.scp, backend)))
         }
+        AgentModel::Custom(m) => Err(TrackError::UnsupportedModel {
+            formulation: "any built-in",
+            model: m.0.name(),
+            supported: "a tracking solver of the vehicle's own, given with it to the simulation's builder",
+        }),
     }
 }
 
@@ -333,5 +338,6 @@ pub fn make_tracker_with(
             check_pair("scp.subproblem", settings.scp.subproblem.cones(), b.as_ref())?;
             Ok(Box::new(FixedWingTracker::new(settings.scp, b)))
         }
+        AgentModel::Custom(_) => make_tracker_for(model, settings),
     }
 }

@@ -34,6 +34,23 @@
 //! the worst-case points can bind, and a point whose farthest distance from
 //! every reachable `x_{k+2}` is within `R` cannot bind either. Both
 //! reductions leave the feasible set unchanged.
+//!
+//! One tracking problem, solved by the tracker a scenario's settings name
+//! (the `socp` formulation on Clarabel, cone-free programs to the dense QP
+//! solver):
+//!
+//! ```
+//! use swarmtrack_track::{PlanStatus, TrackerSettings, TrackingSolver, fixtures, make_tracker};
+//! // a quadrotor with 10 targets in a 30 m square around it (Table 9.1 limits)
+//! let problem = fixtures::steady_state_quadrotor(10, 1);
+//! let mut tracker = make_tracker(&TrackerSettings::default()).unwrap();
+//! let plan = tracker.solve(&problem).unwrap();
+//! assert_eq!(plan.status, PlanStatus::Solved);
+//! assert!(plan.coverage_ok);
+//! assert_eq!(plan.positions.len(), problem.params.horizon);
+//! // the first input is what the agent applies now
+//! assert_eq!(plan.first_input().len(), 3);
+//! ```
 #![deny(missing_docs)]
 
 pub mod centralised;

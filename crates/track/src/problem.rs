@@ -108,13 +108,9 @@ impl LocalProblem {
     /// (`x_{k+1..k+N}`) with inputs of squared norms summing to
     /// `input_sq_sum`: the local criterion (7.2) with its constants against
     /// the tracked targets, and whether `x_{k+2}` is within range of every
-    /// point of `worst` (relative tolerance 1e-6).
-    pub(crate) fn score_rollout(
-        &self,
-        positions: &[swarmtrack_core::Vec3],
-        input_sq_sum: f64,
-        worst: &[Vec2],
-    ) -> (f64, bool) {
+    /// point of `worst` (relative tolerance 1e-6). Public for a tracking
+    /// solver of the caller's own, so that its plans report the same.
+    pub fn score_rollout(&self, positions: &[swarmtrack_core::Vec3], input_sq_sum: f64, worst: &[Vec2]) -> (f64, bool) {
         let objective = swarmtrack_core::cost::local_objective(
             positions,
             input_sq_sum,
@@ -173,6 +169,14 @@ impl LocalProblem {
                 finite("state.heading", state.heading)?;
                 if let AgentState::FixedWing { altitude, .. } = &self.state {
                     finite("state.altitude", *altitude)?;
+                }
+            }
+            (AgentModel::Custom(_), AgentState::Custom(s)) => {
+                for (i, v) in s.position.iter().enumerate() {
+                    finite_lazy(|| format!("state.position[{i}]"), *v)?;
+                }
+                for (i, v) in s.extra.iter().enumerate() {
+                    finite_lazy(|| format!("state.extra[{i}]"), *v)?;
                 }
             }
             (m, _) => {

@@ -166,9 +166,4 @@ impl ConicFormulation for QuadrotorQp {
         pr.cones.clear();
         pr.cones.push(Cone::Nonneg(m_rows));
     }
-
-    fn inputs(&self, tp: &QuadrotorTp, x: &[f64], out: &mut Vec<f64>) {
-        out.clear();
-        out.extend_from_slice(&x[..3 * tp.n]);
-    }
 }

@@ -201,7 +201,13 @@ pub trait ConicFormulation: Send {
     fn build(&mut self, tp: &QuadrotorTp, soft: bool, penalty: f64, out: &mut ConicProblem);
 
     /// The inputs `u_k .. u_{k+N-1}` (`3N` numbers) of a primal solution.
-    fn inputs(&self, tp: &QuadrotorTp, x: &[f64], out: &mut Vec<f64>);
+    /// The default reads the condensed layout every formulation built on
+    /// [`crate::socp::condensed_cost`] shares: `U` is the first `3N`
+    /// variables.
+    fn inputs(&self, tp: &QuadrotorTp, x: &[f64], out: &mut Vec<f64>) {
+        out.clear();
+        out.extend_from_slice(&x[..3 * tp.n]);
+    }
 }
 
 /// A quadrotor tracker: a formulation on a back-end, with its workspace.

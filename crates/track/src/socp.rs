@@ -36,7 +36,12 @@ pub struct QuadrotorSocp {
 /// Writes the condensed `P` (upper triangle of `kron(hessian, I3)`) and `q`
 /// for `nvar` variables, the first `3N` being `U`; the rest get linear cost
 /// `extra_cost` and, with `extra_curvature`, that diagonal entry of `P`.
-pub(crate) fn condensed_cost(
+///
+/// This and [`StateRows`], [`state_rows_b`], [`state_rows_column`] are the
+/// parts every condensed quadrotor formulation shares (the cost (7.2) and
+/// the limits (2.10)), public so that a new formulation written outside
+/// the crate builds on them and only adds its own coverage rows.
+pub fn condensed_cost(
     tp: &QuadrotorTp,
     nvar: usize,
     extra_cost: f64,
@@ -69,20 +74,24 @@ pub(crate) fn condensed_cost(
 
 /// Row layout of the condensed state constraints: input box (`6N`),
 /// velocity (`6N`), altitude (`N - 1`).
-pub(crate) struct StateRows {
+pub struct StateRows {
+    /// First velocity row.
     pub base_v: usize,
+    /// First altitude row.
     pub base_h: usize,
+    /// One past the last altitude row: where a formulation's own rows begin.
     pub end: usize,
 }
 
 impl StateRows {
-    pub(crate) fn new(n: usize) -> Self {
+    /// The layout for horizon `n`.
+    pub fn new(n: usize) -> Self {
         Self { base_v: 6 * n, base_h: 12 * n, end: 13 * n - 1 }
     }
 }
 
 /// Fills `b` for the condensed state rows.
-pub(crate) fn state_rows_b(tp: &QuadrotorTp, rows: &StateRows, b: &mut [f64]) {
+pub fn state_rows_b(tp: &QuadrotorTp, rows: &StateRows, b: &mut [f64]) {
     let l = &tp.limits;
     b[..rows.base_v].fill(l.f_max);
     for t in 1..=tp.n {
@@ -99,7 +108,7 @@ pub(crate) fn state_rows_b(tp: &QuadrotorTp, rows: &StateRows, b: &mut [f64]) {
 
 /// Pushes the entries of the condensed state rows in column `(r, ax)` of
 /// `U` (rows increasing).
-pub(crate) fn state_rows_column(
+pub fn state_rows_column(
     tp: &QuadrotorTp,
     rows: &StateRows,
     r: usize,
@@ -201,10 +210,5 @@ impl ConicFormulation for QuadrotorSocp {
         pr.cones.clear();
         pr.cones.push(Cone::Nonneg(base_c));
         pr.cones.extend(std::iter::repeat_n(Cone::Soc(4), k));
-    }
-
-    fn inputs(&self, tp: &QuadrotorTp, x: &[f64], out: &mut Vec<f64>) {
-        out.clear();
-        out.extend_from_slice(&x[..3 * tp.n]);
     }
 }

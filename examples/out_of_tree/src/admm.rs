@@ -1,7 +1,4 @@
-//! Plugging in a new solver back-end: implement `ConicBackend` and give it
-//! to a `ConicTracker`.
-//!
-//! The back-end here is a small dense ADMM solver for quadratic programs
+//! A new conic back-end: a small dense ADMM solver for quadratic programs
 //! (zero and non-negative cones), written from the operator-splitting
 //! iteration OSQP is built on:
 //!
@@ -19,29 +16,23 @@
 //! does (every 50 iterations rho is moved towards balancing the relative
 //! primal and dual residuals, and the dense Cholesky factor is redone when
 //! it changes by more than 5 times), and the stopping rule on the primal
-//! and dual residuals. Without OSQP's preconditioning it takes one to two
-//! thousand iterations where OSQP takes tens; with a fixed rho it did not
-//! converge within 20,000 on the binding m = 100 problem. It refuses second-order and PSD cones before
-//! solving, as every back-end must. The example runs the quadrotor `qp`
-//! formulation through it and through the built-in back-ends on the same
-//! problems and prints the objectives side by side.
-//!
-//! In-tree, a back-end is one file in `crates/solvers/src/` plus one
-//! `BackendKind` variant; out of tree, `ConicTracker::new` takes any
-//! `Box<dyn ConicBackend>`.
-//!
-//! `cargo run --release --example custom_backend`
+//! and dual residuals. Infeasibility is read off the differences of
+//! successive iterates, as OSQP's certificates do: `dy` with `A'dy ~ 0`
+//! and `u'max(dy, 0) + l'min(dy, 0) < 0` proves the constraints empty;
+//! `dx` with `P dx ~ 0`, `q'dx < 0` and `A dx` pointing into the
+//! constraints proves the objective unbounded below. Without OSQP's
+//! preconditioning it takes one to two thousand iterations where OSQP
+//! takes tens; with a fixed rho it did not converge within 20,000 on the
+//! binding m = 100 problem. It refuses second-order and PSD cones before
+//! solving, as every back-end must.
 
-use nalgebra::{DMatrix, DVector};
 use std::time::Instant;
-use swarmtrack::solvers::{
-    BackendKind, Cone, ConeKind, ConicBackend, ConicProblem, CscMatrix, Solution, SolveStatus, SolverError,
-    SolverSettings,
-};
-use swarmtrack::track::{ConicTracker, QuadrotorQp, TrackingSolver, fixtures};
+use swarmtrack::core::nalgebra::{DMatrix, DVector};
+use swarmtrack::solvers::{Cone, ConeKind, ConicBackend, ConicProblem, CscMatrix, Solution, SolveStatus, SolverError};
 
 /// Dense ADMM for small QPs.
-struct DenseAdmm {
+#[derive(Debug, Clone)]
+pub struct DenseAdmm {
     rho: f64,
     sigma: f64,
     alpha: f64,
@@ -50,11 +41,22 @@ struct DenseAdmm {
     max_iter: u32,
     /// Iterations between updates of the step size.
     adapt_every: u32,
+    /// Tolerance of the infeasibility certificates.
+    eps_inf: f64,
 }
 
 impl Default for DenseAdmm {
     fn default() -> Self {
-        Self { rho: 1.0, sigma: 1e-6, alpha: 1.6, eps_abs: 1e-7, eps_rel: 1e-7, max_iter: 20_000, adapt_every: 50 }
+        Self {
+            rho: 1.0,
+            sigma: 1e-6,
+            alpha: 1.6,
+            eps_abs: 1e-7,
+            eps_rel: 1e-7,
+            max_iter: 20_000,
+            adapt_every: 50,
+            eps_inf: 1e-5,
+        }
     }
 }
 
@@ -70,6 +72,55 @@ fn dense(m: &CscMatrix, symmetric_upper: bool) -> DMatrix<f64> {
         }
     }
     d
+}
+
+impl DenseAdmm {
+    /// An infeasibility certificate in the last differences of the
+    /// iterates (module docs), if one holds.
+    #[allow(clippy::too_many_arguments)]
+    fn certificate(
+        &self,
+        p: &DMatrix<f64>,
+        a: &DMatrix<f64>,
+        q: &DVector<f64>,
+        lower: &DVector<f64>,
+        upper: &DVector<f64>,
+        dx: &DVector<f64>,
+        dy: &DVector<f64>,
+    ) -> Option<SolveStatus> {
+        let eps = self.eps_inf;
+        let dy_norm = dy.amax();
+        if dy_norm > 1e-12 && (a.transpose() * dy).amax() <= eps * dy_norm {
+            // u' max(dy, 0) + l' min(dy, 0), where an infinite l needs dy >= 0
+            let mut support = 0.0;
+            let mut bounded = true;
+            for r in 0..dy.len() {
+                if dy[r] > 0.0 {
+                    support += upper[r] * dy[r];
+                } else if lower[r].is_finite() {
+                    support += lower[r] * dy[r];
+                } else if dy[r] < -eps * dy_norm {
+                    bounded = false;
+                }
+            }
+            if bounded && support < -eps * dy_norm {
+                return Some(SolveStatus::PrimalInfeasible);
+            }
+        }
+        let dx_norm = dx.amax();
+        if dx_norm > 1e-12 && (p * dx).amax() <= eps * dx_norm && q.dot(dx) < -eps * dx_norm {
+            let adx = a * dx;
+            let inside = (0..adx.len()).all(|r| {
+                let up = adx[r] <= eps * dx_norm;
+                let down = !lower[r].is_finite() || adx[r] >= -eps * dx_norm;
+                up && down
+            });
+            if inside {
+                return Some(SolveStatus::DualInfeasible);
+            }
+        }
+        None
+    }
 }
 
 impl ConicBackend for DenseAdmm {
@@ -110,13 +161,19 @@ impl ConicBackend for DenseAdmm {
         let mut rho = rho0;
         let factor = |rho: f64| (&p + DMatrix::identity(n, n) * self.sigma + &ata * rho).cholesky();
         let Some(mut chol) = factor(rho) else {
-            return Ok(Solution { status: SolveStatus::NumericalError, ..Solution::default() });
+            let x = vec![0.0; n];
+            return Ok(Solution { status: SolveStatus::NumericalError, x, ..Solution::default() });
         };
         let (mut x, mut z, mut y) = (DVector::zeros(n), DVector::zeros(m), DVector::zeros(m));
         let mut status = SolveStatus::MaxIterations;
         let mut iterations = 0;
+        let (mut x_prev, mut y_prev) = (x.clone(), y.clone());
         for it in 1..=self.max_iter {
             iterations = it;
+            if it % 10 == 1 {
+                x_prev.copy_from(&x);
+                y_prev.copy_from(&y);
+            }
             let rhs = &x * self.sigma - &q + a.transpose() * (&z * rho - &y);
             let x_tilde = chol.solve(&rhs);
             let z_tilde = &a * &x_tilde;
@@ -136,6 +193,10 @@ impl ConicBackend for DenseAdmm {
                 let scale_d = (&p * &x).amax().max((a.transpose() * &y).amax()).max(q.amax());
                 if primal <= self.eps_abs + self.eps_rel * scale_p && dual <= self.eps_abs + self.eps_rel * scale_d {
                     status = SolveStatus::Solved;
+                    break;
+                }
+                if let Some(s) = self.certificate(&p, &a, &q, &lower, &b, &(&x - &x_prev), &(&y - &y_prev)) {
+                    status = s;
                     break;
                 }
                 // adaptive step (OSQP's rule): balance the relative primal
@@ -165,45 +226,4 @@ impl ConicBackend for DenseAdmm {
             solve_time_s: start.elapsed().as_secs_f64(),
         })
     }
-}
-
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let settings = SolverSettings::default();
-    let mut mine = ConicTracker::new(QuadrotorQp::new(16), Box::new(DenseAdmm::default()), true, 1e6);
-    let mut osqp = ConicTracker::new(QuadrotorQp::new(16), BackendKind::Osqp.create(settings), true, 1e6);
-    let mut clarabel = ConicTracker::new(QuadrotorQp::new(16), BackendKind::Clarabel.create(settings), true, 1e6);
-    println!("quadrotor TP, qp formulation (16 facets), objective (7.2) of each back-end's plan");
-    println!(
-        "{:<18} {:>16} {:>16} {:>16} {:>10} {:>8}",
-        "problem", "dense-admm", "osqp", "clarabel", "rel. diff", "ADMM it."
-    );
-    let mut worst: f64 = 0.0;
-    for (name, problem) in [
-        ("steady, m = 10", fixtures::steady_state_quadrotor(10, 1)),
-        ("steady, m = 100", fixtures::steady_state_quadrotor(100, 2)),
-        ("binding, m = 10", fixtures::binding_coverage_quadrotor(10, 3)),
-        ("binding, m = 100", fixtures::binding_coverage_quadrotor(100, 4)),
-    ] {
-        let a = mine.solve(&problem)?;
-        let o = osqp.solve(&problem)?;
-        let c = clarabel.solve(&problem)?;
-        let diff = (a.objective - c.objective).abs() / c.objective.abs().max(1.0);
-        worst = worst.max(diff);
-        println!(
-            "{name:<18} {:>16.6} {:>16.6} {:>16.6} {:>10.2e} {:>8}",
-            a.objective, o.objective, c.objective, diff, a.iterations
-        );
-    }
-    println!("largest relative difference from Clarabel: {worst:.2e}");
-    if worst > 1e-6 {
-        return Err(format!("dense-admm disagrees with Clarabel by {worst:.2e} (relative)").into());
-    }
-    // a cone it cannot take is refused before any solve
-    let mut socp_problem = ConicProblem::default();
-    socp_problem.cones.push(Cone::Soc(3));
-    match DenseAdmm::default().check_cones(&socp_problem) {
-        Err(e) => println!("second-order cone refused: {e}"),
-        Ok(()) => println!("unexpected: a second-order cone was accepted"),
-    }
-    Ok(())
 }
