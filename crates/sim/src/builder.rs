@@ -80,20 +80,19 @@ impl Parts {
             )),
             (Some(c), None) => Ok(c),
             (None, Some(a)) => Ok(Box::new(TwoLayer::new(a))),
-            (None, None) if self.vehicle.is_some() && s.algorithm == swarmtrack_assign::AssignmentKind::Centralised => {
-                Err(ConfigError::new(
-                    "algorithm",
-                    "the centralised baseline plans quadrotors and fixed-wings only; a custom vehicle needs an \
-                 assignment algorithm or a controller of its own",
-                ))
-            }
             (None, None) => {
                 let network =
                     swarmtrack_core::SimulatedNetwork::new(&s.network, stream_rng(s.seed, RngStream::Network));
-                Ok(match s.algorithm.create(s.gossip, Box::new(network), s.network.rounds_per_step) {
-                    Some(a) => Box::new(TwoLayer::new(a)),
-                    None => Box::new(CentralisedBaseline::new(s.centralised, stream_rng(s.seed, RngStream::Study))),
-                })
+                match s.algorithm.create(s.gossip, Box::new(network), s.network.rounds_per_step) {
+                    Some(a) => Ok(Box::new(TwoLayer::new(a))),
+                    // no assignment layer named: the centralised baseline
+                    None if self.vehicle.is_some() => Err(ConfigError::new(
+                        "algorithm",
+                        "the centralised baseline plans quadrotors and fixed-wings only; a custom vehicle needs an \
+                         assignment algorithm or a controller of its own",
+                    )),
+                    None => Ok(Box::new(CentralisedBaseline::new(s.centralised, stream_rng(s.seed, RngStream::Study)))),
+                }
             }
         }
     }

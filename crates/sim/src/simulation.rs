@@ -518,6 +518,9 @@ impl Simulation {
         if !ok {
             return TraceEvent::new(TraceEventKind::Arrive, j).with(i).refused(TraceEventRefusal::RegionTooSmall);
         }
+        // towards the centre of its new region, for a vehicle with a heading
+        let entry_g = Vec2::new(entry.x, entry.y);
+        let homeward = self.partition.regions[j].area_centroid().unwrap_or(self.scenario.area.centre()) - entry_g;
         let a = &mut self.agents[j];
         a.state = match (a.model, before) {
             (AgentModel::Quadrotor(p), _) => AgentState::Quadrotor(QuadrotorState {
@@ -525,24 +528,15 @@ impl Simulation {
                 velocity: Vec3::zeros(),
             }),
             (AgentModel::FixedWing(p), old) => {
-                // heading for the centre of its new region
-                let goal = self.partition.regions[j].area_centroid().unwrap_or(self.scenario.area.centre());
-                let d = goal - Vec2::new(entry.x, entry.y);
                 let heading = match old {
-                    AgentState::FixedWing { state, .. } if d.norm() == 0.0 => state.heading,
-                    _ => d.y.atan2(d.x),
+                    AgentState::FixedWing { state, .. } if homeward.norm() == 0.0 => state.heading,
+                    _ => homeward.y.atan2(homeward.x),
                 };
-                AgentState::FixedWing {
-                    state: FixedWingState { position: Vec2::new(entry.x, entry.y), heading },
-                    altitude: p.altitude,
-                }
+                AgentState::FixedWing { state: FixedWingState { position: entry_g, heading }, altitude: p.altitude }
             }
             (AgentModel::Custom(c), _) => {
-                // facing the centre of its new region
-                let goal = self.partition.regions[j].area_centroid().unwrap_or(self.scenario.area.centre());
-                let d = goal - Vec2::new(entry.x, entry.y);
                 let at = Vec3::new(entry.x, entry.y, c.0.fixed_altitude().unwrap_or(entry.z));
-                AgentState::Custom(c.0.initial(at, d.y.atan2(d.x)))
+                AgentState::Custom(c.0.initial(at, homeward.y.atan2(homeward.x)))
             }
         };
         a.plan = Plan::default();

@@ -210,8 +210,10 @@ impl CentralisedSolver {
     ) -> Result<JointPlan, TrackError> {
         let start = Instant::now();
         params.validate()?;
-        if let Some(AgentModel::Custom(m)) = agents.iter().map(|a| a.model).find(|m| matches!(m, AgentModel::Custom(_)))
-        {
+        if let Some(m) = agents.iter().find_map(|a| match a.model {
+            AgentModel::Custom(m) => Some(m),
+            _ => None,
+        }) {
             return Err(TrackError::UnsupportedModel {
                 formulation: "centralised",
                 model: m.0.name(),
@@ -245,11 +247,7 @@ impl CentralisedSolver {
                 agents
                     .iter()
                     .map(|a| {
-                        let bound = match a.model {
-                            AgentModel::Quadrotor(p) => p.f_max,
-                            AgentModel::FixedWing(p) => p.u_max,
-                            AgentModel::Custom(_) => 0.0,
-                        };
+                        let bound = input_bound(&a.model);
                         (0..input_dim(&a.model) * n_steps).map(|_| self.rng.random_range(-bound..=bound)).collect()
                     })
                     .collect()
@@ -505,15 +503,20 @@ impl CentralisedSolver {
     }
 }
 
+/// The bound on each number of an agent's input.
+fn input_bound(model: &AgentModel) -> f64 {
+    match model {
+        AgentModel::Quadrotor(p) => p.f_max,
+        AgentModel::FixedWing(p) => p.u_max,
+        // refused by `solve` before any input is made
+        AgentModel::Custom(_) => 0.0,
+    }
+}
+
 /// Clips each agent's inputs to its bounds.
 fn clip_inputs(agents: &[JointAgent], inputs: &mut [Vec<f64>]) {
     for (a, u) in agents.iter().zip(inputs.iter_mut()) {
-        let bound = match a.model {
-            AgentModel::Quadrotor(p) => p.f_max,
-            AgentModel::FixedWing(p) => p.u_max,
-            // refused by `solve` before any input is made
-            AgentModel::Custom(_) => 0.0,
-        };
+        let bound = input_bound(&a.model);
         for v in u.iter_mut() {
             *v = if v.is_finite() { v.clamp(-bound, bound) } else { 0.0 };
         }

@@ -4,7 +4,7 @@
 
 use swarmtrack::assign::testing::{PartitionSuite, check_partition_properties};
 use swarmtrack::core::CustomModel;
-use swarmtrack::sim::{RecordCollector, Scenario, Simulation, StepRecord, library};
+use swarmtrack::sim::{RecordCollector, Scenario, Simulation, SimulationBuilder, StepRecord, library};
 use swarmtrack::solvers::{BackendKind, SolverSettings};
 use swarmtrack::track::{ConicTracker, FormulationKind, QuadrotorQp, QuadrotorSocp, TrackingSolver, fixtures};
 use swarmtrack_out_of_tree::{CentroidSeeking, DenseAdmm, QuadrotorCylinder, RandomPair, Unicycle, UnicycleSampler};
@@ -189,14 +189,16 @@ fn a_controller_and_an_assignment_together_are_refused_naming_the_field() {
     assert_eq!(err.field, "assignment");
 }
 
+/// A builder of `s` whose every agent is `unicycle`, planned by its sampler.
+fn unicycles(s: &Scenario, unicycle: Unicycle) -> SimulationBuilder {
+    Simulation::builder(s).vehicle(CustomModel::leak(unicycle), move |_, _| Box::new(UnicycleSampler::new(unicycle)))
+}
+
 #[test]
 fn the_vehicle_flies_its_own_dynamics_in_the_closed_loop_and_keeps_the_targets_covered() {
     let s = scenario("table-9-1-slow-quadrotor-sync", 40);
     let unicycle = Unicycle::default();
-    let sim = Simulation::builder(&s)
-        .vehicle(CustomModel::leak(unicycle), move |_, _| Box::new(UnicycleSampler::new(unicycle)))
-        .build()
-        .expect("build");
+    let sim = unicycles(&s, unicycle).build().expect("build");
     assert!(sim.agents.iter().all(|a| a.model.name() == "unicycle"));
     let records = run(sim);
     let dt = s.tracking.dt;
@@ -221,19 +223,11 @@ fn the_vehicle_flies_its_own_dynamics_in_the_closed_loop_and_keeps_the_targets_c
 fn a_custom_vehicle_with_the_centralised_baseline_or_collision_avoidance_is_refused_naming_the_field() {
     let s = scenario("table-9-1-slow-quadrotor-centralised", 1);
     let unicycle = Unicycle::default();
-    let err = Simulation::builder(&s)
-        .vehicle(CustomModel::leak(unicycle), move |_, _| Box::new(UnicycleSampler::new(unicycle)))
-        .build()
-        .err()
-        .expect("refused");
+    let err = unicycles(&s, unicycle).build().err().expect("refused");
     assert_eq!(err.field, "algorithm");
     // nor collision avoidance, which commands the built-in vehicles' altitude
     let mut s = scenario("table-9-1-slow-quadrotor-sync", 1);
     s.collision.enabled = true;
-    let err = Simulation::builder(&s)
-        .vehicle(CustomModel::leak(unicycle), move |_, _| Box::new(UnicycleSampler::new(unicycle)))
-        .build()
-        .err()
-        .expect("refused");
+    let err = unicycles(&s, unicycle).build().err().expect("refused");
     assert_eq!(err.field, "collision.enabled");
 }
