@@ -133,7 +133,7 @@ enum FleetRole {
     /// The physical world: targets, dynamics, sensing; writes trace.jsonl
     /// and summary.json as `run` does.
     World {
-        /// Scenario file (TOML), gossip assignment.
+        /// Scenario file (TOML): sync or gossip assignment.
         scenario: PathBuf,
         /// Output directory [default: out/<scenario name>-fleet].
         #[arg(long)]
@@ -154,7 +154,7 @@ enum FleetRole {
     /// The world and every agent as child processes on loopback; waits
     /// for the run to end.
     Launch {
-        /// Scenario file (TOML), gossip assignment.
+        /// Scenario file (TOML): sync or gossip assignment.
         scenario: PathBuf,
         /// Output directory [default: out/<scenario name>-fleet].
         #[arg(long)]

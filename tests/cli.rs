@@ -182,9 +182,9 @@ fn solve_prints_json_and_refuses_bad_requests() {
 #[test]
 fn fleet_refuses_what_it_cannot_run_naming_the_field() {
     let cases = [
-        ("algorithm = \"sync\"\n", "algorithm"),
+        ("algorithm = \"lloyd\"\n", "algorithm"),
         ("algorithm = \"gossip\"\n[estimation]\nmode = \"filtered\"\n", "estimation.mode"),
-        ("algorithm = \"gossip\"\n[[events]]\nstep = 3\nkind = \"depart\"\nagent = 1\n", "events"),
+        ("algorithm = \"gossip\"\n[[events]]\nstep = 3\nkind = \"swap_regions\"\nagent = 1\nwith = 0\n", "events"),
     ];
     for (i, (text, field)) in cases.iter().enumerate() {
         let path = tmp(&format!("fleet-bad-{i}")).join("scenario.toml");

@@ -41,6 +41,51 @@ fn out_dir(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("swarmtrack-fleet-test-{}-{name}", std::process::id()))
 }
 
+/// Runs the scenario `text` as a fleet (`extra`: more launch options) and
+/// in process, on the same seed, and checks what a fleet must keep: at
+/// every step the partition is valid (the members' regions tile the area
+/// without overlap, an agent out of the team holds nothing, a member holds
+/// something) and no target is in no region; and the final `H` is within
+/// 5 % of the in-process run's. Returns the fleet's records and the
+/// in-process run's.
+fn parity(text: &str, name: &str, extra: &[&str]) -> (Vec<StepRecord>, Vec<StepRecord>) {
+    let dir = out_dir(name);
+    std::fs::create_dir_all(&dir).expect("dir");
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(&file, text).expect("write");
+    let s = Scenario::from_toml(text).expect("scenario");
+    let fleet = launch(&file, &dir.join("fleet"), name, extra);
+    assert_eq!(fleet.len(), s.steps, "{name}");
+    for r in &fleet {
+        let p = partition_of(r, &s.area);
+        let check = p.check();
+        assert!(check.area_error <= 1e-9 && check.max_overlap <= 1e-9, "{name}, k = {}: {check:?}", r.k);
+        for (i, region) in p.regions.iter().enumerate() {
+            assert_eq!(region.is_empty(), !r.is_active(i), "{name}, k = {}: agent {i}", r.k);
+        }
+        assert_eq!(r.targets_unassigned, 0, "{name}, k = {}: a target in no region", r.k);
+    }
+    let mut sim = swarmtrack::sim::Simulation::new(&s).expect("set up");
+    let mut collect = swarmtrack::sim::RecordCollector::default();
+    let summary = swarmtrack::sim::run(&mut sim, &mut [&mut collect]);
+    let h = fleet.last().expect("records").energy;
+    let rel = h / summary.final_energy - 1.0;
+    println!("{name}: final H {h:.1} in the fleet, {:.1} in process ({:+.2} %)", summary.final_energy, 100.0 * rel);
+    assert!(
+        rel.abs() <= 0.05,
+        "{name}: fleet H {h} against in-process {} ({:+.1} %)",
+        summary.final_energy,
+        100.0 * rel
+    );
+    (fleet, collect.records)
+}
+
+/// The five-agent fleet scenario with `steps` steps and `more` appended.
+fn five(steps: usize, more: &str) -> String {
+    let text = std::fs::read_to_string(scenario_file()).expect("scenario");
+    format!("{}\n{more}", text.replace("steps = 30", &format!("steps = {steps}")))
+}
+
 #[test]
 fn five_agents_on_loopback_keep_a_valid_partition_and_full_coverage() {
     let s = Scenario::from_file(&scenario_file()).expect("scenario");
@@ -84,19 +129,30 @@ fn a_killed_agent_s_region_is_taken_within_two_seconds() {
 }
 
 #[test]
-fn fleet_and_in_process_runs_reach_the_same_energy() {
-    let text = std::fs::read_to_string(scenario_file()).expect("scenario").replace("steps = 30", "steps = 100");
-    let dir = out_dir("energy");
-    std::fs::create_dir_all(&dir).expect("dir");
-    let file = dir.join("fleet-100.toml");
-    std::fs::write(&file, &text).expect("write");
-    let records = launch(&file, &dir.join("fleet"), "energy", &[]);
-    let s = Scenario::from_toml(&text).expect("scenario");
-    let mut sim = swarmtrack::sim::Simulation::new(&s).expect("set up");
-    let summary = swarmtrack::sim::run(&mut sim, &mut []);
-    let fleet = records.last().expect("records").energy;
-    let rel = fleet / summary.final_energy - 1.0;
-    assert!(rel.abs() <= 0.05, "fleet H {fleet} against in-process {} ({:+.1} %)", summary.final_energy, 100.0 * rel);
+fn gossip_algorithm_5_runs_in_a_fleet_as_in_process() {
+    let (fleet, _) = parity(&five(100, ""), "gossip-5", &[]);
+    // the agents did talk: exchanges happened and moved the regions
+    assert!(fleet.iter().map(|r| r.exchanges).sum::<usize>() > 10);
+    assert!(fleet.last().expect("records").energy < fleet[0].energy);
+}
+
+#[test]
+fn gossip_algorithm_2_runs_in_a_fleet_as_in_process() {
+    let (fleet, _) = parity(&five(100, "[gossip]\nvariant = \"pairwise\"\n"), "gossip-2", &[]);
+    // one pair a step at most (the pair every process draws alike)
+    assert!(fleet.iter().all(|r| r.exchanges <= 1), "{:?}", fleet.iter().map(|r| r.exchanges).collect::<Vec<_>>());
+    assert!(fleet.iter().map(|r| r.exchanges).sum::<usize>() > 30);
+}
+
+#[test]
+fn sync_runs_in_a_fleet_as_in_process() {
+    let text = five(100, "").replace("algorithm = \"gossip\"", "algorithm = \"sync\"");
+    let (fleet, sim) = parity(&text, "sync", &[]);
+    // every neighbour pair exchanged every step, in process and in the fleet
+    // (a pair counts once: its initiator's completed exchange)
+    for (f, s) in fleet.iter().zip(&sim).take(5) {
+        assert!(f.exchanges >= 4 && s.exchanges >= 4, "k = {}: {} and {}", f.k, f.exchanges, s.exchanges);
+    }
 }
 
 #[test]
@@ -156,6 +212,17 @@ fn avoided_and_not(text: &str, name: &str) -> Vec<StepRecord> {
 }
 
 #[test]
+fn collision_avoidance_runs_in_a_fleet_as_in_process() {
+    let file = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/fleet-2-quadrotor-collision.toml");
+    let text = std::fs::read_to_string(&file).expect("scenario");
+    let (fleet, sim) = parity(&text, "collision-parity", &[]);
+    // the same climber, reported from the same step
+    let first = |rs: &[StepRecord]| rs.iter().find(|r| !r.avoiding.is_empty()).map(|r| (r.k, r.avoiding.clone()));
+    assert_eq!(first(&fleet).map(|f| f.0), first(&sim).map(|s| s.0));
+    assert!(first(&fleet).is_some());
+}
+
+#[test]
 fn two_agents_in_a_fleet_agree_who_climbs_and_keep_r_ca_apart() {
     let file = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/fleet-2-quadrotor-collision.toml");
     let text = std::fs::read_to_string(&file).expect("scenario");
@@ -184,4 +251,37 @@ fn two_agents_in_a_fleet_agree_who_climbs_and_keep_r_ca_apart() {
     assert!((top - (h_bar + r_ca)).abs() < 1e-6, "the climber rose to {top}");
     let last = records.last().expect("records");
     assert!(last.avoiding.is_empty() && last.agents.iter().all(|a| (a[2] - h_bar).abs() < 1e-6), "{:?}", last.agents);
+}
+
+#[test]
+fn scripted_departures_and_arrivals_run_in_a_fleet_as_in_process() {
+    // agent 2 leaves at 10 and is back at 25 (where it left); agent 4
+    // leaves at 15 and comes back at 30 somewhere else
+    let events = "[[events]]\nstep = 10\nkind = \"depart\"\nagent = 2\n\n\
+                  [[events]]\nstep = 15\nkind = \"depart\"\nagent = 4\n\n\
+                  [[events]]\nstep = 25\nkind = \"arrive\"\nagent = 2\n\n\
+                  [[events]]\nstep = 30\nkind = \"arrive\"\nagent = 4\nposition = [20.0, 80.0, 10.0]\n";
+    let (fleet, sim) = parity(&five(100, events), "scripted", &[]);
+    // the team changed at the same steps in both
+    for (f, s) in fleet.iter().zip(&sim) {
+        for i in 0..5 {
+            assert_eq!(f.is_active(i), s.is_active(i), "k = {}: agent {i}", f.k);
+        }
+    }
+    assert!(!fleet[10].is_active(2) && !fleet[20].is_active(4) && fleet[99].is_active(2) && fleet[99].is_active(4));
+    // each departure's region taken by one survivor in the step it left
+    for (j, k) in [(2, 10), (4, 15)] {
+        let r = &fleet[k];
+        assert!(r.events.iter().any(|e| e.is(TraceEventKind::Depart, j) && e.took_effect()), "{:?}", r.events);
+        let takers: Vec<usize> = r
+            .events
+            .iter()
+            .filter(|e| e.kind == TraceEventKind::TakeRegion && e.with == Some(j))
+            .map(|e| e.agent)
+            .collect();
+        assert_eq!(takers.len(), 1, "k = {k}: {:?}", r.events);
+    }
+    // agent 4 entered where the event put it
+    let p = fleet[30].agents[4];
+    assert!((p[0] - 20.0).abs() < 5.0 && (p[1] - 80.0).abs() < 5.0, "{p:?}");
 }

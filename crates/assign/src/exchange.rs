@@ -237,6 +237,12 @@ impl ExchangeAgent {
         }
     }
 
+    /// The last exchange this agent served as responder for `initiator`
+    /// (its number), if any.
+    pub fn last_served(&self, initiator: AgentId) -> Option<u64> {
+        self.served.get(&initiator).copied()
+    }
+
     /// Whether the agent holds pieces it may still give up (an overlap).
     pub fn holds_overlap(&self) -> bool {
         matches!(self.state, State::Answering { .. })

@@ -28,7 +28,7 @@ pub mod membership;
 pub mod partition;
 mod recompose;
 pub mod region;
-mod sync;
+pub mod sync;
 #[cfg(feature = "testing")]
 pub mod testing;
 

@@ -1,31 +1,38 @@
 //! `swarmtrack fleet agent --id I SCENARIO`: one agent as its own process.
 
 use crate::{
-    Beacon, FleetError, FleetSettings, Grant, Reply, Tick, ZenohNetwork, id_in_key, initial_team, shared_pick, zerr,
+    Beacon, FleetError, FleetSettings, Grant, Reply, TeamChange, Tick, ZenohNetwork, id_in_key, initial_team,
+    shared_pick, zerr,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
 use swarmtrack_assign::partition::region_centroid;
-use swarmtrack_assign::{ExchangeAgent, Partition, Region, membership};
+use swarmtrack_assign::{
+    AssignmentKind, ExchangeAgent, ExchangeMessage, GossipVariant, Partition, Region, membership, sync,
+};
 use swarmtrack_core::{AgentModel, AgentState, Envelope, Observation, Vec2, Vec3};
 use swarmtrack_sim::manoeuvre::{self, Manoeuvre, Vertical};
 use swarmtrack_sim::{Scenario, Simulation, TrackingInputs};
 use zenoh::Wait;
 use zenoh::sample::SampleKind;
 
-/// The scenarios a fleet runs: gossip assignment (Algorithm 5, the one
-/// that needs no synchronous rounds), no scripted events (membership comes
-/// from the processes themselves).
+/// The scenarios a fleet runs: the distributed assignments (sync,
+/// gossip in both variants), not Lloyd's central one or the centralised
+/// baseline; scripted departures and arrivals, not a scripted swap of
+/// regions.
 ///
 /// # Errors
 /// [`FleetError::Config`] naming the field.
 pub fn check_scenario(s: &Scenario) -> Result<(), FleetError> {
     s.validate()?;
-    if s.algorithm != swarmtrack_assign::AssignmentKind::Gossip {
+    if !matches!(s.algorithm, AssignmentKind::Gossip | AssignmentKind::Sync) {
         return Err(swarmtrack_core::error::ConfigError::new(
             "algorithm",
-            format!("a fleet runs the gossip layer (Algorithm 5); got {}", s.algorithm),
+            format!(
+                "a fleet's agents assign among themselves: gossip (Algorithms 2 and 5) or sync (Algorithm 1); got {}",
+                s.algorithm
+            ),
         )
         .into());
     }
@@ -36,10 +43,13 @@ pub fn check_scenario(s: &Scenario) -> Result<(), FleetError> {
         )
         .into());
     }
-    if !s.events.is_empty() {
+    if let Some(e) = s.events.iter().find(|e| e.kind == swarmtrack_sim::events::EventKind::SwapRegions) {
         return Err(swarmtrack_core::error::ConfigError::new(
             "events",
-            "a fleet takes departures from its processes (liveliness), not from scripted events",
+            format!(
+                "a fleet's regions are its agents' own: the swap_regions event at step {} has no process to run it",
+                e.step
+            ),
         )
         .into());
     }
@@ -59,6 +69,30 @@ struct Team {
     positions: Vec<Vec3>,
     centroids: Vec<Vec2>,
     alive: Vec<bool>,
+    /// Whose liveliness token is up (a process that is up may not be in
+    /// the team yet: it asked to join).
+    tokens: Vec<bool>,
+    /// The step of each agent's last beacon taken in.
+    beacon_k: Vec<Option<usize>>,
+}
+
+/// Takes in the beacons that have arrived: a member's region, position and
+/// centroid as it last reported them.
+fn take_beacons(
+    beacons: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    team: &mut Team,
+    me: usize,
+) -> Result<(), FleetError> {
+    while let Some(s) = beacons.try_recv().map_err(zerr)? {
+        let Ok(b) = serde_json::from_slice::<Beacon>(&s.payload().to_bytes()) else { continue };
+        if b.id < team.alive.len() && b.id != me && team.alive[b.id] {
+            team.regions[b.id] = Region::from_rings(&b.region);
+            team.positions[b.id] = Vec3::new(b.position[0], b.position[1], b.position[2]);
+            team.centroids[b.id] = Vec2::new(b.centroid[0], b.centroid[1]);
+            team.beacon_k[b.id] = Some(b.k);
+        }
+    }
+    Ok(())
 }
 
 /// Runs agent `id` of `scenario` until the world says stop, or no tick has
@@ -94,8 +128,13 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
     let mut net_rng = ChaCha8Rng::seed_from_u64(scenario.seed);
     net_rng.set_stream(2000 + id as u64);
     let mut net = ZenohNetwork::new(session.clone(), settings, id, scenario.network, net_rng)?;
-    let _token = session.liveliness().declare_token(settings.key(&format!("alive/{id}"))).wait().map_err(zerr)?;
-
+    // in the team from the start, or out of it: a process out of the team
+    // with a scripted arrival waits for it without a token; any other asks
+    // to join by declaring its token (the world admits it at the next step)
+    let mut member = !settings.absent.contains(&id);
+    let scripted_arrival =
+        scenario.events.iter().any(|e| e.agent == id && e.kind == swarmtrack_sim::events::EventKind::Arrive);
+    let mut token = if member || !scripted_arrival { Some(declare_token(&session, settings, id)?) } else { None };
     let weight = scenario.power.weight(sim.agents[id].range);
     let mut exchange =
         ExchangeAgent::new(id, sim.partition.regions[id].clone(), weight, area, scenario.gossip.protocol);
@@ -103,11 +142,11 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         regions: sim.partition.regions.clone(),
         positions: sim.agents.iter().map(|a| a.state.position()).collect(),
         centroids: sim.partition.regions.iter().map(|r| r.area_centroid().unwrap_or(area.centre())).collect(),
+        tokens: start_alive.clone(),
+        beacon_k: vec![None; n],
         alive: start_alive,
     };
-    // a newcomer is in the team as far as it knows; it holds nothing until
-    // its grant comes
-    team.alive[id] = true;
+    team.alive[id] = member;
     let reach: Vec<f64> = sim.agents.iter().map(|a| a.reach(dt)).collect();
     let mut merged_since: Vec<usize> = Vec::new();
     let mut inbox: Vec<Envelope> = Vec::new();
@@ -125,30 +164,16 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         // membership: a token gone is a departure (Algorithm 7)
         while let Some(s) = alive.try_recv().map_err(zerr)? {
             let Some(j) = id_in_key(s.key_expr().as_str(), "alive") else { continue };
-            if j < n && j != id && s.kind() == SampleKind::Delete && team.alive[j] {
-                depart(&mut team, &mut exchange, id, j, area, seed, eps, &mut merged_since);
+            if j >= n || j == id {
+                continue;
             }
-            if j < n && j != id && s.kind() == SampleKind::Put && !team.alive[j] {
-                // an arrival (Algorithm 8): the agent whose region holds the
-                // newcomer's position splits it
-                let p = sim.agents[j].state.position();
-                let at = Vec2::new(p.x, p.y);
-                team.regions[id] = exchange.held().clone();
-                let mut local = Partition { area, regions: team.regions.clone() };
-                let host = membership::choose_host(&local, j, &team.alive, &mut shared_pick(seed, j));
-                team.alive[j] = true;
-                if host == Some(id) {
-                    let me = team.positions[id];
-                    if membership::arrive(&mut local, id, j, &observed, Vec2::new(me.x, me.y), at) {
-                        exchange.reset_region(local.regions[id].clone());
-                        team.regions[id] = local.regions[id].clone();
-                        team.regions[j] = local.regions[j].clone();
-                        let grant = Grant { from: id, region: local.regions[j].to_rings() };
-                        let bytes = serde_json::to_vec(&grant).unwrap_or_default();
-                        net.count_other(bytes.len());
-                        session.put(settings.key(&format!("agent/{j}/grant")), bytes).wait().map_err(zerr)?;
-                        resend = true;
-                    }
+            team.tokens[j] = s.kind() == SampleKind::Put;
+            if s.kind() == SampleKind::Delete && team.alive[j] {
+                if member {
+                    depart(&mut team, &mut exchange, id, j, area, eps, &mut shared_pick(seed, j), &mut merged_since);
+                } else {
+                    team.alive[j] = false;
+                    team.regions[j] = Region::empty();
                 }
             }
         }
@@ -170,14 +195,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             let bytes = serde_json::to_vec(&*r).unwrap_or_default();
             session.put(settings.key(&format!("agent/{id}/reply")), bytes).wait().map_err(zerr)?;
         }
-        while let Some(s) = beacons.try_recv().map_err(zerr)? {
-            let Ok(b) = serde_json::from_slice::<Beacon>(&s.payload().to_bytes()) else { continue };
-            if b.id < n && b.id != id && team.alive[b.id] {
-                team.regions[b.id] = Region::from_rings(&b.region);
-                team.positions[b.id] = Vec3::new(b.position[0], b.position[1], b.position[2]);
-                team.centroids[b.id] = Vec2::new(b.centroid[0], b.centroid[1]);
-            }
-        }
+        take_beacons(&beacons, &mut team, id)?;
         let Some(sample) = ticks.recv_timeout(std::time::Duration::from_millis(20)).map_err(zerr)? else {
             if last_tick.elapsed() > settings.patience {
                 return Err(FleetError::Timeout(format!("agent {id}: no tick for {:?}", settings.patience)));
@@ -186,6 +204,76 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         };
         last_tick = Instant::now();
         let Ok(tick) = serde_json::from_slice::<Tick>(&sample.payload().to_bytes()) else { continue };
+        // the team's changes at this step, before anything else (as the
+        // simulator applies its events); a departure is decided on the
+        // members' beacons of the step before, which may still be on
+        // their way when the tick comes
+        take_beacons(&beacons, &mut team, id)?;
+        let departures: Vec<usize> =
+            tick.changes.iter().filter(|c| matches!(c, TeamChange::Depart { .. })).map(|c| c.agent()).collect();
+        if !departures.is_empty() && member {
+            let until = Instant::now() + settings.tick_timeout / 4;
+            let behind =
+                |t: &Team| (0..n).any(|j| j != id && t.alive[j] && t.beacon_k[j].is_none_or(|b| b + 1 < tick.k));
+            while behind(&team) && Instant::now() < until {
+                std::thread::sleep(std::time::Duration::from_millis(1));
+                take_beacons(&beacons, &mut team, id)?;
+            }
+        }
+        if departures.contains(&id) {
+            // a scripted departure: out of the team, token down, holding
+            // nothing, until an arrival says otherwise
+            if let Some(t) = token.take() {
+                t.undeclare().wait().map_err(zerr)?;
+            }
+            member = false;
+            team.alive[id] = false;
+            team.regions[id] = Region::empty();
+            exchange.reset_region(Region::empty());
+            merged_since.clear();
+            manoeuvres.clear();
+            last_reply = None;
+            continue;
+        }
+        for change in tick.changes.iter().filter(|c| c.agent() < n) {
+            let mut pick = change.pick(seed);
+            match *change {
+                TeamChange::Depart { agent: j, .. } => {
+                    if member && team.alive[j] {
+                        depart(&mut team, &mut exchange, id, j, area, eps, &mut pick, &mut merged_since);
+                    }
+                }
+                TeamChange::Arrive { agent: j, at, .. } if j == id => {
+                    // in the team now: the others are who has a token up
+                    // and is not leaving at this step; the region comes by
+                    // grant
+                    member = true;
+                    for (x, a) in team.alive.iter_mut().enumerate() {
+                        *a = x == id || (team.tokens[x] && !departures.contains(&x));
+                    }
+                    team.positions[id] = Vec3::new(at[0], at[1], at[2]);
+                    if token.is_none() {
+                        token = Some(declare_token(&session, settings, id)?);
+                    }
+                }
+                TeamChange::Arrive { agent: j, at, .. } => {
+                    if !member || team.alive[j] {
+                        continue;
+                    }
+                    team.positions[j] = Vec3::new(at[0], at[1], at[2]);
+                    let me = tick.state.position();
+                    if let Some(grant) = admit(&mut team, &mut exchange, id, j, area, &mut pick, &observed, me) {
+                        let bytes = serde_json::to_vec(&grant).unwrap_or_default();
+                        net.count_other(bytes.len());
+                        session.put(settings.key(&format!("agent/{j}/grant")), bytes).wait().map_err(zerr)?;
+                        resend = true;
+                    }
+                }
+            }
+        }
+        if !member {
+            continue;
+        }
         let k = tick.k as u64;
         net.set_tick(k);
         let a = &mut sim.agents[id];
@@ -203,14 +291,44 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         // window for its answers (Algorithm 5)
         handle(&mut exchange, &mut net, &mut inbox, &observed, k);
         exchange.on_step(k, &mut net);
-        let members = team.alive.iter().filter(|a| **a).count();
-        let p = scenario.gossip.start_probability(members);
-        let neighbours: Vec<usize> =
-            (0..n).filter(|&j| j != id && team.alive[j] && team.regions[j].touches(exchange.held(), tol)).collect();
-        if let Some(j) = swarmtrack_assign::gossip::pick_peer(&mut rng, p, &neighbours)
-            && !exchange.busy()
-        {
-            exchange.start(j, &observed, k, &mut net);
+        team.regions[id] = exchange.held().clone();
+        match (scenario.algorithm, scenario.gossip.variant) {
+            (AssignmentKind::Sync, _) => {
+                // Algorithm 1: every neighbour pair once, in the rounds
+                // every member computes alike from the same view
+                let view = Partition { area, regions: team.regions.clone() };
+                let peers: Vec<usize> = sync::rounds(&view.neighbours())
+                    .iter()
+                    .filter_map(|r| r.iter().find(|p| p.0 == id || p.1 == id).map(|p| p.0 + p.1 - id))
+                    .collect();
+                let deadline = Instant::now() + settings.tick_timeout / 4;
+                sync_rounds(&mut exchange, &mut net, &mut inbox, &observed, k, &peers, deadline);
+            }
+            (_, GossipVariant::Pairwise) => {
+                // Algorithm 2: one neighbour pair of the team, the same
+                // draw in every process
+                let pairs = Partition { area, regions: team.regions.clone() }.neighbours();
+                if !pairs.is_empty() {
+                    let h = swarmtrack_core::rng::shared_hash(seed, &[k, 2]);
+                    let (a, b) = pairs[(h % pairs.len() as u64) as usize];
+                    let (from, to) = if h >> 63 == 1 { (b, a) } else { (a, b) };
+                    if from == id && !exchange.busy() {
+                        exchange.start(to, &observed, k, &mut net);
+                    }
+                }
+            }
+            (_, GossipVariant::PerAgent) => {
+                let members = team.alive.iter().filter(|a| **a).count();
+                let p = scenario.gossip.start_probability(members);
+                let neighbours: Vec<usize> = (0..n)
+                    .filter(|&j| j != id && team.alive[j] && team.regions[j].touches(exchange.held(), tol))
+                    .collect();
+                if let Some(j) = swarmtrack_assign::gossip::pick_peer(&mut rng, p, &neighbours)
+                    && !exchange.busy()
+                {
+                    exchange.start(j, &observed, k, &mut net);
+                }
+            }
         }
         // an exchange still in flight when the window closes holds an
         // overlap (the responder has taken in, not yet given up): it gets
@@ -324,6 +442,92 @@ fn avoid(
     out[me]
 }
 
+/// Declares agent `id`'s liveliness token.
+fn declare_token(
+    session: &zenoh::Session,
+    settings: &FleetSettings,
+    id: usize,
+) -> Result<zenoh::liveliness::LivelinessToken, FleetError> {
+    session.liveliness().declare_token(settings.key(&format!("alive/{id}"))).wait().map_err(zerr)
+}
+
+/// Algorithm 8 without a coordinator: every member applies the
+/// simulator's rule ([`membership::choose_host`]) to its view of the team
+/// with the pick all of them compute alike ([`shared_pick`]); the host
+/// chosen splits its region with the newcomer `j`, entering at `at`
+/// ([`membership::arrive`]), and returns the newcomer's half to send.
+#[allow(clippy::too_many_arguments)]
+fn admit(
+    team: &mut Team,
+    exchange: &mut ExchangeAgent,
+    me: usize,
+    j: usize,
+    area: swarmtrack_core::Area,
+    pick: &mut dyn FnMut(usize) -> usize,
+    observed: &[Vec2],
+    position: Vec3,
+) -> Option<Grant> {
+    team.regions[me] = exchange.held().clone();
+    let mut local = Partition { area, regions: team.regions.clone() };
+    let host = membership::choose_host(&local, j, &team.alive, pick);
+    team.alive[j] = true;
+    let at = Vec2::new(team.positions[j].x, team.positions[j].y);
+    if host != Some(me) || !membership::arrive(&mut local, me, j, observed, Vec2::new(position.x, position.y), at) {
+        return None;
+    }
+    exchange.reset_region(local.regions[me].clone());
+    team.regions[me] = local.regions[me].clone();
+    team.regions[j] = local.regions[j].clone();
+    Some(Grant { from: me, region: local.regions[j].to_rings() })
+}
+
+/// Algorithm 1's exchanges of agent `me` for one step: with each peer in
+/// `peers` (its pairs of [`sync::rounds`], in round order) one exchange,
+/// the lower identity offering; the next starts when this one is over (as
+/// initiator: answered or declined; as responder: served and confirmed),
+/// or at `deadline`. An offer from a peer of a later round waits until that
+/// round (answered now, the agent would be in two exchanges at once).
+fn sync_rounds(
+    exchange: &mut ExchangeAgent,
+    net: &mut ZenohNetwork,
+    inbox: &mut Vec<Envelope>,
+    observed: &[Vec2],
+    k: u64,
+    peers: &[usize],
+    deadline: Instant,
+) {
+    let me = exchange.id;
+    let mut later: Vec<Envelope> = Vec::new();
+    for (r, &peer) in peers.iter().enumerate() {
+        let served = exchange.last_served(peer);
+        if me < peer {
+            exchange.start(peer, observed, k, net);
+        }
+        let mut waiting = std::mem::take(&mut later);
+        loop {
+            for env in waiting.drain(..) {
+                let offer = matches!(ExchangeMessage::decode(&env.payload), Some(ExchangeMessage::Offer { .. }));
+                if offer && env.from != peer && peers[r + 1..].contains(&env.from) {
+                    later.push(env);
+                } else {
+                    exchange.handle(&env, observed, k, net);
+                }
+            }
+            let done = !exchange.busy() && (me < peer || exchange.last_served(peer) != served);
+            if done || Instant::now() >= deadline {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+            inbox.clear();
+            swarmtrack_core::Network::receive(net, me, inbox);
+            waiting.append(inbox);
+        }
+    }
+    for env in later {
+        exchange.handle(&env, observed, k, net);
+    }
+}
+
 /// Handles every exchange message that has arrived.
 fn handle(exchange: &mut ExchangeAgent, net: &mut ZenohNetwork, inbox: &mut Vec<Envelope>, observed: &[Vec2], k: u64) {
     inbox.clear();
@@ -345,8 +549,8 @@ fn depart(
     me: usize,
     j: usize,
     area: swarmtrack_core::Area,
-    seed: u64,
     eps: f64,
+    pick: &mut dyn FnMut(usize) -> usize,
     merged_since: &mut Vec<usize>,
 ) {
     team.alive[j] = false;
@@ -358,7 +562,7 @@ fn depart(
     team.regions[me] = exchange.held().clone();
     let mut view = Partition { area, regions: team.regions.clone() };
     view.regions[j] = lost.clone();
-    let taker = membership::choose_receiver(&view, j, &team.alive, &mut shared_pick(seed, j));
+    let taker = membership::choose_receiver(&view, j, &team.alive, pick);
     if taker == Some(me) {
         let merged = membership::merged(exchange.held(), &lost, eps);
         exchange.reset_region(merged.clone());
@@ -373,12 +577,16 @@ mod tests {
 
     #[test]
     fn a_fleet_refuses_what_only_the_simulator_can_script() {
-        let ok = Scenario::from_toml("algorithm = \"gossip\"").expect("valid");
-        assert!(check_scenario(&ok).is_ok());
+        for text in
+            ["algorithm = \"gossip\"", "algorithm = \"gossip\"\n[[events]]\nstep = 3\nkind = \"depart\"\nagent = 1"]
+        {
+            assert!(check_scenario(&Scenario::from_toml(text).expect("valid")).is_ok(), "{text}");
+        }
         for (text, field) in [
-            ("algorithm = \"sync\"", "algorithm"),
+            ("algorithm = \"lloyd\"", "algorithm"),
+            ("algorithm = \"centralised\"", "algorithm"),
             ("algorithm = \"gossip\"\n[estimation]\nmode = \"filtered\"", "estimation.mode"),
-            ("algorithm = \"gossip\"\n[[events]]\nstep = 3\nkind = \"depart\"\nagent = 1", "events"),
+            ("algorithm = \"gossip\"\n[[events]]\nstep = 3\nkind = \"swap_regions\"\nagent = 1\nwith = 0", "events"),
             ("algorithm = \"gossip\"\n[endurance]\nenabled = true", "endurance.enabled"),
         ] {
             let s = Scenario::from_toml(text).expect("valid");

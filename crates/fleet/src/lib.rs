@@ -3,8 +3,8 @@
 //! The same agents as the simulator, each its own OS process, talking over
 //! [Zenoh](https://zenoh.io). A *world* process simulates what is physical
 //! (targets, vehicle dynamics, sensing) and writes the trace; each *agent*
-//! process runs the agent's part of Algorithm 5: the loss-tolerant gossip
-//! exchange of the assignment layer ([`swarmtrack_assign::ExchangeAgent`],
+//! process runs the agent's part of the assignment (Algorithms 1, 2 or 5):
+//! the loss-tolerant exchange protocol ([`swarmtrack_assign::ExchangeAgent`],
 //! over [`ZenohNetwork`], an implementation of the simulator's
 //! [`swarmtrack_core::Network`]) and its own tracking problem
 //! ([`swarmtrack_sim::AgentRuntime::plan_step`], the simulator's code path).
@@ -39,25 +39,40 @@
 //! ## Membership
 //!
 //! Each agent declares a liveliness token; the world and the agents watch
-//! `alive/*`. When a token goes (process killed, link gone) the survivors
-//! run the departure (Algorithm 7) without a coordinator: of the live
-//! agents whose last known region touches the departed agent's last beacon
-//! region, the one with the lowest identity takes it whole and re-sends
-//! its reply for the step at once; the others only drop an exchange in
-//! progress with it. The world does not close a tick while a lost agent's
-//! region has not been taken (up to `tick_timeout`), so no target is in no
-//! region at any step. The Zenoh lease is `lease_ms` (default 1000 ms,
-//! keep-alive four times per lease), so a lost link is noticed within
-//! about a second; a killed process closes its TCP link and is noticed at
-//! once.
+//! `alive/*`. When a token goes without notice (process killed, link gone)
+//! the survivors run the departure (Algorithm 7) without a coordinator:
+//! each applies [`swarmtrack_assign::membership::choose_receiver`] to its
+//! view with the draw all of them compute alike (a hash of the seed and the
+//! departed agent); the one
+//! chosen takes the region whole and re-sends its reply for the step at
+//! once; the others only drop an exchange in progress with it. The world
+//! does not close a tick while a lost agent's region has not been taken (up
+//! to `tick_timeout`), so no target is in no region at any step. The Zenoh
+//! lease is `lease_ms` (default 1000 ms, keep-alive four times per lease),
+//! so a lost link is noticed within about a second; a killed process closes
+//! its TCP link and is noticed at once.
 //!
-//! A token that appears for an agent out of the team (one started later,
-//! `fleet launch --late AGENT@STEP`) is an arrival (Algorithm 8): the
-//! agent whose region holds the newcomer's position splits its region with
-//! it ([`swarmtrack_assign::membership::arrive`], the simulator's split),
-//! keeps one half, sends the newcomer the other on `agent/<j>/grant`, and
-//! both re-send their replies; the world does not close the tick until the
-//! newcomer holds its half.
+//! Scripted changes (the scenario's `depart` and `arrive` events) and
+//! processes that ask to join (a token that appears for an agent out of
+//! the team, `fleet launch --late AGENT@STEP`) are announced by the world
+//! in the ticks of their step ([`Tick::changes`]), each with the position
+//! of the scenario's event stream its random choice draws from
+//! ([`TeamChange::pick`]); every member applies them, in order, before it
+//! assigns. For an arrival (Algorithm 8) the host
+//! ([`swarmtrack_assign::membership::choose_host`]) splits its region with
+//! the newcomer ([`swarmtrack_assign::membership::arrive`], the
+//! simulator's split), keeps one half, sends the other on
+//! `agent/<j>/grant`, and both re-send their replies; the world does not
+//! close the tick until the newcomer holds its half. An agent a departure
+//! names drops its token and waits, out of the team, for an arrival.
+//!
+//! ## Assignment
+//!
+//! Gossip runs Algorithm 5 (each agent starts with probability
+//! `p_gossip`) or Algorithm 2 (one pair of the team drawn alike by every
+//! process); sync runs Algorithm 1 in the rounds of
+//! [`swarmtrack_assign::sync::rounds`], one exchange per agent at a time
+//! (docs/fleet.md).
 //!
 //! ## Collision avoidance
 //!
@@ -204,6 +219,62 @@ pub struct Tick {
     /// would report them (`manoeuvre::traffic_radius`).
     #[serde(default)]
     pub traffic: Vec<(usize, AgentState)>,
+    /// The team's changes at `k`, in order: every member applies them
+    /// before it assigns, as the simulator applies its events.
+    #[serde(default)]
+    pub changes: Vec<TeamChange>,
+}
+
+/// A change of the team that the world announces with a tick: a scripted
+/// departure or arrival, or a process that asked to join. `draw` is the
+/// position (in 32-bit words) of the scenario's event stream
+/// ([`swarmtrack_core::rng::RngStream::Events`]) at which the simulator
+/// would draw the random choice of Algorithm 7 or 8 for it; every member
+/// draws from there ([`TeamChange::pick`]), so all of them choose alike,
+/// and alike with the in-process run whenever their view of the team is
+/// the simulator's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum TeamChange {
+    /// `agent` leaves the team (Algorithm 7): a neighbour takes its region,
+    /// and the agent named holds nothing from this tick on.
+    Depart {
+        /// The agent leaving.
+        agent: usize,
+        /// Where the choice of receiver draws.
+        draw: u64,
+    },
+    /// `agent` joins at `at` (Algorithm 8): a member splits its region
+    /// with it.
+    Arrive {
+        /// The agent arriving.
+        agent: usize,
+        /// Where it enters, `[E, N, h]`.
+        at: [f64; 3],
+        /// Where the choice of host draws.
+        draw: u64,
+    },
+}
+
+impl TeamChange {
+    /// The agent the change is about.
+    pub fn agent(&self) -> usize {
+        match *self {
+            TeamChange::Depart { agent, .. } | TeamChange::Arrive { agent, .. } => agent,
+        }
+    }
+
+    /// The choice `pick(len)` of Algorithms 7 and 8 for this change: the
+    /// simulator's draw (`random_range(0..len)` on the event stream) from
+    /// the position the world announced.
+    pub fn pick(&self, seed: u64) -> impl FnMut(usize) -> usize {
+        let draw = match *self {
+            TeamChange::Depart { draw, .. } | TeamChange::Arrive { draw, .. } => draw,
+        };
+        let mut rng = swarmtrack_core::rng::stream_rng(seed, swarmtrack_core::rng::RngStream::Events);
+        rng.set_word_pos(u128::from(draw));
+        move |len| rand::Rng::random_range(&mut rng, 0..len.max(1))
+    }
 }
 
 /// Agent -> world: its answer to step `k`.

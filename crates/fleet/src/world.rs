@@ -1,15 +1,19 @@
 //! `swarmtrack fleet world SCENARIO`: the physical world of a fleet run.
 
 use crate::agent::check_scenario;
-use crate::{FleetError, FleetSettings, Reply, Tick, id_in_key, initial_team, zerr};
+use crate::{FleetError, FleetSettings, Reply, TeamChange, Tick, id_in_key, initial_team, zerr};
+use rand::Rng;
 use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 use swarmtrack_assign::{ExchangeStats, Region};
+use swarmtrack_assign::{Partition, membership};
 use swarmtrack_core::{AgentModel, AgentState, Vec2, Vec3};
+use swarmtrack_sim::events::{Event, EventKind};
 use swarmtrack_sim::manoeuvre::{self, Manoeuvre};
 use swarmtrack_sim::{
-    Scenario, Simulation, StepRecord, Summary, TraceEvent, TraceEventCause, TraceEventKind, run_sim_to_dir,
+    Scenario, Simulation, StepRecord, Summary, TraceEvent, TraceEventCause, TraceEventKind, TraceEventRefusal,
+    run_sim_to_dir,
 };
 use swarmtrack_track::Plan;
 use zenoh::Wait;
@@ -29,6 +33,13 @@ struct Ledger {
     unmerged: Vec<usize>,
     /// Arrived agents that hold no region yet.
     unsplit: Vec<usize>,
+    /// Where each agent out of the team left it.
+    left: Vec<Option<AgentState>>,
+    /// Processes out of the team that asked to join (their token came up).
+    join_requests: Vec<usize>,
+    /// The scenario's event stream, drawn as the simulator draws it for
+    /// each team change (the agents draw from the positions announced).
+    events_rng: rand_chacha::ChaCha8Rng,
 }
 
 /// What agent `i`'s transponder reports with collision avoidance on: the
@@ -61,6 +72,87 @@ fn shifted(plan: &Plan) -> Plan {
         next.positions.push(last);
     }
     next
+}
+
+/// The team's changes at the start of a step, decided by the world as the
+/// simulator applies them: the scenario's `depart` and `arrive` events due
+/// now (in file order; refused as the simulator refuses them when the
+/// agent is not, or already, in the team, or is the last one), then the
+/// processes that asked to join. An arriving agent enters where the event
+/// says, or where it left ([`swarmtrack_sim::arrival_state`]). Each change
+/// carries the event stream's position for its draw; the world advances
+/// the stream as the simulator would, choosing on its own view of the
+/// partition (the regions of the last replies), and leaves the choice
+/// itself to the agents. Returns the changes every tick of the step
+/// carries.
+fn membership_changes(sim: &mut Simulation, ledger: &mut Ledger, events: &mut Vec<TraceEvent>) -> Vec<TeamChange> {
+    let k = sim.k;
+    let area = sim.scenario.area;
+    let mut changes = Vec::new();
+    let draw = |ledger: &mut Ledger, j: usize, depart: bool| -> u64 {
+        let at = u64::try_from(ledger.events_rng.get_word_pos()).unwrap_or(u64::MAX);
+        let view = Partition { area, regions: ledger.regions.clone() };
+        let rng = &mut ledger.events_rng;
+        let mut pick = |len: usize| rng.random_range(0..len.max(1));
+        if depart {
+            membership::choose_receiver(&view, j, &ledger.alive, &mut pick);
+        } else {
+            membership::choose_host(&view, j, &ledger.alive, &mut pick);
+        }
+        at
+    };
+    let admit = |sim: &mut Simulation, ledger: &mut Ledger, j: usize, at: Option<[f64; 3]>| -> TeamChange {
+        let draw = draw(ledger, j, false);
+        let a = &mut sim.agents[j];
+        let before = ledger.left[j].take().unwrap_or(a.state);
+        let entry = at.map_or(before.position(), |p| Vec3::new(p[0], p[1], p[2]));
+        a.state = swarmtrack_sim::arrival_state(a.model, before, entry, Vec2::zeros());
+        ledger.alive[j] = true;
+        ledger.unsplit.push(j);
+        ledger.plans[j] = Plan::default();
+        let p = a.state.position();
+        TeamChange::Arrive { agent: j, at: [p.x, p.y, p.z], draw }
+    };
+    let due: Vec<Event> = sim.scenario.events.iter().filter(|e| e.step == k).cloned().collect();
+    for e in due {
+        let j = e.agent;
+        let members = ledger.alive.iter().filter(|a| **a).count();
+        match e.kind {
+            EventKind::Depart if ledger.alive[j] && members > 1 => {
+                let draw = draw(ledger, j, true);
+                ledger.alive[j] = false;
+                ledger.lost_at[j] = Some(Instant::now());
+                ledger.regions[j] = Region::empty();
+                ledger.unmerged.push(j);
+                ledger.left[j] = Some(sim.agents[j].state);
+                ledger.plans[j] = Plan::default();
+                changes.push(TeamChange::Depart { agent: j, draw });
+                events.push(TraceEvent::new(TraceEventKind::Depart, j));
+            }
+            EventKind::Depart if ledger.alive[j] => {
+                events.push(TraceEvent::new(TraceEventKind::Depart, j).refused(TraceEventRefusal::NoReceiver));
+            }
+            EventKind::Depart => {
+                events.push(TraceEvent::new(TraceEventKind::Depart, j).refused(TraceEventRefusal::NotInTeam));
+            }
+            EventKind::Arrive if !ledger.alive[j] => {
+                changes.push(admit(sim, ledger, j, e.position));
+                events.push(TraceEvent::new(TraceEventKind::Arrive, j));
+            }
+            EventKind::Arrive => {
+                events.push(TraceEvent::new(TraceEventKind::Arrive, j).refused(TraceEventRefusal::InTeam));
+            }
+            // refused by `check_scenario`
+            EventKind::SwapRegions => {}
+        }
+    }
+    for j in std::mem::take(&mut ledger.join_requests) {
+        if !ledger.alive[j] {
+            changes.push(admit(sim, ledger, j, None));
+            events.push(TraceEvent::new(TraceEventKind::Arrive, j).cause(TraceEventCause::Liveliness));
+        }
+    }
+    changes
 }
 
 /// Runs the world of `scenario`: waits for every agent's liveliness token,
@@ -115,6 +207,9 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
         sent: vec![(0, 0); n],
         unmerged: Vec::new(),
         unsplit: Vec::new(),
+        left: vec![None; n],
+        join_requests: Vec::new(),
+        events_rng: swarmtrack_core::rng::stream_rng(scenario.seed, swarmtrack_core::rng::RngStream::Events),
     };
     sim.active.clone_from(&start_alive);
     let mut wire: Vec<(f64, usize)> = Vec::new();
@@ -124,6 +219,8 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
             let k = sim.k;
             let mut events = Vec::new();
             let mut bytes = 0usize;
+            let changes = membership_changes(sim, &mut ledger, &mut events);
+            sim.active.clone_from(&ledger.alive);
             sim.sense();
             let send_tick = |sim: &Simulation, alive: &[bool], i: usize| -> usize {
                 let a = &sim.agents[i];
@@ -132,13 +229,14 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                     state: a.state,
                     observations: a.observations().iter().map(|o| (o.target, [o.position.x, o.position.y])).collect(),
                     traffic: traffic(sim, &models, alive, i),
+                    changes: changes.clone(),
                 };
                 let payload = serde_json::to_vec(&tick).unwrap_or_default();
                 let len = payload.len();
                 let _ = session.put(settings.key(&format!("agent/{i}/tick")), payload).wait();
                 len
             };
-            for i in (0..n).filter(|&i| ledger.alive[i]) {
+            for i in (0..n).filter(|&i| ledger.alive[i] || changes.iter().any(|c| c.agent() == i)) {
                 bytes += send_tick(sim, &ledger.alive, i);
             }
             let mut got: Vec<Option<Reply>> = vec![None; n];
@@ -159,14 +257,11 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                         && j < n
                         && s.kind() == SampleKind::Put
                         && !ledger.alive[j]
+                        && !ledger.join_requests.contains(&j)
                     {
-                        // an arrival: it enters where it was, and takes part
-                        // from this tick on
-                        ledger.alive[j] = true;
-                        ledger.unsplit.push(j);
-                        ledger.plans[j] = Plan::default();
-                        events.push(TraceEvent::new(TraceEventKind::Arrive, j).cause(TraceEventCause::Liveliness));
-                        bytes += send_tick(sim, &ledger.alive, j);
+                        // a process out of the team asks to join: it enters
+                        // where it is at the next step
+                        ledger.join_requests.push(j);
                     }
                 }
                 // complete: every live agent replied, and every lost agent's

@@ -47,5 +47,5 @@ pub use record::{StepRecord, Summary, TrackingFailure};
 pub use replay::write_replay;
 pub use runner::{RunError, RunFiles, run_sim_to_dir, run_to_dir};
 pub use scenario::Scenario;
-pub use simulation::{AgentRuntime, Simulation, TrackingInputs, braking_plan};
+pub use simulation::{AgentRuntime, Simulation, TrackingInputs, arrival_state, braking_plan};
 pub use trace_event::{TraceEvent, TraceEventCause, TraceEventKind, TraceEventRefusal};

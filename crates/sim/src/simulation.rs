@@ -522,23 +522,7 @@ impl Simulation {
         let entry_g = Vec2::new(entry.x, entry.y);
         let homeward = self.partition.regions[j].area_centroid().unwrap_or(self.scenario.area.centre()) - entry_g;
         let a = &mut self.agents[j];
-        a.state = match (a.model, before) {
-            (AgentModel::Quadrotor(p), _) => AgentState::Quadrotor(QuadrotorState {
-                position: Vec3::new(entry.x, entry.y, entry.z.max(p.h_min)),
-                velocity: Vec3::zeros(),
-            }),
-            (AgentModel::FixedWing(p), old) => {
-                let heading = match old {
-                    AgentState::FixedWing { state, .. } if homeward.norm() == 0.0 => state.heading,
-                    _ => homeward.y.atan2(homeward.x),
-                };
-                AgentState::FixedWing { state: FixedWingState { position: entry_g, heading }, altitude: p.altitude }
-            }
-            (AgentModel::Custom(c), _) => {
-                let at = Vec3::new(entry.x, entry.y, c.0.fixed_altitude().unwrap_or(entry.z));
-                AgentState::Custom(c.0.initial(at, homeward.y.atan2(homeward.x)))
-            }
-        };
+        a.state = arrival_state(a.model, before, entry, homeward);
         a.plan = Plan::default();
         a.covered_ids.clear();
         self.active[j] = true;
@@ -995,6 +979,32 @@ fn start_covers(
         }
         StartCoverage::Owner => grid.nearest_by(t, |i, g2| g2 - weights[i] + w_top).is_some_and(|(i, _)| sees(i, t)),
     })
+}
+
+/// The state in which agent `j` enters the team at `entry` (Algorithm 8):
+/// a quadrotor at rest (no lower than `h_min`); a fixed-wing at its
+/// altitude, heading along `homeward` (the way to its new region's centre;
+/// zero keeps the heading it had in `before`); a custom vehicle as its
+/// model starts. The simulator's arrivals and a fleet world's alike.
+pub fn arrival_state(model: AgentModel, before: AgentState, entry: Vec3, homeward: Vec2) -> AgentState {
+    let entry_g = Vec2::new(entry.x, entry.y);
+    match (model, before) {
+        (AgentModel::Quadrotor(p), _) => AgentState::Quadrotor(QuadrotorState {
+            position: Vec3::new(entry.x, entry.y, entry.z.max(p.h_min)),
+            velocity: Vec3::zeros(),
+        }),
+        (AgentModel::FixedWing(p), old) => {
+            let heading = match old {
+                AgentState::FixedWing { state, .. } if homeward.norm() == 0.0 => state.heading,
+                _ => homeward.y.atan2(homeward.x),
+            };
+            AgentState::FixedWing { state: FixedWingState { position: entry_g, heading }, altitude: p.altitude }
+        }
+        (AgentModel::Custom(c), _) => {
+            let at = Vec3::new(entry.x, entry.y, c.0.fixed_altitude().unwrap_or(entry.z));
+            AgentState::Custom(c.0.initial(at, homeward.y.atan2(homeward.x)))
+        }
+    }
 }
 
 /// A plan that brakes the agent (a fixed-wing flies straight on), for a
