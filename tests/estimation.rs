@@ -30,8 +30,8 @@ fn crossing(network: &str) -> (Simulation, Seen, [usize; 3]) {
         assert_eq!(r.coverage_violations, 0);
         let e = sim.estimator.as_ref().expect("filtered");
         // who owns target 0 after the step, and where its track puts it
-        let owner = (0..2).find(|&i| e.owned[i].contains(&0));
-        let track = owner.and_then(|i| e.tracks[i].get(&0));
+        let owner = (0..2).find(|&i| e.agents[i].owned.contains(&0));
+        let track = owner.and_then(|i| e.agents[i].tracks.get(&0));
         seen.push((
             owner.unwrap_or(usize::MAX),
             track.map(|t| [t.position().x, t.position().y]),
@@ -63,7 +63,7 @@ fn a_handed_over_track_continues_without_a_jump() {
     assert!(step(first) <= before, "jump of {} m at the hand-over, at most {before} m before", step(first));
     assert!(seen[first..].iter().all(|(h, e, _)| *h == 1 && e.is_some()), "{seen:?}");
     // agent 0, out of range, has let its copy go
-    assert_eq!(sim.estimator.as_ref().expect("filtered").tracks[0].get(&0), None);
+    assert_eq!(sim.estimator.as_ref().expect("filtered").agents[0].tracks.get(&0), None);
 }
 
 #[test]
@@ -79,8 +79,12 @@ fn a_lost_hand_over_leaves_a_fresh_track_not_a_lost_target() {
     let e = sim.estimator.as_ref().expect("filtered");
     // (agent 0's track, had it arrived, would have gone on from its count)
     let adopted = seen[first - 1].2 + (seen.len() - first);
-    assert!(e.tracks[1][&0].updates < adopted, "{} updates, {adopted} for agent 0's", e.tracks[1][&0].updates);
-    assert_eq!(e.tracks[0].get(&0), None);
+    assert!(
+        e.agents[1].tracks[&0].updates < adopted,
+        "{} updates, {adopted} for agent 0's",
+        e.agents[1].tracks[&0].updates
+    );
+    assert_eq!(e.agents[0].tracks.get(&0), None);
 }
 
 #[test]

@@ -144,7 +144,7 @@ impl EstimationSettings {
 }
 
 /// One step's estimation counts and metrics.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct EstimationStep {
     /// Tracks handed over (messages sent).
     pub handovers: usize,
@@ -164,47 +164,35 @@ pub struct EstimationStep {
     pub association_errors: usize,
 }
 
-/// The agents' tracks and the hand-over network.
-pub struct Estimator {
+impl EstimationStep {
+    /// Adds `other`'s counts (a team's, from its agents').
+    pub fn add(&mut self, other: &EstimationStep) {
+        self.handovers += other.handovers;
+        self.handover_bytes += other.handover_bytes;
+        self.handovers_lost += other.handovers_lost;
+        self.started += other.started;
+        self.lost += other.lost;
+        self.associations += other.associations;
+        self.association_errors += other.association_errors;
+    }
+}
+
+/// What every agent's tracking filter shares: the settings, the targets'
+/// motion model, the spread of a new track's velocity, the noise factor
+/// `xi` and the clip area.
+#[derive(Debug, Clone)]
+pub struct TrackFilter {
     settings: EstimationSettings,
     model: CvModel,
     speed: f64,
     xi: f64,
-    /// Per agent, its tracks by target.
-    pub tracks: Vec<BTreeMap<usize, Track>>,
-    /// Per agent, the targets it owns: those whose estimate lay in its
-    /// region after the last hand-over.
-    pub owned: Vec<BTreeSet<usize>>,
-    net: SimulatedNetwork,
-    rounds: usize,
-    inbox: Vec<Envelope>,
-    step: EstimationStep,
     clip: Option<swarmtrack_core::Area>,
-    /// Per agent, per observation of the last sensing step: the key of its
-    /// track.
-    assoc: Vec<Vec<Option<usize>>>,
-    /// Next key of a track started under `nearest` association.
-    next_label: usize,
 }
 
-impl Estimator {
-    /// The motion model of every track.
-    pub fn model(&self) -> &CvModel {
-        &self.model
-    }
-
-    /// Tracks for `n` agents of targets moving as `targets` says;
-    /// hand-overs over a network with `network`'s faults drawing from
-    /// `rng`.
-    pub fn new(
-        settings: EstimationSettings,
-        n: usize,
-        targets: &swarmtrack_core::TargetParams,
-        dt: f64,
-        xi: f64,
-        network: &NetworkSettings,
-        rng: rand_chacha::ChaCha8Rng,
-    ) -> Self {
+impl TrackFilter {
+    /// The filter of targets moving as `targets` says, measured with noise
+    /// factor `xi`, every `dt`.
+    pub fn new(settings: EstimationSettings, targets: &swarmtrack_core::TargetParams, dt: f64, xi: f64) -> Self {
         // the model of the targets' motion, and the speed bound as the
         // spread of a new track's velocity (none for static targets)
         Self {
@@ -212,15 +200,7 @@ impl Estimator {
             model: CvModel::for_motion(targets, dt, settings.acceleration_std),
             speed: targets.worst_case_speed(),
             xi,
-            tracks: vec![BTreeMap::new(); n],
-            owned: vec![BTreeSet::new(); n],
-            net: SimulatedNetwork::new(network, rng),
-            rounds: network.rounds_per_step.max(1),
-            inbox: Vec::new(),
-            step: EstimationStep::default(),
             clip: None,
-            assoc: vec![Vec::new(); n],
-            next_label: 0,
         }
     }
 
@@ -234,6 +214,16 @@ impl Estimator {
         self
     }
 
+    /// The motion model of every track.
+    pub fn model(&self) -> &CvModel {
+        &self.model
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &EstimationSettings {
+        &self.settings
+    }
+
     /// The variance `(xi d)^2` of a measurement from `agent` of a target at
     /// `z` whose position is uncertain by `spread` (the sum of the
     /// position variances): the expected `(xi d)^2` over that uncertainty.
@@ -241,26 +231,54 @@ impl Estimator {
     /// measurement (`spread` 0). Taking `d` from the measurement itself
     /// would trust most the measurements the noise threw towards the
     /// agent, and so pull every estimate towards it.
-    fn variance(xi: f64, agent: &swarmtrack_core::Vec3, z: &Vec2, spread: f64) -> f64 {
+    fn variance(&self, agent: &swarmtrack_core::Vec3, z: &Vec2, spread: f64) -> f64 {
         let d = swarmtrack_core::sensing::distance_to_ground_point(agent, z);
-        (xi * xi * (d * d + spread)).max(1e-6)
+        (self.xi * self.xi * (d * d + spread)).max(1e-6)
     }
 
-    /// [`Estimator::variance`] of the next measurement of track `t`, from
-    /// its prior.
-    fn track_variance(xi: f64, agent: &swarmtrack_core::Vec3, t: &Track) -> f64 {
-        Self::variance(xi, agent, &t.position(), t.position_variance())
+    /// [`TrackFilter::variance`] of the next measurement of track `t`,
+    /// from its prior.
+    fn track_variance(&self, agent: &swarmtrack_core::Vec3, t: &Track) -> f64 {
+        self.variance(agent, &t.position(), t.position_variance())
+    }
+}
+
+/// What one agent knows of the targets: its tracks, the targets it owns,
+/// and which track each of its last observations went to. The simulator
+/// keeps one per agent ([`Estimator`]); a fleet agent keeps its own.
+#[derive(Debug, Clone, Default)]
+pub struct AgentTracks {
+    /// Its tracks, by key (the target's index under `identity`
+    /// association, a label otherwise).
+    pub tracks: BTreeMap<usize, Track>,
+    /// The targets it owns: those whose estimate lay in its region after
+    /// the last hand-over.
+    pub owned: BTreeSet<usize>,
+    /// Per observation of the last sensing step: the key of its track.
+    assoc: Vec<Option<usize>>,
+}
+
+impl AgentTracks {
+    /// Forgets everything (the agent left the team).
+    pub fn clear(&mut self) {
+        self.tracks.clear();
+        self.owned.clear();
     }
 
-    /// Finds agent `i`'s track of each of its observations (`None`: a new
+    /// Finds the track of each of the agent's observations (`None`: a new
     /// target). By identity, the track of the observed target; `nearest`,
     /// gated nearest neighbour on the predicted tracks, nearest pairs first.
-    fn associate(&mut self, i: usize, at: &swarmtrack_core::Vec3, observations: &[swarmtrack_core::Observation]) {
-        let assoc = &mut self.assoc[i];
+    fn associate(
+        &mut self,
+        f: &TrackFilter,
+        at: &swarmtrack_core::Vec3,
+        observations: &[swarmtrack_core::Observation],
+    ) {
+        let assoc = &mut self.assoc;
         assoc.clear();
         assoc.resize(observations.len(), None);
-        let tracks = &self.tracks[i];
-        match self.settings.association {
+        let tracks = &self.tracks;
+        match f.settings.association {
             Association::Identity => {
                 for (slot, o) in assoc.iter_mut().zip(observations) {
                     *slot = tracks.contains_key(&o.target).then_some(o.target);
@@ -272,12 +290,12 @@ impl Estimator {
                 // the gate costs more and is never taken)
                 let keys: Vec<usize> = tracks.keys().copied().collect();
                 let (n, m) = (keys.len(), observations.len());
-                let gate = self.settings.gate;
+                let gate = f.settings.gate;
                 let cost: Vec<Vec<f64>> = keys
                     .iter()
                     .map(|key| {
                         let t = &tracks[key];
-                        let r = Self::track_variance(self.xi, at, t);
+                        let r = f.track_variance(at, t);
                         let mut row: Vec<f64> = observations
                             .iter()
                             .map(|o| {
@@ -298,10 +316,10 @@ impl Estimator {
             Association::Nearest => {
                 let mut pairs = Vec::new();
                 for (key, t) in tracks {
-                    let r = Self::track_variance(self.xi, at, t);
+                    let r = f.track_variance(at, t);
                     for (j, o) in observations.iter().enumerate() {
                         let d = t.innovation_distance(o.position, r);
-                        if d <= self.settings.gate {
+                        if d <= f.settings.gate {
                             pairs.push((d, *key, j));
                         }
                     }
@@ -317,100 +335,216 @@ impl Estimator {
         }
     }
 
-    /// After sensing at step `k`: predict, take in, start and drop tracks,
-    /// and put the estimates in place of the measurements (`observed` too,
-    /// the assignment layer's copy).
-    pub fn update(&mut self, k: usize, agents: &mut [AgentRuntime], observed: &mut [Vec<Vec2>], active: &[bool]) {
-        self.step = EstimationStep::default();
+    /// After the agent sensed at step `k`: predict, take in, start and drop
+    /// tracks, and put the estimates in place of the measurements (in
+    /// `observed` too, the assignment layer's copy). `labels`: the next
+    /// key of a track started without identities (shared by a team whose
+    /// agents exchange tracks, or the agent's own range). Counts into
+    /// `step`.
+    pub fn update(
+        &mut self,
+        f: &TrackFilter,
+        k: usize,
+        agent: &mut AgentRuntime,
+        observed: &mut Vec<Vec2>,
+        labels: &mut usize,
+        step: &mut EstimationStep,
+    ) {
         // a new track's velocity: at rest, any speed up to W_max plausible
-        let v_var = (0.5 * self.speed * self.speed).max(1e-6);
-        for i in 0..agents.len() {
-            if !active[i] {
-                self.tracks[i].clear();
-                self.owned[i].clear();
-                continue;
-            }
-            for t in self.tracks[i].values_mut() {
-                t.predict(&self.model);
-            }
-            let at = agents[i].state.position();
-            let observations = &agents[i].observations;
-            self.associate(i, &at, observations);
-            for (j, o) in observations.iter().enumerate() {
-                match self.assoc[i][j].and_then(|key| self.tracks[i].get_mut(&key)) {
-                    Some(t) => {
-                        let r = Self::track_variance(self.xi, &at, t);
-                        t.update(o.position, r, k);
-                        if self.settings.association != Association::Identity {
-                            // an identity switch: the track's last
-                            // measurement was of another target
-                            self.step.associations += 1;
-                            self.step.association_errors += usize::from(t.target != o.target);
-                            t.target = o.target;
-                        }
-                    }
-                    None => {
-                        let key = match self.settings.association {
-                            Association::Identity => o.target,
-                            Association::Nearest | Association::Global => {
-                                self.next_label += 1;
-                                self.next_label - 1
-                            }
-                        };
-                        let r = Self::variance(self.xi, &at, &o.position, 0.0);
-                        self.tracks[i].insert(key, Track::start(o.target, o.position, r, v_var, k));
-                        self.assoc[i][j] = Some(key);
-                        self.step.started += 1;
-                    }
-                }
-                let key = self.assoc[i][j];
-                if let (Some(area), Some(t)) = (&self.clip, key.and_then(|key| self.tracks[i].get_mut(&key))) {
-                    // the target was seen, so it is in the sensed disc (and Q)
-                    let p = swarmtrack_core::sensing::project_to_footprint(&at, agents[i].range, area, t.position());
-                    t.state[0] = p.x;
-                    t.state[1] = p.y;
-                }
-            }
-            // a track not measured for `max_coast` steps is dropped; it is
-            // lost when its target was the agent's own
-            let coast = self.settings.max_coast;
-            let owned = &mut self.owned[i];
-            let mut lost = 0;
-            self.tracks[i].retain(|q, t| {
-                let keep = k - t.last_update.min(k) <= coast;
-                if !keep && owned.remove(q) {
-                    lost += 1;
-                }
-                keep
-            });
-            self.step.lost += lost;
-            self.refresh(i, agents, observed);
+        let v_var = (0.5 * f.speed * f.speed).max(1e-6);
+        for t in self.tracks.values_mut() {
+            t.predict(&f.model);
         }
+        let at = agent.state.position();
+        self.associate(f, &at, &agent.observations);
+        for (j, o) in agent.observations.iter().enumerate() {
+            match self.assoc[j].and_then(|key| self.tracks.get_mut(&key)) {
+                Some(t) => {
+                    let r = f.track_variance(&at, t);
+                    t.update(o.position, r, k);
+                    if f.settings.association != Association::Identity {
+                        // an identity switch: the track's last measurement
+                        // was of another target
+                        step.associations += 1;
+                        step.association_errors += usize::from(t.target != o.target);
+                        t.target = o.target;
+                    }
+                }
+                None => {
+                    let key = match f.settings.association {
+                        Association::Identity => o.target,
+                        Association::Nearest | Association::Global => {
+                            *labels += 1;
+                            *labels - 1
+                        }
+                    };
+                    let r = f.variance(&at, &o.position, 0.0);
+                    self.tracks.insert(key, Track::start(o.target, o.position, r, v_var, k));
+                    self.assoc[j] = Some(key);
+                    step.started += 1;
+                }
+            }
+            let key = self.assoc[j];
+            if let (Some(area), Some(t)) = (&f.clip, key.and_then(|key| self.tracks.get_mut(&key))) {
+                // the target was seen, so it is in the sensed disc (and Q)
+                let p = swarmtrack_core::sensing::project_to_footprint(&at, agent.range, area, t.position());
+                t.state[0] = p.x;
+                t.state[1] = p.y;
+            }
+        }
+        // a track not measured for `max_coast` steps is dropped; it is lost
+        // when its target was the agent's own
+        let coast = f.settings.max_coast;
+        let owned = &mut self.owned;
+        let mut lost = 0;
+        self.tracks.retain(|q, t| {
+            let keep = k - t.last_update.min(k) <= coast;
+            if !keep && owned.remove(q) {
+                lost += 1;
+            }
+            keep
+        });
+        step.lost += lost;
+        self.refresh(f, agent, observed);
     }
 
-    /// Puts agent `i`'s estimates in place of its measurements.
-    fn refresh(&self, i: usize, agents: &mut [AgentRuntime], observed: &mut [Vec<Vec2>]) {
-        let tracks = &self.tracks[i];
-        let a = &mut agents[i];
+    /// Puts the agent's estimates in place of its measurements.
+    pub fn refresh(&self, f: &TrackFilter, a: &mut AgentRuntime, observed: &mut Vec<Vec2>) {
         a.estimates.clear();
         for (j, o) in a.observations.iter_mut().enumerate() {
-            match self.assoc[i].get(j).copied().flatten().and_then(|key| tracks.get(&key)) {
+            match self.assoc.get(j).copied().flatten().and_then(|key| self.tracks.get(&key)) {
                 Some(t) => {
                     o.position = t.position();
                     // the next step's mean velocity (the current one for
                     // constant velocity); the horizon decays it by the
                     // model's `a` (`LocalProblem::velocity_decay`)
-                    a.estimates.push(Some((self.model.next_velocity(t.velocity()), t.position_sigma())));
+                    a.estimates.push(Some((f.model.next_velocity(t.velocity()), t.position_sigma())));
                 }
                 None => a.estimates.push(None),
             }
         }
-        if let Some(area) = &self.clip {
+        if let Some(area) = &f.clip {
             let at = a.state.position();
             swarmtrack_core::sensing::clip_to_footprint(&at, a.range, area, &mut a.observations);
         }
-        observed[i].clear();
-        observed[i].extend(agents[i].observations.iter().map(|o| o.position));
+        observed.clear();
+        observed.extend(a.observations.iter().map(|o| o.position));
+    }
+
+    /// After the assignment step: the own targets whose estimate left
+    /// `region`, no longer owned; the caller hands their tracks
+    /// (`self.tracks[q]`, a copy: the agent keeps following what it still
+    /// sees) to the owner of the estimate's position.
+    pub fn leaving(&mut self, region: &swarmtrack_assign::Region, eps: f64) -> Vec<usize> {
+        let tracks = &self.tracks;
+        let out: Vec<usize> = self
+            .owned
+            .iter()
+            .filter(|q| tracks.get(q).is_some_and(|t| !region.contains(&t.position(), eps)))
+            .copied()
+            .collect();
+        for q in &out {
+            self.owned.remove(q);
+        }
+        out
+    }
+
+    /// Takes in a track handed over by a neighbour: it replaces the
+    /// agent's own track of the same target (by identity, or the nearest
+    /// inside the gate) unless that one's position variance is no larger.
+    pub fn take_in(&mut self, f: &TrackFilter, t: Track, labels: &mut usize) {
+        let key = match f.settings.association {
+            Association::Identity => Some(t.target),
+            Association::Nearest | Association::Global => self
+                .tracks
+                .iter()
+                .map(|(key, mine)| (mine.track_distance(&t), *key))
+                .filter(|(d, _)| *d <= f.settings.gate)
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|(_, key)| key),
+        };
+        let mine = key.and_then(|key| self.tracks.get(&key));
+        if mine.is_some_and(|m| m.position_variance() <= t.position_variance()) {
+            return;
+        }
+        let key = match (key, mine.is_some()) {
+            (Some(key), true) => key,
+            (Some(key), false) if f.settings.association == Association::Identity => key,
+            _ => {
+                *labels += 1;
+                *labels - 1
+            }
+        };
+        self.tracks.insert(key, t);
+    }
+
+    /// After the hand-overs: the agent owns the targets whose estimate
+    /// lies in `region`.
+    pub fn own(&mut self, region: &swarmtrack_assign::Region, eps: f64) {
+        let owned = &mut self.owned;
+        owned.extend(self.tracks.iter().filter(|(_, t)| region.contains(&t.position(), eps)).map(|(q, _)| *q));
+    }
+}
+
+/// The agents' tracks and the hand-over network.
+pub struct Estimator {
+    filter: TrackFilter,
+    /// Per agent, what it knows of the targets.
+    pub agents: Vec<AgentTracks>,
+    net: SimulatedNetwork,
+    rounds: usize,
+    inbox: Vec<Envelope>,
+    step: EstimationStep,
+    /// Next key of a track started under `nearest` association.
+    next_label: usize,
+}
+
+impl Estimator {
+    /// The motion model of every track.
+    pub fn model(&self) -> &CvModel {
+        self.filter.model()
+    }
+
+    /// Tracks for `n` agents of targets moving as `targets` says;
+    /// hand-overs over a network with `network`'s faults drawing from
+    /// `rng`.
+    pub fn new(
+        settings: EstimationSettings,
+        n: usize,
+        targets: &swarmtrack_core::TargetParams,
+        dt: f64,
+        xi: f64,
+        network: &NetworkSettings,
+        rng: rand_chacha::ChaCha8Rng,
+    ) -> Self {
+        Self {
+            filter: TrackFilter::new(settings, targets, dt, xi),
+            agents: vec![AgentTracks::default(); n],
+            net: SimulatedNetwork::new(network, rng),
+            rounds: network.rounds_per_step.max(1),
+            inbox: Vec::new(),
+            step: EstimationStep::default(),
+            next_label: 0,
+        }
+    }
+
+    /// See [`TrackFilter::clip_to`].
+    pub fn clip_to(mut self, area: Option<swarmtrack_core::Area>) -> Self {
+        self.filter = self.filter.clip_to(area);
+        self
+    }
+
+    /// After sensing at step `k`: every agent in the team updates its
+    /// tracks ([`AgentTracks::update`]); an agent out of it forgets them.
+    pub fn update(&mut self, k: usize, agents: &mut [AgentRuntime], observed: &mut [Vec<Vec2>], active: &[bool]) {
+        self.step = EstimationStep::default();
+        for (i, (a, obs)) in agents.iter_mut().zip(observed.iter_mut()).enumerate() {
+            if !active[i] {
+                self.agents[i].clear();
+                continue;
+            }
+            self.agents[i].update(&self.filter, k, a, obs, &mut self.next_label, &mut self.step);
+        }
     }
 
     /// After the assignment step: every track of an agent's own target
@@ -432,14 +566,8 @@ impl Estimator {
             if !active[i] {
                 continue;
             }
-            let leaving: Vec<usize> = self.owned[i]
-                .iter()
-                .filter(|q| self.tracks[i].get(q).is_some_and(|t| !partition.regions[i].contains(&t.position(), eps)))
-                .copied()
-                .collect();
-            for q in leaving {
-                self.owned[i].remove(&q);
-                let t = &self.tracks[i][&q];
+            for q in self.agents[i].leaving(&partition.regions[i], eps) {
+                let t = &self.agents[i].tracks[&q];
                 let Some(j) = index.owner_of(partition, &t.position()) else { continue };
                 if j == i || !active[j] {
                     continue;
@@ -459,31 +587,7 @@ impl Estimator {
                 }
                 for env in &self.inbox {
                     let Ok(t) = serde_json::from_slice::<Track>(&env.payload) else { continue };
-                    // the receiver's own track of the same target: by
-                    // identity, or the nearest inside the gate
-                    let key = match self.settings.association {
-                        Association::Identity => Some(t.target),
-                        Association::Nearest | Association::Global => self.tracks[j]
-                            .iter()
-                            .map(|(key, mine)| (mine.track_distance(&t), *key))
-                            .filter(|(d, _)| *d <= self.settings.gate)
-                            .min_by(|a, b| a.0.total_cmp(&b.0))
-                            .map(|(_, key)| key),
-                    };
-                    let mine = key.and_then(|key| self.tracks[j].get(&key));
-                    let keep_mine = mine.is_some_and(|m| m.position_variance() <= t.position_variance());
-                    if keep_mine {
-                        continue;
-                    }
-                    let key = match (key, mine.is_some()) {
-                        (Some(key), true) => key,
-                        (Some(key), false) if self.settings.association == Association::Identity => key,
-                        _ => {
-                            self.next_label += 1;
-                            self.next_label - 1
-                        }
-                    };
-                    self.tracks[j].insert(key, t);
+                    self.agents[j].take_in(&self.filter, t, &mut self.next_label);
                 }
             }
         }
@@ -492,12 +596,8 @@ impl Estimator {
         self.step.handovers_lost = (after.dropped - before.dropped) as usize;
         for j in 0..agents.len() {
             if active[j] {
-                let region = &partition.regions[j];
-                let owned = &mut self.owned[j];
-                owned.extend(
-                    self.tracks[j].iter().filter(|(_, t)| region.contains(&t.position(), eps)).map(|(q, _)| *q),
-                );
-                self.refresh(j, agents, observed);
+                self.agents[j].own(&partition.regions[j], eps);
+                self.agents[j].refresh(&self.filter, &mut agents[j], &mut observed[j]);
             }
         }
     }
@@ -505,6 +605,12 @@ impl Estimator {
     /// This step's counts.
     pub fn step(&self) -> EstimationStep {
         self.step
+    }
+
+    /// Replaces this step's counts: a fleet world's, from what its agents
+    /// report.
+    pub fn set_step(&mut self, step: EstimationStep) {
+        self.step = step;
     }
 }
 
