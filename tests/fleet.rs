@@ -285,3 +285,32 @@ fn scripted_departures_and_arrivals_run_in_a_fleet_as_in_process() {
     let p = fleet[30].agents[4];
     assert!((p[0] - 20.0).abs() < 5.0 && (p[1] - 80.0).abs() < 5.0, "{p:?}");
 }
+
+#[test]
+fn filtered_and_predicted_estimation_run_in_a_fleet_as_in_process() {
+    for mode in ["filtered", "predicted"] {
+        let text = five(100, &format!("[estimation]\nmode = \"{mode}\"\nmetrics = true\n"))
+            .replace("range = 60.0", "range = 60.0\nnoise = 0.05");
+        let (fleet, sim) = parity(&text, &format!("estimation-{mode}"), &[]);
+        // tracks were handed over at region borders, in both runs, and the
+        // agents planned on estimates about as good as in process
+        let handovers = |rs: &[StepRecord]| rs.iter().map(|r| r.handovers).sum::<usize>();
+        assert!(
+            handovers(&fleet) > 10 && handovers(&sim) > 10,
+            "{mode}: {} and {}",
+            handovers(&fleet),
+            handovers(&sim)
+        );
+        let rmse = |rs: &[StepRecord]| {
+            let v: Vec<f64> = rs.iter().filter_map(|r| r.estimate_rmse).collect();
+            v.iter().sum::<f64>() / v.len().max(1) as f64
+        };
+        let (f, s) = (rmse(&fleet), rmse(&sim));
+        println!(
+            "{mode}: {} hand-overs in the fleet, {} in process; mean RMSE {f:.3} and {s:.3} m",
+            handovers(&fleet),
+            handovers(&sim)
+        );
+        assert!(f > 0.0 && (f / s - 1.0).abs() < 0.25, "{mode}: RMSE {f} in the fleet, {s} in process");
+    }
+}

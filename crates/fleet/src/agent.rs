@@ -12,6 +12,7 @@ use swarmtrack_assign::{
     AssignmentKind, ExchangeAgent, ExchangeMessage, GossipVariant, Partition, Region, membership, sync,
 };
 use swarmtrack_core::{AgentModel, AgentState, Envelope, Observation, Vec2, Vec3};
+use swarmtrack_sim::estimation::{AgentTracks, EstimationMode, EstimationStep, TrackFilter};
 use swarmtrack_sim::manoeuvre::{self, Manoeuvre, Vertical};
 use swarmtrack_sim::{Scenario, Simulation, TrackingInputs};
 use zenoh::Wait;
@@ -33,13 +34,6 @@ pub fn check_scenario(s: &Scenario) -> Result<(), FleetError> {
                 "a fleet's agents assign among themselves: gossip (Algorithms 2 and 5) or sync (Algorithm 1); got {}",
                 s.algorithm
             ),
-        )
-        .into());
-    }
-    if s.estimation.mode != swarmtrack_sim::estimation::EstimationMode::Raw {
-        return Err(swarmtrack_core::error::ConfigError::new(
-            "estimation.mode",
-            "a fleet plans on raw measurements (its agents keep no tracks)",
         )
         .into());
     }
@@ -151,6 +145,14 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
     let mut merged_since: Vec<usize> = Vec::new();
     let mut inbox: Vec<Envelope> = Vec::new();
     let mut observed: Vec<Vec2> = Vec::new();
+    // its tracks (estimation on): the simulator's filter, its own labels
+    let filter = (scenario.estimation.mode != EstimationMode::Raw).then(|| {
+        TrackFilter::new(scenario.estimation, &scenario.targets.params(), dt, scenario.sensing.noise)
+            .clip_to((scenario.sensing.clip && scenario.sensing.noise > 0.0).then_some(area))
+    });
+    let mut tracks = AgentTracks::default();
+    let mut labels = id << 40;
+    let handovers = session.declare_subscriber(settings.key(&format!("agent/{id}/handover"))).wait().map_err(zerr)?;
     let mut last_tick = Instant::now();
     let mut last_reply: Option<Reply> = None;
     let mut resend = false;
@@ -232,6 +234,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             exchange.reset_region(Region::empty());
             merged_since.clear();
             manoeuvres.clear();
+            tracks.clear();
             last_reply = None;
             continue;
         }
@@ -286,6 +289,11 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         );
         observed.clear();
         observed.extend(a.observations().iter().map(|o| o.position));
+        // estimation: its own tracks, the simulator's filter step
+        let mut counts = EstimationStep::default();
+        if let Some(f) = &filter {
+            tracks.update(f, tick.k, &mut sim.agents[id], &mut observed, &mut labels, &mut counts);
+        }
 
         // assignment: what arrived, retries, maybe a new exchange, a short
         // window for its answers (Algorithm 5)
@@ -341,6 +349,22 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             handle(&mut exchange, &mut net, &mut inbox, &observed, k);
         }
 
+        // hand-overs: the tracks of its targets whose estimate left its
+        // region go to their new owners; it takes in what its neighbours
+        // hand it
+        if let Some(f) = &filter {
+            team.regions[id] = exchange.held().clone();
+            let view = Partition { area, regions: team.regions.clone() };
+            let out = HandOver {
+                session: &session,
+                settings,
+                net: &mut net,
+                until: Instant::now() + settings.tick_timeout / 4,
+            };
+            out.run(id, tick.k, &view, team.alive.as_slice(), f, &mut tracks, &handovers, &mut labels, &mut counts)?;
+            tracks.refresh(f, &mut sim.agents[id], &mut observed);
+        }
+
         // collision avoidance (Algorithm 6) on the traffic it senses, then
         // tracking: the simulator's own step, on what this agent knows
         if scenario.collision.enabled {
@@ -364,8 +388,9 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             escort: scenario.escort,
             params: &scenario.tracking,
             active: &team.alive,
-            prediction: None,
-            velocity_decay: 1.0,
+            prediction: (scenario.estimation.mode == EstimationMode::Predicted)
+                .then_some(scenario.estimation.margin_sigmas),
+            velocity_decay: filter.as_ref().map_or(1.0, |f| f.model().decay),
         };
         sim.agents[id].plan_step(id, &inputs);
         let plan = &sim.agents[id].plan;
@@ -398,6 +423,13 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             vertical: sim.agents[id].vertical(),
             avoiding: manoeuvres.iter().map(|m| [m.climber, m.holder]).collect(),
             failure: plan.failure.clone(),
+            planned_on: match filter {
+                Some(_) => {
+                    sim.agents[id].observations().iter().map(|o| (o.target, [o.position.x, o.position.y])).collect()
+                }
+                None => Vec::new(),
+            },
+            estimation: filter.as_ref().map(|_| counts),
         };
         let bytes = serde_json::to_vec(&reply).unwrap_or_default();
         session.put(settings.key(&format!("agent/{id}/reply")), bytes).wait().map_err(zerr)?;
@@ -528,6 +560,88 @@ fn sync_rounds(
     }
 }
 
+/// A track hand-over batch: agent `from`'s tracks for the receiver at step
+/// `k` (possibly none: a neighbour hears from each of its neighbours every
+/// step, so it knows when it has heard all).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Batch {
+    from: usize,
+    k: usize,
+    tracks: Vec<swarmtrack_core::estimation::Track>,
+}
+
+/// One agent's hand-over phase of a step.
+struct HandOver<'a> {
+    session: &'a zenoh::Session,
+    settings: &'a FleetSettings,
+    net: &'a mut ZenohNetwork,
+    until: Instant,
+}
+
+impl HandOver<'_> {
+    /// The simulator's hand-over ([`swarmtrack_sim::estimation::Estimator::hand_over`])
+    /// for agent `me` over Zenoh: each own target whose estimate left its
+    /// region, its track to the member whose region (in `view`) holds the
+    /// estimate; a batch (maybe empty) to every neighbour; then it takes in
+    /// batches until it has heard from every neighbour for step `k` (or
+    /// `until`), and owns the targets whose estimate lies in its region.
+    #[allow(clippy::too_many_arguments)]
+    fn run(
+        self,
+        me: usize,
+        k: usize,
+        view: &Partition,
+        alive: &[bool],
+        f: &TrackFilter,
+        tracks: &mut AgentTracks,
+        inbox: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+        labels: &mut usize,
+        counts: &mut EstimationStep,
+    ) -> Result<(), FleetError> {
+        let eps = view.eps();
+        let index = view.index();
+        let region = &view.regions[me];
+        let neighbours: Vec<usize> =
+            (0..view.len()).filter(|&j| j != me && alive[j] && view.are_neighbours(me, j)).collect();
+        let mut batches: std::collections::BTreeMap<usize, Vec<swarmtrack_core::estimation::Track>> =
+            neighbours.iter().map(|&j| (j, Vec::new())).collect();
+        for q in tracks.leaving(region, eps) {
+            let t = &tracks.tracks[&q];
+            if let Some(j) = index.owner_of(view, &t.position())
+                && j != me
+                && alive.get(j).copied().unwrap_or(false)
+            {
+                batches.entry(j).or_default().push(t.clone());
+                counts.handovers += 1;
+            }
+        }
+        for (j, list) in batches {
+            let bytes = serde_json::to_vec(&Batch { from: me, k, tracks: list }).unwrap_or_default();
+            counts.handover_bytes += bytes.len();
+            self.net.count_other(bytes.len());
+            self.session.put(self.settings.key(&format!("agent/{j}/handover")), bytes).wait().map_err(zerr)?;
+        }
+        let mut heard: Vec<usize> = Vec::new();
+        loop {
+            while let Some(s) = inbox.try_recv().map_err(zerr)? {
+                let Ok(b) = serde_json::from_slice::<Batch>(&s.payload().to_bytes()) else { continue };
+                if b.k == k {
+                    heard.push(b.from);
+                }
+                for t in b.tracks {
+                    tracks.take_in(f, t, labels);
+                }
+            }
+            if neighbours.iter().all(|j| heard.contains(j)) || Instant::now() >= self.until {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        tracks.own(region, eps);
+        Ok(())
+    }
+}
+
 /// Handles every exchange message that has arrived.
 fn handle(exchange: &mut ExchangeAgent, net: &mut ZenohNetwork, inbox: &mut Vec<Envelope>, observed: &[Vec2], k: u64) {
     inbox.clear();
@@ -585,7 +699,6 @@ mod tests {
         for (text, field) in [
             ("algorithm = \"lloyd\"", "algorithm"),
             ("algorithm = \"centralised\"", "algorithm"),
-            ("algorithm = \"gossip\"\n[estimation]\nmode = \"filtered\"", "estimation.mode"),
             ("algorithm = \"gossip\"\n[[events]]\nstep = 3\nkind = \"swap_regions\"\nagent = 1\nwith = 0", "events"),
             ("algorithm = \"gossip\"\n[endurance]\nenabled = true", "endurance.enabled"),
         ] {

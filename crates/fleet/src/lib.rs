@@ -17,6 +17,7 @@
 //! | `swarmtrack/<run>/agent/<i>/reply` | agent i -> world | its plan, region, centroid (and vertical command) for step `k` |
 //! | `swarmtrack/<run>/agent/<i>/beacon` | agent i -> all agents | its position, region and centroid (neighbour discovery, and the region a departure hands on) |
 //! | `swarmtrack/<run>/agent/<i>/inbox` | agent j -> agent i | gossip exchange messages |
+//! | `swarmtrack/<run>/agent/<i>/handover` | agent j -> agent i | estimation on: the tracks j hands i at a step (maybe none) |
 //! | `swarmtrack/<run>/alive/<i>` | liveliness token of agent i | membership |
 //! | `swarmtrack/<run>/stop` | world -> all | the run is over |
 //!
@@ -314,6 +315,13 @@ pub struct Reply {
     /// Why its tracker gave no plan (status `failed`), in words.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub failure: Option<String>,
+    /// With estimation on: the positions it planned on, `(target, [E, N])`
+    /// (its estimates where it has a track), for the world's metrics.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub planned_on: Vec<(usize, [f64; 2])>,
+    /// With estimation on: its filter's counts for the step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimation: Option<swarmtrack_sim::estimation::EstimationStep>,
 }
 
 /// Agent -> newcomer: the half of its region a newcomer takes (Algorithm 8).

@@ -8,7 +8,7 @@ use std::path::Path;
 use std::time::Instant;
 use swarmtrack_assign::{ExchangeStats, Region};
 use swarmtrack_assign::{Partition, membership};
-use swarmtrack_core::{AgentModel, AgentState, Vec2, Vec3};
+use swarmtrack_core::{AgentModel, AgentState, Observation, Vec2, Vec3};
 use swarmtrack_sim::events::{Event, EventKind};
 use swarmtrack_sim::manoeuvre::{self, Manoeuvre};
 use swarmtrack_sim::{
@@ -294,6 +294,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                 }
             }
             let mut stats = ExchangeStats::default();
+            let mut counts = swarmtrack_sim::estimation::EstimationStep::default();
             for i in 0..n {
                 if !ledger.alive[i] {
                     sim.agents[i].plan = Plan::default();
@@ -326,6 +327,16 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                         };
                         sim.agents[i].set_vertical(r.vertical);
                         ledger.avoiding[i] = r.avoiding;
+                        if let Some(c) = &r.estimation {
+                            counts.add(c);
+                            // what it planned on, for the metrics
+                            sim.agents[i].set_observations(
+                                r.planned_on
+                                    .iter()
+                                    .map(|(q, p)| Observation { target: *q, position: Vec2::new(p[0], p[1]) })
+                                    .collect(),
+                            );
+                        }
                     }
                     None => {
                         events.push(TraceEvent::new(TraceEventKind::MissedDeadline, i));
@@ -348,6 +359,9 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                 }
             }
             bytes += stats.bytes;
+            if let Some(e) = sim.estimator.as_mut() {
+                e.set_step(counts);
+            }
             sim.active.clone_from(&ledger.alive);
             sim.partition.regions.clone_from(&ledger.regions);
             let index = sim.partition.index();
