@@ -314,3 +314,27 @@ fn filtered_and_predicted_estimation_run_in_a_fleet_as_in_process() {
         assert!(f > 0.0 && (f / s - 1.0).abs() < 0.25, "{mode}: RMSE {f} in the fleet, {s} in process");
     }
 }
+
+#[test]
+fn endurance_runs_in_a_fleet_as_in_process() {
+    // five quadrotors whose staggered 40-step charges run out in turn; each
+    // is away 15 steps; collision avoidance on
+    let file = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/emergency-endurance-quadrotor-gossip.toml");
+    let text = std::fs::read_to_string(&file).expect("scenario");
+    let (fleet, sim) = parity(&text, "endurance", &[]);
+    // the same agents left and came back at the same steps, with the same
+    // charges
+    let team = |r: &StepRecord| (0..5).map(|i| r.is_active(i)).collect::<Vec<_>>();
+    for (f, s) in fleet.iter().zip(&sim) {
+        assert_eq!(team(f), team(s), "k = {}", f.k);
+        assert_eq!(f.charge, s.charge, "k = {}", f.k);
+    }
+    let departures = fleet
+        .iter()
+        .flat_map(|r| &r.events)
+        .filter(|e| {
+            e.kind == TraceEventKind::Depart && e.cause == Some(TraceEventCause::OutOfCharge) && e.took_effect()
+        })
+        .count();
+    assert!(departures >= 10, "{departures} departures out of charge");
+}

@@ -50,6 +50,17 @@ pub fn pick_peer<R: Rng + ?Sized>(rng: &mut R, p: f64, neighbours: &[usize]) -> 
         .then(|| neighbours[((pick * neighbours.len() as f64) as usize).min(neighbours.len() - 1)])
 }
 
+/// Where Algorithm 5's choice of agent `i` at step `k` draws in the
+/// scenario's assignment stream ([`swarmtrack_core::rng::RngStream::Assignment`])
+/// of a team of `n`, in 32-bit words: the simulator's gossip makes
+/// [`pick_peer`]'s two draws (four words) for every agent of the team, in
+/// agent order, every step, and nothing else draws from that stream. A
+/// fleet agent sets its copy of the stream there, so it chooses as the
+/// simulator's agent does on the same neighbours.
+pub fn per_agent_draw_position(k: u64, n: usize, i: usize) -> u128 {
+    (u128::from(k) * n as u128 + i as u128) * 4
+}
+
 impl GossipSettings {
     /// Algorithm 5's probability for a team of `members`: `p_gossip`, or
     /// `1 / n` by default.
@@ -229,5 +240,39 @@ impl AssignmentAlgorithm for GossipAssignment {
                 self.agents[i].reset_region(partition.regions[i].clone());
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use swarmtrack_core::rng::{RngStream, stream_rng};
+    use swarmtrack_core::{Area, NetworkSettings, SimulatedNetwork, Vec2};
+
+    #[test]
+    fn algorithm_5_draws_where_a_fleet_agent_expects() {
+        let area = Area { e_min: 0.0, e_max: 100.0, n_min: 0.0, n_max: 100.0 };
+        let sites: Vec<Vec2> =
+            (0..6).map(|i| Vec2::new(10.0 + 15.0 * i as f64, 20.0 + 11.0 * (i % 3) as f64)).collect();
+        let mut partition = Partition::voronoi(&area, &sites);
+        let observations: Vec<Vec<Vec2>> = sites.iter().map(|s| vec![*s + Vec2::new(3.0, 4.0)]).collect();
+        let weights = vec![0.0; sites.len()];
+        let net = SimulatedNetwork::new(&NetworkSettings::default(), stream_rng(1, RngStream::Network));
+        let settings = GossipSettings { p_gossip: Some(0.5), ..GossipSettings::default() };
+        let mut gossip = GossipAssignment::new(settings, Box::new(net), 1);
+        let mut rng = stream_rng(7, RngStream::Assignment);
+        for k in 0..10u64 {
+            assert_eq!(rng.get_word_pos(), per_agent_draw_position(k, sites.len(), 0), "k = {k}");
+            let mut ctx = AssignContext { observations: &observations, weights: &weights, rng: &mut rng };
+            gossip.step(&mut partition, &mut ctx);
+        }
+        // and a fleet agent's own copy draws what the simulator drew
+        let mut ours = stream_rng(7, RngStream::Assignment);
+        ours.set_word_pos(per_agent_draw_position(3, sites.len(), 2));
+        let mut theirs = stream_rng(7, RngStream::Assignment);
+        for _ in 0..(3 * sites.len() + 2) {
+            pick_peer(&mut theirs, 0.5, &[1, 2, 3]);
+        }
+        assert_eq!(pick_peer(&mut ours, 0.5, &[1, 2, 3]), pick_peer(&mut theirs, 0.5, &[1, 2, 3]));
     }
 }

@@ -7,10 +7,12 @@ use crate::{
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
+use swarmtrack_assign::gossip;
 use swarmtrack_assign::partition::region_centroid;
 use swarmtrack_assign::{
     AssignmentKind, ExchangeAgent, ExchangeMessage, GossipVariant, Partition, Region, membership, sync,
 };
+use swarmtrack_core::rng::{RngStream, stream_rng};
 use swarmtrack_core::{AgentModel, AgentState, Envelope, Observation, Vec2, Vec3};
 use swarmtrack_sim::estimation::{AgentTracks, EstimationMode, EstimationStep, TrackFilter};
 use swarmtrack_sim::manoeuvre::{self, Manoeuvre, Vertical};
@@ -47,13 +49,6 @@ pub fn check_scenario(s: &Scenario) -> Result<(), FleetError> {
         )
         .into());
     }
-    if s.endurance.enabled {
-        return Err(swarmtrack_core::error::ConfigError::new(
-            "endurance.enabled",
-            "a fleet takes departures from its processes (liveliness), not from an endurance model",
-        )
-        .into());
-    }
     Ok(())
 }
 
@@ -79,11 +74,16 @@ fn take_beacons(
 ) -> Result<(), FleetError> {
     while let Some(s) = beacons.try_recv().map_err(zerr)? {
         let Ok(b) = serde_json::from_slice::<Beacon>(&s.payload().to_bytes()) else { continue };
-        if b.id < team.alive.len() && b.id != me && team.alive[b.id] {
+        // a member listens to the members it knows; an agent out of the
+        // team to everyone (it sees no arrivals, only beacons)
+        if b.id < team.alive.len() && b.id != me && (team.alive[b.id] || !team.alive[me]) {
             team.regions[b.id] = Region::from_rings(&b.region);
             team.positions[b.id] = Vec3::new(b.position[0], b.position[1], b.position[2]);
             team.centroids[b.id] = Vec2::new(b.centroid[0], b.centroid[1]);
             team.beacon_k[b.id] = Some(b.k);
+            if let Some((j, rings)) = b.granted.filter(|(j, _)| *j < team.alive.len() && *j != me) {
+                team.regions[j] = Region::from_rings(&rings);
+            }
         }
     }
     Ok(())
@@ -117,8 +117,6 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
     let stop = session.declare_subscriber(settings.key("stop")).wait().map_err(zerr)?;
     let grants = session.declare_subscriber(settings.key(&format!("agent/{id}/grant"))).wait().map_err(zerr)?;
     let alive = session.liveliness().declare_subscriber(settings.key("alive/*")).history(true).wait().map_err(zerr)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
-    rng.set_stream(1000 + id as u64);
     let mut net_rng = ChaCha8Rng::seed_from_u64(scenario.seed);
     net_rng.set_stream(2000 + id as u64);
     let mut net = ZenohNetwork::new(session.clone(), settings, id, scenario.network, net_rng)?;
@@ -145,6 +143,8 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
     let mut merged_since: Vec<usize> = Vec::new();
     let mut inbox: Vec<Envelope> = Vec::new();
     let mut observed: Vec<Vec2> = Vec::new();
+    let mut current_k = 0;
+    let mut hosts: Vec<usize> = Vec::new();
     // its tracks (estimation on): the simulator's filter, its own labels
     let filter = (scenario.estimation.mode != EstimationMode::Raw).then(|| {
         TrackFilter::new(scenario.estimation, &scenario.targets.params(), dt, scenario.sensing.noise)
@@ -181,9 +181,12 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         }
         while let Some(g) = grants.try_recv().map_err(zerr)? {
             let Ok(g) = serde_json::from_slice::<Grant>(&g.payload().to_bytes()) else { continue };
-            let mine = membership::merged(exchange.held(), &Region::from_rings(&g.region), eps);
-            exchange.reset_region(mine);
-            team.regions[id] = exchange.held().clone();
+            if !take_grant(&g, &mut exchange, &mut team, id, eps) {
+                withdraw(&mut token, &session, settings, id, current_k)?;
+                (member, team.alive[id], last_reply) = (false, false, None);
+                tracks.clear();
+                continue;
+            }
             resend = true;
         }
         // took a region in, or split one: say so at once, for the step
@@ -194,6 +197,20 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             resend = false;
             r.region = exchange.held().to_rings();
             r.merged = std::mem::take(&mut merged_since);
+            // the beacon first: the members decide the next step's changes
+            // on the regions the beacons carry
+            let x = team.positions[id];
+            let beacon = Beacon {
+                id,
+                k: r.k,
+                position: [x.x, x.y, x.z],
+                region: r.region.clone(),
+                centroid: r.centroid,
+                granted: None,
+            };
+            let bytes = serde_json::to_vec(&beacon).unwrap_or_default();
+            net.count_other(bytes.len());
+            session.put(settings.key(&format!("agent/{id}/beacon")), bytes).wait().map_err(zerr)?;
             let bytes = serde_json::to_vec(&*r).unwrap_or_default();
             session.put(settings.key(&format!("agent/{id}/reply")), bytes).wait().map_err(zerr)?;
         }
@@ -206,6 +223,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         };
         last_tick = Instant::now();
         let Ok(tick) = serde_json::from_slice::<Tick>(&sample.payload().to_bytes()) else { continue };
+        current_k = tick.k;
         // the team's changes at this step, before anything else (as the
         // simulator applies its events); a departure is decided on the
         // members' beacons of the step before, which may still be on
@@ -253,6 +271,9 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
                     member = true;
                     for (x, a) in team.alive.iter_mut().enumerate() {
                         *a = x == id || (team.tokens[x] && !departures.contains(&x));
+                        if !*a {
+                            team.regions[x] = Region::empty();
+                        }
                     }
                     team.positions[id] = Vec3::new(at[0], at[1], at[2]);
                     if token.is_none() {
@@ -265,16 +286,59 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
                     }
                     team.positions[j] = Vec3::new(at[0], at[1], at[2]);
                     let me = tick.state.position();
-                    if let Some(grant) = admit(&mut team, &mut exchange, id, j, area, &mut pick, &observed, me) {
+                    let (host, grant) = admit(&mut team, &mut exchange, id, j, area, &mut pick, &observed, me);
+                    if let Some(grant) = grant {
+                        // the newcomer's half, and at once the beacon of the
+                        // host's own: the members assign on it
                         let bytes = serde_json::to_vec(&grant).unwrap_or_default();
                         net.count_other(bytes.len());
                         session.put(settings.key(&format!("agent/{j}/grant")), bytes).wait().map_err(zerr)?;
+                        let c = team.centroids[id];
+                        let beacon = Beacon {
+                            id,
+                            k: tick.k,
+                            position: [me.x, me.y, me.z],
+                            region: exchange.held().to_rings(),
+                            centroid: [c.x, c.y],
+                            granted: Some((j, grant.region.clone())),
+                        };
+                        let bytes = serde_json::to_vec(&beacon).unwrap_or_default();
+                        net.count_other(bytes.len());
+                        session.put(settings.key(&format!("agent/{id}/beacon")), bytes).wait().map_err(zerr)?;
                         resend = true;
+                    } else if let Some(h) = host.filter(|&h| h != id) {
+                        hosts.push(h);
                     }
                 }
             }
         }
+        // a host's split, in this agent's view: both halves from the
+        // beacon the host sends at once
+        for h in hosts.drain(..) {
+            let until = Instant::now() + settings.tick_timeout / 4;
+            while team.beacon_k[h] != Some(tick.k) && Instant::now() < until {
+                std::thread::sleep(std::time::Duration::from_millis(1));
+                take_beacons(&beacons, &mut team, id)?;
+            }
+        }
         if !member {
+            continue;
+        }
+        // a newcomer takes part once it holds its half (an exchange before
+        // would trade on an empty region)
+        let until = Instant::now() + settings.tick_timeout / 4;
+        let mut refused = false;
+        while exchange.held().is_empty() && !refused && Instant::now() < until {
+            if let Some(g) = grants.recv_timeout(std::time::Duration::from_millis(2)).map_err(zerr)?
+                && let Ok(g) = serde_json::from_slice::<Grant>(&g.payload().to_bytes())
+            {
+                refused = !take_grant(&g, &mut exchange, &mut team, id, eps);
+            }
+        }
+        if refused {
+            withdraw(&mut token, &session, settings, id, tick.k)?;
+            (member, team.alive[id], last_reply) = (false, false, None);
+            tracks.clear();
             continue;
         }
         let k = tick.k as u64;
@@ -297,7 +361,15 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
 
         // assignment: what arrived, retries, maybe a new exchange, a short
         // window for its answers (Algorithm 5)
-        handle(&mut exchange, &mut net, &mut inbox, &observed, k);
+        // Algorithm 5's first round as the simulator runs it: every agent
+        // starts its exchange, then each answers the offers of the step in
+        // initiator order (so an agent that offers, or answers one, declines
+        // the rest); the offers that arrive before this agent has started
+        // its own wait for that round
+        let per_agent =
+            scenario.algorithm == AssignmentKind::Gossip && scenario.gossip.variant == GossipVariant::PerAgent;
+        let mut offers: Vec<Envelope> = Vec::new();
+        first_round(&mut exchange, &mut net, &mut inbox, &observed, k, per_agent.then_some(&mut offers));
         exchange.on_step(k, &mut net);
         team.regions[id] = exchange.held().clone();
         match (scenario.algorithm, scenario.gossip.variant) {
@@ -331,11 +403,29 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
                 let neighbours: Vec<usize> = (0..n)
                     .filter(|&j| j != id && team.alive[j] && team.regions[j].touches(exchange.held(), tol))
                     .collect();
-                if let Some(j) = swarmtrack_assign::gossip::pick_peer(&mut rng, p, &neighbours)
+                // the simulator's draw for this agent and step
+                let mut rng = stream_rng(seed, RngStream::Assignment);
+                rng.set_word_pos(gossip::per_agent_draw_position(k, n, id));
+                if let Some(j) = gossip::pick_peer(&mut rng, p, &neighbours)
                     && !exchange.busy()
                 {
                     exchange.start(j, &observed, k, &mut net);
                 }
+            }
+        }
+        if per_agent {
+            // the offers first, in initiator order; then what else came
+            // (an answer to its own offer is the second round's)
+            std::thread::sleep(FIRST_ROUND);
+            inbox.clear();
+            swarmtrack_core::Network::receive(&mut net, id, &mut inbox);
+            let (more, rest): (Vec<Envelope>, Vec<Envelope>) = inbox
+                .drain(..)
+                .partition(|e| matches!(ExchangeMessage::decode(&e.payload), Some(ExchangeMessage::Offer { .. })));
+            offers.extend(more);
+            offers.sort_by_key(|e| e.from);
+            for env in offers.iter().chain(&rest) {
+                exchange.handle(env, &observed, k, &mut net);
             }
         }
         // an exchange still in flight when the window closes holds an
@@ -403,6 +493,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             position: [x.x, x.y, x.z],
             region: rings.clone(),
             centroid: [centroid.x, centroid.y],
+            granted: None,
         };
         let bytes = serde_json::to_vec(&beacon).unwrap_or_default();
         net.count_other(bytes.len());
@@ -430,6 +521,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
                 None => Vec::new(),
             },
             estimation: filter.as_ref().map(|_| counts),
+            refused_arrival: false,
         };
         let bytes = serde_json::to_vec(&reply).unwrap_or_default();
         session.put(settings.key(&format!("agent/{id}/reply")), bytes).wait().map_err(zerr)?;
@@ -467,11 +559,51 @@ fn avoid(
         models,
         &sensed,
         manoeuvres,
-        &mut |i, j| manoeuvre::shared_coin(seed, k, i, j),
+        &mut |i, j| {
+            tick.ties
+                .iter()
+                .find(|t| t.0 == i && t.1 == j)
+                .map_or_else(|| manoeuvre::shared_coin(seed, k, i, j), |t| t.2)
+        },
         &mut out,
     );
     manoeuvres.retain(|m| m.climber == me || m.holder == me);
     out[me]
+}
+
+/// A newcomer takes in its grant (Algorithm 8's half of the host's
+/// region); `false` when the host could not split and it stays out.
+fn take_grant(g: &Grant, exchange: &mut ExchangeAgent, team: &mut Team, me: usize, eps: f64) -> bool {
+    if g.refused && exchange.held().is_empty() {
+        return false;
+    }
+    let granted = Region::from_rings(&g.region);
+    let mine = membership::merged(exchange.held(), &granted, eps);
+    exchange.reset_region(mine);
+    team.regions[me] = exchange.held().clone();
+    if let Some(host) = team.regions.get_mut(g.from) {
+        let mut left = host.difference(&granted, eps);
+        left.merge_pieces(eps);
+        *host = left;
+    }
+    true
+}
+
+/// A newcomer whose host could not split goes out of the team again: its
+/// token down, and the world told so for step `k`.
+fn withdraw(
+    token: &mut Option<zenoh::liveliness::LivelinessToken>,
+    session: &zenoh::Session,
+    settings: &FleetSettings,
+    me: usize,
+    k: usize,
+) -> Result<(), FleetError> {
+    if let Some(t) = token.take() {
+        t.undeclare().wait().map_err(zerr)?;
+    }
+    let refused = Reply { k, id: me, refused_arrival: true, ..Reply::default() };
+    let bytes = serde_json::to_vec(&refused).unwrap_or_default();
+    session.put(settings.key(&format!("agent/{me}/reply")), bytes).wait().map_err(zerr)
 }
 
 /// Declares agent `id`'s liveliness token.
@@ -485,9 +617,10 @@ fn declare_token(
 
 /// Algorithm 8 without a coordinator: every member applies the
 /// simulator's rule ([`membership::choose_host`]) to its view of the team
-/// with the pick all of them compute alike ([`shared_pick`]); the host
+/// with the pick all of them compute alike ([`TeamChange::pick`]); the host
 /// chosen splits its region with the newcomer `j`, entering at `at`
-/// ([`membership::arrive`]), and returns the newcomer's half to send.
+/// ([`membership::arrive`]). Returns the host, and for the host the
+/// newcomer's half to send (or the refusal).
 #[allow(clippy::too_many_arguments)]
 fn admit(
     team: &mut Team,
@@ -498,19 +631,24 @@ fn admit(
     pick: &mut dyn FnMut(usize) -> usize,
     observed: &[Vec2],
     position: Vec3,
-) -> Option<Grant> {
+) -> (Option<usize>, Option<Grant>) {
     team.regions[me] = exchange.held().clone();
     let mut local = Partition { area, regions: team.regions.clone() };
     let host = membership::choose_host(&local, j, &team.alive, pick);
     team.alive[j] = true;
     let at = Vec2::new(team.positions[j].x, team.positions[j].y);
-    if host != Some(me) || !membership::arrive(&mut local, me, j, observed, Vec2::new(position.x, position.y), at) {
-        return None;
+    if host != Some(me) {
+        return (host, None);
+    }
+    if !membership::arrive(&mut local, me, j, observed, Vec2::new(position.x, position.y), at) {
+        // too small to split: the newcomer stays out
+        team.alive[j] = false;
+        return (host, Some(Grant { from: me, region: Vec::new(), refused: true }));
     }
     exchange.reset_region(local.regions[me].clone());
     team.regions[me] = local.regions[me].clone();
     team.regions[j] = local.regions[j].clone();
-    Some(Grant { from: me, region: local.regions[j].to_rings() })
+    (host, Some(Grant { from: me, region: local.regions[j].to_rings(), refused: false }))
 }
 
 /// Algorithm 1's exchanges of agent `me` for one step: with each peer in
@@ -642,6 +780,31 @@ impl HandOver<'_> {
     }
 }
 
+/// How long an agent waits after starting its own exchange for the other
+/// offers of the step (Algorithm 5's first round).
+const FIRST_ROUND: std::time::Duration = std::time::Duration::from_millis(5);
+
+/// Handles the exchange messages that have arrived, except the offers when
+/// `offers` is given: those it keeps there for the step's first round.
+fn first_round(
+    exchange: &mut ExchangeAgent,
+    net: &mut ZenohNetwork,
+    inbox: &mut Vec<Envelope>,
+    observed: &[Vec2],
+    k: u64,
+    mut offers: Option<&mut Vec<Envelope>>,
+) {
+    inbox.clear();
+    swarmtrack_core::Network::receive(net, exchange.id, inbox);
+    for env in inbox.drain(..) {
+        let offer = matches!(ExchangeMessage::decode(&env.payload), Some(ExchangeMessage::Offer { .. }));
+        match offers.as_deref_mut() {
+            Some(keep) if offer => keep.push(env),
+            _ => exchange.handle(&env, observed, k, net),
+        }
+    }
+}
+
 /// Handles every exchange message that has arrived.
 fn handle(exchange: &mut ExchangeAgent, net: &mut ZenohNetwork, inbox: &mut Vec<Envelope>, observed: &[Vec2], k: u64) {
     inbox.clear();
@@ -669,6 +832,9 @@ fn depart(
 ) {
     team.alive[j] = false;
     let lost = std::mem::take(&mut team.regions[j]);
+    if lost.is_empty() {
+        return; // it held nothing (a newcomer before its grant): nothing to take
+    }
     if exchange.peer() == Some(j) {
         let held = exchange.held().clone();
         exchange.reset_region(held);
@@ -682,6 +848,9 @@ fn depart(
         exchange.reset_region(merged.clone());
         team.regions[me] = merged;
         merged_since.push(j);
+    } else if let Some(t) = taker {
+        // the taker's region as it is now, in this agent's view too
+        team.regions[t] = membership::merged(&team.regions[t], &lost, eps);
     }
 }
 
@@ -700,7 +869,6 @@ mod tests {
             ("algorithm = \"lloyd\"", "algorithm"),
             ("algorithm = \"centralised\"", "algorithm"),
             ("algorithm = \"gossip\"\n[[events]]\nstep = 3\nkind = \"swap_regions\"\nagent = 1\nwith = 0", "events"),
-            ("algorithm = \"gossip\"\n[endurance]\nenabled = true", "endurance.enabled"),
         ] {
             let s = Scenario::from_toml(text).expect("valid");
             match check_scenario(&s) {

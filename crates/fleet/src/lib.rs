@@ -224,6 +224,12 @@ pub struct Tick {
     /// before it assigns, as the simulator applies its events.
     #[serde(default)]
     pub changes: Vec<TeamChange>,
+    /// Collision avoidance on: the coins of the altitude ties of Algorithm 6
+    /// this agent is in at `k`, `(i, j, coin)`, drawn by the world where
+    /// the simulator draws them (its event stream); a pair not listed tosses
+    /// [`swarmtrack_sim::manoeuvre::shared_coin`].
+    #[serde(default)]
+    pub ties: Vec<(usize, usize, bool)>,
 }
 
 /// A change of the team that the world announces with a tick: a scripted
@@ -279,7 +285,7 @@ impl TeamChange {
 }
 
 /// Agent -> world: its answer to step `k`.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Reply {
     /// Step.
     pub k: usize,
@@ -319,6 +325,10 @@ pub struct Reply {
     /// (its estimates where it has a track), for the world's metrics.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub planned_on: Vec<(usize, [f64; 2])>,
+    /// A newcomer whose host could not split its region: it is out of the
+    /// team again (the reply carries nothing else).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub refused_arrival: bool,
     /// With estimation on: its filter's counts for the step.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub estimation: Option<swarmtrack_sim::estimation::EstimationStep>,
@@ -331,6 +341,10 @@ pub struct Grant {
     pub from: usize,
     /// The newcomer's half, as convex rings.
     pub region: Vec<Vec<[f64; 2]>>,
+    /// The host's region was too small to split (Algorithm 8 refused): the
+    /// newcomer stays out of the team.
+    #[serde(default)]
+    pub refused: bool,
 }
 
 /// Agent -> agents: what a neighbour needs to know.
@@ -346,6 +360,10 @@ pub struct Beacon {
     pub region: Vec<Vec<[f64; 2]>>,
     /// Centroid.
     pub centroid: [f64; 2],
+    /// A host's beacon right after Algorithm 8's split: the newcomer and
+    /// the half it was granted, so the members see both halves at once.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub granted: Option<(usize, Vec<Vec<[f64; 2]>>)>,
 }
 
 /// The team at the start, the same in every process: the scenario's

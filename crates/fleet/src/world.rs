@@ -113,20 +113,23 @@ fn membership_changes(sim: &mut Simulation, ledger: &mut Ledger, events: &mut Ve
         let p = a.state.position();
         TeamChange::Arrive { agent: j, at: [p.x, p.y, p.z], draw }
     };
+    let leave = |sim: &mut Simulation, ledger: &mut Ledger, j: usize| -> TeamChange {
+        let draw = draw(ledger, j, true);
+        ledger.alive[j] = false;
+        ledger.lost_at[j] = Some(Instant::now());
+        ledger.regions[j] = Region::empty();
+        ledger.unmerged.push(j);
+        ledger.left[j] = Some(sim.agents[j].state);
+        ledger.plans[j] = Plan::default();
+        TeamChange::Depart { agent: j, draw }
+    };
     let due: Vec<Event> = sim.scenario.events.iter().filter(|e| e.step == k).cloned().collect();
     for e in due {
         let j = e.agent;
         let members = ledger.alive.iter().filter(|a| **a).count();
         match e.kind {
             EventKind::Depart if ledger.alive[j] && members > 1 => {
-                let draw = draw(ledger, j, true);
-                ledger.alive[j] = false;
-                ledger.lost_at[j] = Some(Instant::now());
-                ledger.regions[j] = Region::empty();
-                ledger.unmerged.push(j);
-                ledger.left[j] = Some(sim.agents[j].state);
-                ledger.plans[j] = Plan::default();
-                changes.push(TeamChange::Depart { agent: j, draw });
+                changes.push(leave(sim, ledger, j));
                 events.push(TraceEvent::new(TraceEventKind::Depart, j));
             }
             EventKind::Depart if ledger.alive[j] => {
@@ -146,6 +149,32 @@ fn membership_changes(sim: &mut Simulation, ledger: &mut Ledger, events: &mut Ve
             EventKind::SwapRegions => {}
         }
     }
+    // the endurance model ([`swarmtrack_sim::events::Endurance`], the
+    // simulator's rule): arrivals due back, then departures out of charge,
+    // then a step of flight; an arrival the host cannot split is retried
+    // at the next step (`Ledger::refused`)
+    if sim.scenario.endurance.enabled {
+        for j in sim.endurance.returning(k, &ledger.alive) {
+            changes.push(admit(sim, ledger, j, None));
+            sim.endurance.refuelled(j);
+            events.push(TraceEvent::new(TraceEventKind::Arrive, j).cause(TraceEventCause::Refuelled));
+        }
+        for j in 0..ledger.alive.len() {
+            if !sim.endurance.out_of_charge(j, &ledger.alive) {
+                continue;
+            }
+            match sim.endurance.may_leave(j, &ledger.alive) {
+                Err(stay) => events.push(stay),
+                Ok(()) => {
+                    changes.push(leave(sim, ledger, j));
+                    let mut note = TraceEvent::new(TraceEventKind::Depart, j).cause(TraceEventCause::OutOfCharge);
+                    note.back_at = Some(sim.endurance.left(j, k));
+                    events.push(note);
+                }
+            }
+        }
+        sim.endurance.fly(&ledger.alive);
+    }
     for j in std::mem::take(&mut ledger.join_requests) {
         if !ledger.alive[j] {
             changes.push(admit(sim, ledger, j, None));
@@ -153,6 +182,22 @@ fn membership_changes(sim: &mut Simulation, ledger: &mut Ledger, events: &mut Ve
         }
     }
     changes
+}
+
+/// A newcomer `j` that holds nothing leaves again (its host could not
+/// split, or its process went before its grant came): out of the team,
+/// nothing to take; an arrival the endurance model made is retried at the
+/// next step.
+fn refused(sim: &mut Simulation, ledger: &mut Ledger, j: usize, events: &mut Vec<TraceEvent>) {
+    ledger.alive[j] = false;
+    ledger.unsplit.retain(|x| *x != j);
+    ledger.regions[j] = Region::empty();
+    ledger.left[j] = Some(sim.agents[j].state);
+    ledger.plans[j] = Plan::default();
+    events.push(TraceEvent::new(TraceEventKind::Arrive, j).refused(TraceEventRefusal::RegionTooSmall));
+    if sim.scenario.endurance.enabled {
+        sim.endurance.retry(j, sim.k);
+    }
 }
 
 /// Runs the world of `scenario`: waits for every agent's liveliness token,
@@ -220,7 +265,34 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
             let mut events = Vec::new();
             let mut bytes = 0usize;
             let changes = membership_changes(sim, &mut ledger, &mut events);
+            let mut ties: Vec<(usize, usize, bool)> = Vec::new();
             sim.active.clone_from(&ledger.alive);
+            if sim.scenario.collision.enabled {
+                // the simulator's Algorithm 6 breaks its ties from the event
+                // stream after the step's team changes; the world draws them
+                // on the same states, so that the next step's changes draw
+                // where the simulator's do, and announces each coin to the
+                // pair (`Tick::ties`), which break the tie by it
+                let states: Vec<AgentState> = sim.agents.iter().map(|a| a.state).collect();
+                let mut held = sim.manoeuvres.clone();
+                held.retain(|m| ledger.alive[m.climber] && ledger.alive[m.holder]);
+                let rng = &mut ledger.events_rng;
+                let mut out = Vec::new();
+                manoeuvre::update(
+                    &sim.scenario.collision,
+                    sim.scenario.tracking.dt,
+                    &states,
+                    &models,
+                    &ledger.alive,
+                    &mut held,
+                    &mut |i, j| {
+                        let coin = rng.random::<bool>();
+                        ties.push((i, j, coin));
+                        coin
+                    },
+                    &mut out,
+                );
+            }
             sim.sense();
             let send_tick = |sim: &Simulation, alive: &[bool], i: usize| -> usize {
                 let a = &sim.agents[i];
@@ -230,6 +302,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                     observations: a.observations().iter().map(|o| (o.target, [o.position.x, o.position.y])).collect(),
                     traffic: traffic(sim, &models, alive, i),
                     changes: changes.clone(),
+                    ties: ties.iter().copied().filter(|t| t.0 == i || t.1 == i).collect(),
                 };
                 let payload = serde_json::to_vec(&tick).unwrap_or_default();
                 let len = payload.len();
@@ -244,6 +317,13 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
             loop {
                 while let Ok(Some(s)) = alive.try_recv() {
                     if let Some(j) = id_in_key(s.key_expr().as_str(), "alive")
+                        && j < n
+                        && s.kind() == SampleKind::Delete
+                        && ledger.unsplit.contains(&j)
+                    {
+                        // a newcomer gone before it held anything
+                        refused(sim, &mut ledger, j, &mut events);
+                    } else if let Some(j) = id_in_key(s.key_expr().as_str(), "alive")
                         && j < n
                         && s.kind() == SampleKind::Delete
                         && ledger.alive[j]
@@ -273,6 +353,16 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                 if let Ok(Some(s)) = replies.recv_timeout(std::time::Duration::from_millis(2)) {
                     let payload = s.payload().to_bytes();
                     if let Ok(r) = serde_json::from_slice::<Reply>(&payload)
+                        && r.k == k
+                        && r.id < n
+                        && r.refused_arrival
+                    {
+                        bytes += payload.len();
+                        if ledger.unsplit.contains(&r.id) {
+                            refused(sim, &mut ledger, r.id, &mut events);
+                        }
+                        got[r.id] = None;
+                    } else if let Ok(r) = serde_json::from_slice::<Reply>(&payload)
                         && r.k == k
                         && r.id < n
                         && ledger.alive[r.id]

@@ -79,6 +79,7 @@
 //! conflict ends the floor is dropped and its own tracking problem brings
 //! it back down to `h_min`, as Section 8.4.1 notes.
 
+use crate::trace_event::{TraceEvent, TraceEventCause, TraceEventKind, TraceEventRefusal};
 use serde::{Deserialize, Serialize};
 use swarmtrack_core::error::{ConfigError, non_negative, positive};
 
@@ -172,6 +173,89 @@ impl EnduranceSettings {
     /// Steps of charge agent `i` of a team of `n` starts with.
     pub fn initial_charge(&self, i: usize, n: usize) -> usize {
         if self.stagger && n > 0 { ((i + 1) * self.flight_steps).div_ceil(n) } else { self.flight_steps }
+    }
+}
+
+/// The endurance model's state: each agent's charge (steps of flight
+/// left) and, for an agent away refuelling, the step it is due back. The
+/// rule of the module docs, one place for the simulator and a fleet's
+/// world alike: at the start of a step the agents due back arrive
+/// ([`Endurance::returning`], then [`Endurance::refuelled`] for each that
+/// did), then the agents out of charge leave ([`Endurance::out_of_charge`],
+/// [`Endurance::may_leave`], [`Endurance::left`] for each that did), then
+/// every member flies one step ([`Endurance::fly`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Endurance {
+    settings: EnduranceSettings,
+    charge: Vec<usize>,
+    due_back: Vec<Option<usize>>,
+}
+
+impl Endurance {
+    /// A team of `n` at the start (charges staggered or full).
+    pub fn new(settings: EnduranceSettings, n: usize) -> Self {
+        Self { settings, charge: (0..n).map(|i| settings.initial_charge(i, n)).collect(), due_back: vec![None; n] }
+    }
+
+    /// Each agent's charge.
+    pub fn charge(&self) -> &[usize] {
+        &self.charge
+    }
+
+    /// The agents out of the team whose return is due at step `k`.
+    pub fn returning(&self, k: usize, active: &[bool]) -> Vec<usize> {
+        (0..self.charge.len()).filter(|&j| !active[j] && self.due_back[j].is_some_and(|b| b <= k)).collect()
+    }
+
+    /// Agent `j` is back in the team with a full charge.
+    pub fn refuelled(&mut self, j: usize) {
+        self.charge[j] = self.settings.flight_steps;
+        self.due_back[j] = None;
+    }
+
+    /// Whether member `j` is out of charge.
+    pub fn out_of_charge(&self, j: usize, active: &[bool]) -> bool {
+        active[j] && self.charge[j] == 0
+    }
+
+    /// Whether a member out of charge may leave a team of `active`: not
+    /// the last one, nor one more away than `max_away` allows. `Err` is the
+    /// trace's note of why it stays.
+    pub fn may_leave(&self, j: usize, active: &[bool]) -> Result<(), TraceEvent> {
+        let members = active.iter().filter(|a| **a).count();
+        let away = active.len() - members;
+        let out = TraceEvent::new(TraceEventKind::Depart, j).cause(TraceEventCause::OutOfCharge);
+        if members == 1 {
+            return Err(out.refused(TraceEventRefusal::LastInTeam));
+        }
+        if let Some(m) = self.settings.max_away.filter(|&m| away >= m) {
+            let mut stay = out.refused(TraceEventRefusal::MaxAway);
+            stay.away = Some([away, m]);
+            return Err(stay);
+        }
+        Ok(())
+    }
+
+    /// Agent `j` left at step `k`; returns the step it is due back.
+    pub fn left(&mut self, j: usize, k: usize) -> usize {
+        let back = k + self.settings.turnaround_steps;
+        self.due_back[j] = Some(back);
+        back
+    }
+
+    /// Agent `j`'s arrival at step `k` did not take effect after all (a
+    /// fleet learns it from the host): it stays away, out of charge, and
+    /// tries again at the next step, as the simulator's refused arrival.
+    pub fn retry(&mut self, j: usize, k: usize) {
+        self.charge[j] = 0;
+        self.due_back[j] = Some(k);
+    }
+
+    /// Every member uses one step of charge.
+    pub fn fly(&mut self, active: &[bool]) {
+        for (c, _) in self.charge.iter_mut().zip(active).filter(|(_, a)| **a) {
+            *c = c.saturating_sub(1);
+        }
     }
 }
 

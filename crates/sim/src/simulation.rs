@@ -103,10 +103,8 @@ pub struct Simulation {
     pub active: Vec<bool>,
     /// Each departed agent's state when it left.
     departed: Vec<Option<AgentState>>,
-    /// Endurance model: steps of charge each agent has left, and the step
-    /// each departed agent is due back (`[endurance]`).
-    charge: Vec<usize>,
-    due_back: Vec<Option<usize>>,
+    /// The endurance model's state (`[endurance]`): charges and returns.
+    pub endurance: crate::events::Endurance,
     /// Collision-avoidance manoeuvres in progress.
     pub manoeuvres: Vec<Manoeuvre>,
     rng_events: ChaCha8Rng,
@@ -300,8 +298,7 @@ impl Simulation {
             },
             active: vec![true; n],
             departed: vec![None; n],
-            charge: (0..n).map(|i| s.endurance.initial_charge(i, n)).collect(),
-            due_back: vec![None; n],
+            endurance: crate::events::Endurance::new(s.endurance, n),
             manoeuvres: Vec::new(),
             rng_events: stream_rng(s.seed, RngStream::Events),
             verticals: Vec::new(),
@@ -426,45 +423,28 @@ impl Simulation {
     /// step of charge.
     fn apply_endurance(&mut self, notes: &mut Vec<TraceEvent>, changed: &mut Vec<usize>) {
         let k = self.k;
-        let e = self.scenario.endurance;
-        for j in 0..self.agents.len() {
-            if self.active[j] || self.due_back[j].is_none_or(|b| b > k) {
-                continue;
-            }
+        for j in self.endurance.returning(k, &self.active) {
             let note = self.arrive(j, None, changed).cause(TraceEventCause::Refuelled);
             if note.took_effect() {
-                self.charge[j] = e.flight_steps;
-                self.due_back[j] = None;
+                self.endurance.refuelled(j);
             }
             notes.push(note);
         }
         for j in 0..self.agents.len() {
-            if !self.active[j] || self.charge[j] > 0 {
+            if !self.endurance.out_of_charge(j, &self.active) {
                 continue;
             }
-            let away = self.agents.len() - self.team_size();
-            let out = TraceEvent::new(TraceEventKind::Depart, j).cause(TraceEventCause::OutOfCharge);
-            if self.team_size() == 1 {
-                notes.push(out.refused(TraceEventRefusal::LastInTeam));
-            } else if let Some(m) = e.max_away.filter(|&m| away >= m) {
-                let mut stay = out.refused(TraceEventRefusal::MaxAway);
-                stay.away = Some([away, m]);
+            if let Err(stay) = self.endurance.may_leave(j, &self.active) {
                 notes.push(stay);
-            } else {
-                let mut note = self.depart(j, changed).cause(TraceEventCause::OutOfCharge);
-                if note.took_effect() {
-                    let back = k + e.turnaround_steps;
-                    self.due_back[j] = Some(back);
-                    note.back_at = Some(back);
-                }
-                notes.push(note);
+                continue;
             }
-        }
-        for j in 0..self.agents.len() {
-            if self.active[j] {
-                self.charge[j] = self.charge[j].saturating_sub(1);
+            let mut note = self.depart(j, changed).cause(TraceEventCause::OutOfCharge);
+            if note.took_effect() {
+                note.back_at = Some(self.endurance.left(j, k));
             }
+            notes.push(note);
         }
+        self.endurance.fly(&self.active);
     }
 
     /// Algorithm 7 for agent `j` (in the team): a random neighbour takes its
@@ -726,7 +706,7 @@ impl Simulation {
             regions: if full { self.partition.regions.iter().map(|r| r.to_rings()).collect() } else { Vec::new() },
             active: if self.active.iter().all(|a| *a) { Vec::new() } else { self.active.clone() },
             events,
-            charge: if s.endurance.enabled { self.charge.clone() } else { Vec::new() },
+            charge: if s.endurance.enabled { self.endurance.charge().to_vec() } else { Vec::new() },
             avoiding: self.manoeuvres.iter().map(|m| [m.climber, m.holder]).collect(),
             min_separation: crate::manoeuvre::min_separation(&positions, &self.active),
             tracking_failures: self
