@@ -23,19 +23,23 @@
 //!
 //! ## Lock-step ticks
 //!
-//! The world senses for step `k`, sends each live agent its tick, and waits
-//! for the replies until `tick_timeout`; an agent that misses the deadline
-//! keeps its last plan (the world applies that plan's next input). Each
-//! agent, on its tick: handles the gossip messages that arrived, retries,
-//! maybe starts an exchange with a random neighbour (probability `1 / n`),
-//! handles messages for a short window (`exchange_window`) so an exchange
-//! can finish within the tick, and on past the window while its own
-//! exchange is in progress (up to a quarter of `tick_timeout`: an offer
-//! that reached a peer which had already replied waits out that bound),
-//! then plans and replies. Every message an agent handles is handled
-//! before its reply, so the regions the replies carry never leave a gap
-//! (the exchange protocol takes in before it gives up), and they overlap
-//! only when an exchange outlasts that bound.
+//! The world applies the step's team changes, senses for step `k`, sends
+//! each live agent its tick, and waits for the replies until
+//! `tick_timeout`; an agent that misses the deadline keeps its last plan
+//! (the world applies that plan's next input). Each agent, on its tick:
+//! applies the team's changes, updates its tracks (estimation on), handles
+//! the exchange messages that arrived (offers aside), retries, starts the
+//! step's exchanges of its assignment (Algorithm 5: with the simulator's
+//! draw; then, 5 ms later, the step's offers in initiator order, the
+//! simulator's first round), handles messages for a short window
+//! (`exchange_window`) so an exchange can finish within the tick, and on
+//! past the window while its own exchange is in progress (up to a quarter
+//! of `tick_timeout`: an offer that reached a peer which had already
+//! replied waits out that bound), hands over tracks (estimation on), then
+//! plans and replies. Every message an agent handles is handled before its
+//! reply, so the regions the replies carry never leave a gap (the exchange
+//! protocol takes in before it gives up), and they overlap only when an
+//! exchange outlasts that bound.
 //!
 //! ## Membership
 //!
@@ -82,9 +86,10 @@
 //! senses of the traffic: the world's tick carries the states at `k` of the
 //! other members within the team's largest alert radius (a transponder's
 //! report, so both agents of a pair see the same two states at the same
-//! step), and a tie in altitude is broken by
+//! step), and a tie in altitude is broken by the coin the world draws where
+//! the simulator does and announces to the pair ([`Tick::ties`]; else
 //! [`swarmtrack_sim::manoeuvre::shared_coin`] from the seed, the step and
-//! the pair, which both toss alike. The two therefore agree on who climbs
+//! the pair, which both toss alike). The two therefore agree on who climbs
 //! without a message. The agent keeps its manoeuvres from tick to tick,
 //! plans with its vertical command (a quadrotor's altitude floor, a
 //! fixed-wing's climb) and replies it; the world applies a fixed-wing's
