@@ -183,7 +183,7 @@ fn solve_prints_json_and_refuses_bad_requests() {
 fn fleet_refuses_what_it_cannot_run_naming_the_field() {
     let cases = [
         ("algorithm = \"lloyd\"\n", "algorithm"),
-        ("algorithm = \"gossip\"\n[endurance]\nenabled = true\n", "endurance.enabled"),
+        ("algorithm = \"centralised\"\n", "algorithm"),
         ("algorithm = \"gossip\"\n[[events]]\nstep = 3\nkind = \"swap_regions\"\nagent = 1\nwith = 0\n", "events"),
     ];
     for (i, (text, field)) in cases.iter().enumerate() {
