@@ -65,6 +65,21 @@ struct Team {
     beacon_k: Vec<Option<usize>>,
 }
 
+/// Takes in beacons until `done` holds of the view, or until `until`.
+fn await_beacons(
+    beacons: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    team: &mut Team,
+    me: usize,
+    until: Instant,
+    done: impl Fn(&Team) -> bool,
+) -> Result<(), FleetError> {
+    while !done(team) && Instant::now() < until {
+        std::thread::sleep(std::time::Duration::from_millis(1));
+        take_beacons(beacons, team, me)?;
+    }
+    Ok(())
+}
+
 /// Takes in the beacons that have arrived: a member's region, position and
 /// centroid as it last reported them.
 fn take_beacons(
@@ -233,12 +248,9 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             tick.changes.iter().filter(|c| matches!(c, TeamChange::Depart { .. })).map(|c| c.agent()).collect();
         if !departures.is_empty() && member {
             let until = Instant::now() + settings.tick_timeout / 4;
-            let behind =
-                |t: &Team| (0..n).any(|j| j != id && t.alive[j] && t.beacon_k[j].is_none_or(|b| b + 1 < tick.k));
-            while behind(&team) && Instant::now() < until {
-                std::thread::sleep(std::time::Duration::from_millis(1));
-                take_beacons(&beacons, &mut team, id)?;
-            }
+            await_beacons(&beacons, &mut team, id, until, |t| {
+                (0..n).all(|j| j == id || !t.alive[j] || t.beacon_k[j].is_some_and(|b| b + 1 >= tick.k))
+            })?;
         }
         if departures.contains(&id) {
             // a scripted departure: out of the team, token down, holding
@@ -316,10 +328,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         // beacon the host sends at once
         for h in hosts.drain(..) {
             let until = Instant::now() + settings.tick_timeout / 4;
-            while team.beacon_k[h] != Some(tick.k) && Instant::now() < until {
-                std::thread::sleep(std::time::Duration::from_millis(1));
-                take_beacons(&beacons, &mut team, id)?;
-            }
+            await_beacons(&beacons, &mut team, id, until, |t| t.beacon_k[h] == Some(tick.k))?;
         }
         if !member {
             continue;

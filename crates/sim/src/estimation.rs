@@ -219,11 +219,6 @@ impl TrackFilter {
         &self.model
     }
 
-    /// The settings.
-    pub fn settings(&self) -> &EstimationSettings {
-        &self.settings
-    }
-
     /// The variance `(xi d)^2` of a measurement from `agent` of a target at
     /// `z` whose position is uncertain by `spread` (the sum of the
     /// position variances): the expected `(xi d)^2` over that uncertainty.
