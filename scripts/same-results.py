@@ -11,7 +11,9 @@ out; the trace's `events` changed format in the open-framework redesign
 (English sentences -> JSON objects), so of them only the number per step
 is compared, and only when one side is in the old format. Fields that only
 one side writes are listed (a field added by the new binary is expected;
-one it dropped is a failure). Exit status 0 when every scenario matches.
+one it dropped is a failure). A scenario the old binary refuses for an
+unknown field is new: it runs with the new binary only and is skipped.
+Exit status 0 when every scenario matches.
 """
 
 import argparse
@@ -82,12 +84,22 @@ def main():
     out = pathlib.Path(args.out)
     failed = 0
     scenarios = sorted(pathlib.Path(args.scenarios).glob("*.toml"))
+    new_only = 0
     for s in scenarios:
         dirs = {}
-        for side, binary in (("old", args.old), ("new", args.new)):
-            d = out / side / s.stem
-            run(binary, s, d, args.steps)
-            dirs[side] = d
+        try:
+            for side, binary in (("old", args.old), ("new", args.new)):
+                d = out / side / s.stem
+                run(binary, s, d, args.steps)
+                dirs[side] = d
+        except RuntimeError as e:
+            # a scenario only the new binary can read (a field it added)
+            if "old" not in dirs and "unknown field" in str(e):
+                run(args.new, s, out / "new" / s.stem, args.steps)
+                print(f"{s.stem}: new (the old binary cannot read it), skipped")
+                new_only += 1
+                continue
+            raise
         problems, added = [], set()
         a = json.loads((dirs["old"] / "summary.json").read_text())
         b = json.loads((dirs["new"] / "summary.json").read_text())
@@ -104,7 +116,8 @@ def main():
         for p in problems[:5]:
             print(f"    {p}")
         failed += bool(problems)
-    print(f"{len(scenarios) - failed} of {len(scenarios)} scenarios the same")
+    compared = len(scenarios) - new_only
+    print(f"{compared - failed} of {compared} scenarios the same ({new_only} new)")
     return 1 if failed else 0
 
 

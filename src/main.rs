@@ -221,6 +221,21 @@ fn main() -> ExitCode {
                         summary.coverage_violations_total,
                         summary.softened_total
                     );
+                    if let Some(r) = &summary.recorded {
+                        say!(
+                            "recorded targets: {} ids, {:.1} present on average ({} to {}), W_max {} m/s, \
+                             {} moves over W_max dt in {} steps; coverage violations {} at those steps, {} at others",
+                            summary.targets,
+                            r.mean_targets_present,
+                            r.min_targets_present,
+                            r.max_targets_present,
+                            r.w_max,
+                            r.targets_over_w_max_total,
+                            r.steps_with_breach,
+                            r.coverage_violations_with_breach,
+                            r.coverage_violations_without_breach
+                        );
+                    }
                     say!(
                         "median TP solve {:.1} us, median step {:.2} ms",
                         summary.tp_solve_time_median_s * 1e6,

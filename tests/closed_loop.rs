@@ -86,7 +86,7 @@ fn long_runs_keep_a_compact_valid_partition() {
     // regions must neither fragment nor drift from a partition
     let mut scenario = Scenario::from_toml(swarmtrack::DEFAULT_SCENARIO).unwrap();
     scenario.steps = 400;
-    scenario.targets.w_max = 3.0;
+    scenario.targets.w_max = swarmtrack::sim::scenario::SpeedBound::Value(3.0);
     let mut sim = Simulation::new(&scenario).unwrap();
     let mut worst = 0;
     while !sim.finished() {
@@ -262,4 +262,38 @@ fn the_table_7_1_study_runs_problem_6_as_an_sdp_and_an_socp_to_the_same_plans() 
     let figures: Vec<&str> = report.artifacts.iter().filter_map(|a| a.reproduces.as_deref()).collect();
     assert!(figures.contains(&"Figure 7.3") && figures.contains(&"Figure 7.4"), "{figures:?}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn recorded_targets_come_and_go_and_every_present_one_has_a_region() {
+    // SkillCorner's broadcast tracking: targets appear and vanish with the
+    // camera; the partition never depends on who is present
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/recorded-skillcorner-quadrotor-gossip.toml");
+    let mut scenario = Scenario::from_file(&path).expect("scenario loads");
+    scenario.steps = 120;
+    let mut sim = Simulation::new(&scenario).expect("world sets up");
+    let w_max = sim.scenario.targets.params().w_max;
+    assert!(w_max > 3.0 && w_max < 12.0, "auto W_max {w_max}");
+    let ids = sim.replay.as_ref().expect("recorded").ids();
+    let mut present = std::collections::BTreeSet::new();
+    let mut seen_ids = std::collections::BTreeSet::new();
+    while !sim.finished() {
+        // who is there when the agents look (step() moves the targets on)
+        let there = sim.targets.present.clone();
+        let r = sim.step();
+        let check = sim.partition.check();
+        assert!(check.is_valid(1e-9), "k = {}: {check:?}", r.k);
+        let m = r.targets_present.expect("recorded runs count the targets present");
+        assert_eq!((r.targets.len(), r.target_ids.len(), r.assignment.len()), (m, m, m), "k = {}", r.k);
+        assert_eq!(r.targets_unassigned, 0, "k = {}: a present target in no region", r.k);
+        assert!(r.assignment.iter().all(|a| a.is_some()));
+        assert!(r.target_ids.iter().all(|id| ids.contains(id)));
+        for a in &sim.agents {
+            assert!(a.observations().iter().all(|o| there[o.target]), "an absent target was seen");
+        }
+        present.insert(m);
+        seen_ids.extend(r.target_ids.iter().cloned());
+    }
+    assert!(present.len() > 5, "the number of targets present hardly changed: {present:?}");
+    assert!(seen_ids.len() > 15, "{} ids seen", seen_ids.len());
 }

@@ -61,12 +61,15 @@ impl CvModel {
     /// The model of targets moving as `targets` says (static, or a speed
     /// bound of 0: no process noise; random walk:
     /// [`CvModel::for_random_walk`]; persistent: the exact Gauss-Markov
-    /// model of the module docs), with white acceleration `sigma_a` on top.
+    /// model of the module docs, also for recorded targets), with white
+    /// acceleration `sigma_a` on top.
     pub fn for_motion(targets: &crate::TargetParams, dt: f64, sigma_a: f64) -> Self {
         let moving = targets.worst_case_speed() > 0.0;
         match targets.motion {
             crate::TargetMotion::RandomWalk if moving => Self::for_random_walk(targets.std(), dt, sigma_a),
-            crate::TargetMotion::Persistent if moving => {
+            // recorded motion: the Gauss-Markov model of the persistent walk
+            // (real targets keep their heading for a while)
+            crate::TargetMotion::Persistent | crate::TargetMotion::Recorded if moving => {
                 let a = targets.persistence;
                 Self { dt, sigma_a, sigma_p: 0.0, decay: a, sigma_v: targets.std() * targets.fresh_share() }
             }

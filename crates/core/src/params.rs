@@ -157,6 +157,11 @@ pub enum TargetMotion {
     /// the borders of `Q` (a target keeps a heading for about
     /// `1 / (1 - a)` steps). `a = 0` is (2.14).
     Persistent,
+    /// Beyond the thesis: positions replayed from a recording (the
+    /// simulator's `[targets] file`), interpolated linearly between samples;
+    /// a target exists only while the recording has it. `W_max` is what the
+    /// agents assume in (7.8); real motion may break it.
+    Recorded,
 }
 
 /// Target motion parameters.
@@ -187,7 +192,7 @@ impl TargetParams {
     pub fn worst_case_speed(&self) -> f64 {
         match self.motion {
             TargetMotion::Static => 0.0,
-            TargetMotion::RandomWalk | TargetMotion::Persistent => self.w_max,
+            TargetMotion::RandomWalk | TargetMotion::Persistent | TargetMotion::Recorded => self.w_max,
         }
     }
 

@@ -33,13 +33,34 @@ pub struct TargetSet {
     /// Whether a step has been taken (a persistent velocity is drawn from
     /// its stationary law on the first step).
     pub started: bool,
+    /// Whether each target exists at this step (always for the synthetic
+    /// motions; a recorded target only while its recording has it inside
+    /// `Q`). An absent target keeps its slot, identity and last position
+    /// but is not sensed, assigned, tracked or scored.
+    pub present: Vec<bool>,
 }
 
 impl TargetSet {
     /// Targets at the given positions.
     pub fn new(positions: Vec<Vec2>, params: TargetParams) -> Self {
         let velocities = vec![Vec2::zeros(); positions.len()];
-        Self { positions, velocities, params, started: false }
+        let present = vec![true; positions.len()];
+        Self { positions, velocities, params, started: false, present }
+    }
+
+    /// Whether every target is present (always so for synthetic motion).
+    pub fn all_present(&self) -> bool {
+        self.present.iter().all(|p| *p)
+    }
+
+    /// Number of targets present at this step.
+    pub fn present_count(&self) -> usize {
+        self.present.iter().filter(|p| **p).count()
+    }
+
+    /// The slots of the targets present, in order.
+    pub fn present_slots(&self) -> Vec<usize> {
+        self.present.iter().enumerate().filter(|(_, p)| **p).map(|(q, _)| q).collect()
     }
 
     /// `m` targets drawn uniformly in `area`.
@@ -50,7 +71,7 @@ impl TargetSet {
         Self::new(positions, params)
     }
 
-    /// Number of targets `m`.
+    /// Number of target slots `m` (present or not).
     pub fn len(&self) -> usize {
         self.positions.len()
     }
@@ -63,7 +84,8 @@ impl TargetSet {
     /// Advances every target by one step of length `dt`.
     pub fn step<R: Rng + ?Sized>(&mut self, area: &Area, dt: f64, rng: &mut R) {
         match self.params.motion {
-            TargetMotion::Static => {}
+            // static targets stay; recorded ones are placed by their recording
+            TargetMotion::Static | TargetMotion::Recorded => {}
             motion @ (TargetMotion::RandomWalk | TargetMotion::Persistent) => {
                 let sigma = self.params.std();
                 let w_max = self.params.w_max;

@@ -628,15 +628,17 @@ pub struct PlanMetrics {
 
 /// RMSE and OSPA of the positions the agents plan on: for every agent in
 /// the team, its (measured or estimated) positions of the targets in its
-/// region, against the true positions (`truth[q]`), and that set against
-/// the true set; and how far the agents' target sets differ from the
-/// partition's, by the identity each position carries (`owners[q]`: the
-/// region holding target `q`'s true position, if any).
+/// region, against the true positions (`truth[q]`, by slot), and that set
+/// against the true set of the targets present (`present_truth`); and how
+/// far the agents' target sets differ from the partition's, by the
+/// identity each position carries (`owners[q]`: the region holding target
+/// `q`'s true position, if any; none for an absent target).
 pub fn metrics(
     agents: &[AgentRuntime],
     active: &[bool],
     partition: &Partition,
     truth: &[Vec2],
+    present_truth: &[Vec2],
     owners: &[Option<usize>],
     settings: &EstimationSettings,
 ) -> PlanMetrics {
@@ -661,7 +663,7 @@ pub fn metrics(
     let off_plan = owners.iter().zip(&in_owner_plan).filter(|(o, planned)| o.is_some() && !**planned).count();
     PlanMetrics {
         rmse: (!used.is_empty()).then(|| (sq / used.len() as f64).sqrt()),
-        ospa: ospa(&used, truth, settings.ospa_cutoff, settings.ospa_order),
+        ospa: ospa(&used, present_truth, settings.ospa_cutoff, settings.ospa_order),
         off_plan,
         elsewhere,
     }

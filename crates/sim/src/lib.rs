@@ -29,6 +29,7 @@ pub mod palette;
 #[cfg(feature = "plots")]
 pub mod plot;
 pub mod record;
+pub mod recorded;
 #[cfg(feature = "replay")]
 pub mod replay;
 pub mod runner;

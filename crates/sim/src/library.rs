@@ -2,7 +2,9 @@
 //! place the program reads them from (the CLI's default run, the studies,
 //! the tests and benches). Each file is a constant named after it (upper
 //! case, `-` as `_`); [`FILES`] lists them all by file stem, and a test
-//! checks that list against the directory.
+//! checks that list against the directory. A recording a built-in
+//! scenario names (`targets.file`) is read from the source tree the
+//! program was built from (`data/`), not built in.
 //!
 //! ```
 //! use swarmtrack_sim::{Scenario, library};
@@ -33,6 +35,7 @@ files! {
     FLEET_2_QUADROTOR_COLLISION = "fleet-2-quadrotor-collision";
     FLEET_5_QUADROTOR_GOSSIP = "fleet-5-quadrotor-gossip";
     MIXED_TEAM_SLOW_GOSSIP = "mixed-team-slow-gossip";
+    RECORDED_SKILLCORNER_QUADROTOR_GOSSIP = "recorded-skillcorner-quadrotor-gossip";
     TABLE_4_1_STATIC_QUADROTOR_CENTRALISED = "table-4-1-static-quadrotor-centralised";
     TABLE_4_2_FAST_FIXEDWING_LLOYD = "table-4-2-fast-fixedwing-lloyd";
     TABLE_4_2_FAST_QUADROTOR_LLOYD = "table-4-2-fast-quadrotor-lloyd";
@@ -75,8 +78,20 @@ pub fn scenario(stem: &str) -> Result<Scenario, ConfigError> {
         let stems: Vec<&str> = FILES.iter().map(|(s, _)| *s).collect();
         ConfigError::new("scenario", format!("no built-in scenario `{stem}` (there are: {})", stems.join(", ")))
     })?;
-    Ok(Scenario::from_toml(text)?.named_after(stem))
+    let mut s = Scenario::from_toml(text)?.named_after(stem);
+    // a recording named relative to the file is found beside it in the
+    // source tree this program was built from
+    if let Some(file) = &mut s.targets.file
+        && std::path::Path::new(file.as_str()).is_relative()
+    {
+        *file = SCENARIO_DIR.join(file.as_str()).to_string_lossy().into_owned();
+    }
+    Ok(s)
 }
+
+/// Where the built-in scenario files were when the program was built.
+static SCENARIO_DIR: std::sync::LazyLock<std::path::PathBuf> =
+    std::sync::LazyLock::new(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios"));
 
 #[cfg(test)]
 mod tests {

@@ -54,6 +54,10 @@ pub fn run_with(
     summary.formulation = sim.scenario.solver.formulation.to_string();
     summary.backend = sim.scenario.solver.backend.to_string();
     summary.wall_time_s = start.elapsed().as_secs_f64();
+    if let Some(r) = &mut summary.recorded {
+        r.w_max = sim.scenario.targets.w_max.value();
+        r.start = sim.scenario.targets.start.unwrap_or(0.0);
+    }
     for o in observers.iter_mut() {
         o.on_finish(&summary);
     }
@@ -68,6 +72,8 @@ pub struct SummaryAccumulator {
     step_times: Vec<f64>,
     first_energy: Option<f64>,
     last_energy: f64,
+    per_target: Vec<f64>,
+    present: Vec<usize>,
     summary: Summary,
 }
 
@@ -86,6 +92,19 @@ impl SummaryAccumulator {
         s.messages_total += r.messages;
         s.bytes_total += r.bytes;
         s.exchanges_total += r.exchanges;
+        if let Some(present) = r.targets_present {
+            self.present.push(present);
+            self.per_target.push(r.cost_per_target.unwrap_or(0.0));
+            let rec = s.recorded.get_or_insert_with(Default::default);
+            let over = r.targets_over_w_max.unwrap_or(0);
+            rec.targets_over_w_max_total += over;
+            if over > 0 {
+                rec.steps_with_breach += 1;
+                rec.coverage_violations_with_breach += r.coverage_violations;
+            } else {
+                rec.coverage_violations_without_breach += r.coverage_violations;
+            }
+        }
     }
 
     /// The summary of the steps added so far (names and wall time unset).
@@ -99,6 +118,13 @@ impl SummaryAccumulator {
             final_energy: self.last_energy,
             tp_solve_time_median_s: median(&self.tp_times),
             step_time_median_s: median(&self.step_times),
+            recorded: self.summary.recorded.clone().map(|r| crate::record::RecordedSummary {
+                mean_targets_present: self.present.iter().sum::<usize>() as f64 / self.present.len().max(1) as f64,
+                min_targets_present: self.present.iter().copied().min().unwrap_or(0),
+                max_targets_present: self.present.iter().copied().max().unwrap_or(0),
+                mean_cost_per_target: mean(&self.per_target),
+                ..r
+            }),
             ..self.summary.clone()
         }
     }

@@ -54,16 +54,34 @@ pub struct StepRecord {
     pub step_time_s: f64,
     /// Agent positions `[E, N, h]` at `k`.
     pub agents: Vec<[f64; 3]>,
-    /// True target positions `[E, N]` at `k`.
+    /// True positions `[E, N]` at `k` of the targets present (all of
+    /// them for synthetic motion).
     pub targets: Vec<[f64; 2]>,
+    /// With recorded targets: the recorded id of each entry of `targets`
+    /// (and of `assignment`), when the record is full.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub target_ids: Vec<String>,
+    /// With recorded targets: how many targets exist at `k`. Every
+    /// per-target metric of the step (cost, coverage, assignment,
+    /// estimation) is over these.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub targets_present: Option<usize>,
+    /// With recorded targets: `cost / targets_present` (0 with none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cost_per_target: Option<f64>,
+    /// With recorded targets: targets present at `k - 1` and `k` that moved
+    /// more than `W_max dt` between them (a breach of the speed bound the
+    /// worst case (7.8) assumes).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub targets_over_w_max: Option<usize>,
     /// Each agent's centroid (6.13) used by the assignment layer.
     pub centroids: Vec<[f64; 2]>,
     /// Targets in no region (a gap in the partition; should be 0).
     pub targets_unassigned: usize,
     /// Targets in more than one region (an unfinished gossip exchange).
     pub targets_in_overlap: usize,
-    /// For each target, the agent whose region holds it (`null` if none;
-    /// the lowest index when regions overlap).
+    /// For each target of `targets`, the agent whose region holds it
+    /// (`null` if none; the lowest index when regions overlap).
     pub assignment: Vec<Option<usize>>,
     /// Each agent's region as convex rings `[[E, N], ...]`.
     pub regions: Vec<Vec<Vec<[f64; 2]>>>,
@@ -268,7 +286,8 @@ pub struct Summary {
     pub steps: usize,
     /// Number of agents.
     pub agents: usize,
-    /// Number of targets.
+    /// Number of targets (with recorded motion: the target slots, each
+    /// an id seen in the run's window).
     pub targets: usize,
     /// The rectangle `Q` (m); older summaries without it read as the
     /// default area.
@@ -309,6 +328,35 @@ pub struct Summary {
     pub step_time_median_s: f64,
     /// Wall time of the whole run (s).
     pub wall_time_s: f64,
+    /// With recorded targets: how many were present, and the speed bound's
+    /// breaches against the coverage violations.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recorded: Option<RecordedSummary>,
+}
+
+/// What a run on recorded targets adds to its [`Summary`].
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RecordedSummary {
+    /// The speed bound the agents planned against (m/s; `"auto"` resolved).
+    pub w_max: f64,
+    /// The recording's time at step 0 (s).
+    pub start: f64,
+    /// Mean of `targets_present` over the steps.
+    pub mean_targets_present: f64,
+    /// Fewest targets present at a step.
+    pub min_targets_present: usize,
+    /// Most targets present at a step.
+    pub max_targets_present: usize,
+    /// Mean of `cost_per_target` over the steps.
+    pub mean_cost_per_target: f64,
+    /// Sum of `targets_over_w_max`.
+    pub targets_over_w_max_total: usize,
+    /// Steps with at least one target over `W_max`.
+    pub steps_with_breach: usize,
+    /// Coverage violations at steps with a breach of `W_max`.
+    pub coverage_violations_with_breach: usize,
+    /// Coverage violations at steps without one.
+    pub coverage_violations_without_breach: usize,
 }
 
 /// Median of a slice (NaN for an empty one).

@@ -37,9 +37,15 @@
 //!
 //! [targets]
 //! count = 100
-//! motion = "random_walk"        # static | random_walk
-//! w_max = 1.0
+//! motion = "random_walk"        # static | random_walk | persistent | recorded
+//! w_max = 1.0                   # or "auto" with recorded motion
 //! # positions = [[50.0, 50.0], ...]
+//! # recorded motion (crate::recorded): trajectories from a file
+//! # file = "../data/skillcorner-2417.csv.gz"   # relative to this file
+//! # kinds = ["player", "referee"]            # default all
+//! # start = 1000.0                           # file time at k = 0
+//! # offset = [52.5, 34.0]                    # added to every position
+//! # max_gap = 1.0                            # longest gap bridged (s)
 //!
 //! [solver]
 //! formulation = "socp"
@@ -172,6 +178,66 @@ impl AgentsSpec {
     }
 }
 
+/// The speed bound `W_max` of `[targets]`: a number (m/s), or `"auto"`
+/// with recorded targets (derived from the recording when the simulation
+/// is built: [`crate::recorded`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SpeedBound {
+    /// This many m/s.
+    Value(f64),
+    /// From the recorded motion (`"auto"`).
+    Auto,
+}
+
+impl Serialize for SpeedBound {
+    fn serialize<S: serde::Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+        match self {
+            SpeedBound::Value(v) => ser.serialize_f64(*v),
+            SpeedBound::Auto => ser.serialize_str("auto"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for SpeedBound {
+    fn deserialize<D: serde::Deserializer<'de>>(de: D) -> Result<Self, D::Error> {
+        struct Visit;
+        impl serde::de::Visitor<'_> for Visit {
+            type Value = SpeedBound;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a speed in m/s or \"auto\"")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<SpeedBound, E> {
+                Ok(SpeedBound::Value(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<SpeedBound, E> {
+                Ok(SpeedBound::Value(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<SpeedBound, E> {
+                Ok(SpeedBound::Value(v as f64))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<SpeedBound, E> {
+                if v == "auto" {
+                    Ok(SpeedBound::Auto)
+                } else {
+                    Err(E::custom(format!("expected a speed in m/s or \"auto\", got \"{v}\"")))
+                }
+            }
+        }
+        de.deserialize_any(Visit)
+    }
+}
+
+impl SpeedBound {
+    /// The bound in m/s; `"auto"` not yet resolved reads as 0 (a
+    /// simulation resolves it before anything uses it).
+    pub fn value(&self) -> f64 {
+        match self {
+            SpeedBound::Value(v) => *v,
+            SpeedBound::Auto => 0.0,
+        }
+    }
+}
+
 /// The targets of a scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -180,16 +246,33 @@ pub struct TargetsSpec {
     pub count: Option<usize>,
     /// Explicit start positions `[E, N]`; otherwise uniform in `Q`.
     pub positions: Option<Vec<[f64; 2]>>,
-    /// Static, random walk (2.14), or persistent (beyond the thesis).
+    /// Static, random walk (2.14), persistent, or recorded (beyond the
+    /// thesis).
     pub motion: TargetMotion,
-    /// Speed bound `W_max` (m/s).
-    pub w_max: f64,
+    /// Speed bound `W_max` (m/s), or `"auto"` with recorded motion.
+    pub w_max: SpeedBound,
     /// Per-axis standard deviation of the random-walk velocity (default
     /// `W_max / 2`).
     pub velocity_std: Option<f64>,
     /// Step-to-step correlation of a `persistent` target's velocity, in
     /// `[0, 1]` (default 0.9).
     pub persistence: f64,
+    /// Recorded motion: the CSV file (`.csv` or `.csv.gz`), relative to the
+    /// scenario file ([`crate::recorded`] describes the format).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
+    /// Recorded motion: which kinds become targets (default all).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kinds: Option<Vec<String>>,
+    /// Recorded motion: the file's time `t` (s) at step 0 (default its
+    /// first time).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start: Option<f64>,
+    /// Recorded motion: `[dE, dN]` added to every recorded position (m).
+    pub offset: [f64; 2],
+    /// Recorded motion: the longest gap between two samples of a target
+    /// bridged by interpolation (s); a longer one and the target is absent.
+    pub max_gap: f64,
 }
 
 impl Default for TargetsSpec {
@@ -199,9 +282,14 @@ impl Default for TargetsSpec {
             count: None,
             positions: None,
             motion: p.motion,
-            w_max: p.w_max,
+            w_max: SpeedBound::Value(p.w_max),
             velocity_std: p.velocity_std,
             persistence: p.persistence,
+            file: None,
+            kinds: None,
+            start: None,
+            offset: [0.0, 0.0],
+            max_gap: 1.0,
         }
     }
 }
@@ -211,15 +299,56 @@ impl TargetsSpec {
     pub fn params(&self) -> TargetParams {
         TargetParams {
             motion: self.motion,
-            w_max: self.w_max,
+            w_max: self.w_max.value(),
             velocity_std: self.velocity_std,
             persistence: self.persistence,
         }
     }
 
-    /// Number of targets.
+    /// Number of targets (for recorded motion: the slots, known once the
+    /// simulation is built).
     pub fn count(&self) -> usize {
         self.count.or_else(|| self.positions.as_ref().map(Vec::len)).unwrap_or(100)
+    }
+
+    /// Whether the targets are replayed from a file.
+    pub fn recorded(&self) -> bool {
+        self.motion == TargetMotion::Recorded
+    }
+
+    fn validate_recorded(&self) -> Result<(), ConfigError> {
+        if !self.recorded() {
+            for (set, field) in [
+                (self.file.is_some(), "targets.file"),
+                (self.kinds.is_some(), "targets.kinds"),
+                (self.start.is_some(), "targets.start"),
+                (self.w_max == SpeedBound::Auto, "targets.w_max"),
+            ] {
+                if set {
+                    return Err(ConfigError::new(field, "only with targets.motion = \"recorded\""));
+                }
+            }
+            return Ok(());
+        }
+        if self.file.is_none() {
+            return Err(ConfigError::new("targets.file", "motion = \"recorded\" needs the file of trajectories"));
+        }
+        if self.count.is_some() || self.positions.is_some() {
+            let field = if self.count.is_some() { "targets.count" } else { "targets.positions" };
+            return Err(ConfigError::new(field, "set by the recording with motion = \"recorded\""));
+        }
+        if let Some(start) = self.start {
+            finite("targets.start", start)?;
+        }
+        finite("targets.offset[0]", self.offset[0])?;
+        finite("targets.offset[1]", self.offset[1])?;
+        if !self.max_gap.is_finite() || self.max_gap < 0.0 {
+            return Err(ConfigError::new("targets.max_gap", format!("must be finite and >= 0, got {}", self.max_gap)));
+        }
+        if self.kinds.as_ref().is_some_and(Vec::is_empty) {
+            return Err(ConfigError::new("targets.kinds", "is empty: no kind would become a target"));
+        }
+        Ok(())
     }
 }
 
@@ -403,7 +532,14 @@ impl Scenario {
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| ConfigError::new("scenario", format!("cannot read {}: {e}", path.display())))?;
-        let s = Self::from_toml(&text)?;
+        let mut s = Self::from_toml(&text)?;
+        // a recording's path is relative to the scenario file
+        if let Some(file) = &mut s.targets.file
+            && Path::new(file.as_str()).is_relative()
+            && let Some(dir) = path.parent()
+        {
+            *file = dir.join(file.as_str()).to_string_lossy().into_owned();
+        }
         Ok(match path.file_stem() {
             Some(stem) => s.named_after(&stem.to_string_lossy()),
             None => s,
@@ -437,6 +573,7 @@ impl Scenario {
         swarmtrack_core::error::non_negative("actuation.noise_bound", self.actuation.noise_bound)?;
         self.sensing.validate().map_err(|e| e.within("sensing"))?;
         self.solver.validate().map_err(|e| e.within("solver"))?;
+        self.targets.validate_recorded()?;
         self.targets.params().validate().map_err(|e| e.within("targets"))?;
 
         let n = self.agents.count();

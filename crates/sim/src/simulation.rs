@@ -111,6 +111,11 @@ pub struct Simulation {
     verticals: Vec<Vertical>,
     /// Per-agent tracks and hand-overs (`estimation.mode = "filtered"`).
     pub estimator: Option<crate::estimation::Estimator>,
+    /// Recorded targets (`targets.motion = "recorded"`): what places them.
+    pub replay: Option<crate::recorded::Replay>,
+    /// Targets present now and at the last step that moved more than
+    /// `W_max dt` between them (recorded targets).
+    targets_over_w_max: usize,
 }
 
 impl Simulation {
@@ -139,15 +144,23 @@ impl Simulation {
     /// [`Simulation::new`] with the builder's parts.
     pub(crate) fn assemble(scenario: &Scenario, parts: &mut crate::builder::Parts) -> Result<Self, ConfigError> {
         scenario.validate()?;
-        let s = scenario;
+        let (resolved, replay) = crate::recorded::resolve(scenario)?;
+        let s = &resolved;
         let area = s.area;
         let tparams = s.targets.params();
-        let targets = match &s.targets.positions {
-            Some(p) => TargetSet::new(p.iter().map(|t| Vec2::new(t[0], t[1])).collect(), tparams),
-            None => {
+        let targets = match (&replay, &s.targets.positions) {
+            (Some(r), _) => r.initial(&area, tparams, s.steps),
+            (None, Some(p)) => TargetSet::new(p.iter().map(|t| Vec2::new(t[0], t[1])).collect(), tparams),
+            (None, None) => {
                 let mut rng = stream_rng(s.seed, RngStream::Targets);
                 TargetSet::uniform(s.targets.count(), &area, tparams, &mut rng)
             }
+        };
+        // the start must cover the targets present at k = 0
+        let start_targets: Vec<Vec2> = if targets.all_present() {
+            targets.positions.clone()
+        } else {
+            targets.present_slots().into_iter().map(|q| targets.positions[q]).collect()
         };
         let n = s.agents.count();
         let range = s.sensing.range;
@@ -192,15 +205,8 @@ impl Simulation {
                             p.z = h;
                         }
                     }
-                    if start_covers(
-                        &area,
-                        &draw,
-                        &targets.positions,
-                        &ranges,
-                        &weights,
-                        &margins,
-                        s.agents.start_coverage,
-                    ) {
+                    if start_covers(&area, &draw, &start_targets, &ranges, &weights, &margins, s.agents.start_coverage)
+                    {
                         found = Some(draw);
                         break;
                     }
@@ -212,7 +218,7 @@ impl Simulation {
                             "no random start of {n} agents covers all {} targets within range {range} \
                              (less the margin (W_max + V_M) dt, up to {:.3}) after {} draws; give agents.positions, \
                              more agents or a larger sensing.range",
-                            targets.len(),
+                            start_targets.len(),
                             margins.iter().copied().fold(0.0, f64::max),
                             s.agents.placement_attempts
                         ),
@@ -277,8 +283,10 @@ impl Simulation {
             .collect::<Result<Vec<_>, ConfigError>>()?;
         let controller = parts.controller(s)?;
         Ok(Simulation {
-            scenario: s.clone(),
+            scenario: resolved.clone(),
             k: 0,
+            replay,
+            targets_over_w_max: 0,
             weights: agents.iter().map(|a| a.weight).collect(),
             observed: vec![Vec::new(); agents.len()],
             agents,
@@ -315,6 +323,11 @@ impl Simulation {
                 .clip_to((s.sensing.clip && s.sensing.noise > 0.0).then_some(s.area))
             }),
         })
+    }
+
+    /// The positions of the targets present now, in slot order.
+    pub fn present_positions(&self) -> Vec<Vec2> {
+        self.targets.positions.iter().zip(&self.targets.present).filter(|(_, p)| **p).map(|(t, _)| *t).collect()
     }
 
     /// Whether the scenario's steps have all run.
@@ -571,10 +584,17 @@ impl Simulation {
                 .then_some(s.estimation.margin_sigmas),
             velocity_decay: self.estimator.as_ref().map_or(1.0, |e| e.model().decay),
         };
+        let present_truth;
+        let truth: &[Vec2] = if self.targets.all_present() {
+            &self.targets.positions
+        } else {
+            present_truth = self.present_positions();
+            &present_truth
+        };
         let mut team = crate::controller::Team {
             agents: &mut self.agents,
             inputs,
-            truth: &self.targets.positions,
+            truth,
             w_max: s.targets.params().worst_case_speed(),
             pool: self.pool.as_ref(),
         };
@@ -605,6 +625,11 @@ impl Simulation {
                 &mut self.candidates,
                 &mut a.observations,
             );
+            if self.replay.is_some() {
+                // an absent recorded target is not there to be seen
+                let present = &self.targets.present;
+                a.observations.retain(|o| present[o.target]);
+            }
             if s.sensing.clip && s.sensing.noise > 0.0 && self.estimator.is_none() {
                 // with tracks, the estimates are moved instead (Estimator::clip_to)
                 swarmtrack_core::sensing::clip_to_footprint(&a.state.position(), a.range, &s.area, &mut a.observations);
@@ -655,24 +680,45 @@ impl Simulation {
             .iter()
             .map(|a| PlannedPath { positions: &a.plan.positions, input_sq_sum: a.plan.input_sq_sum() })
             .collect();
-        let cost = horizon_cost_indexed(&paths, &self.targets.positions, s.tracking.rho, s.tracking.phi, &s.area);
+        // the targets present (every one for synthetic motion), and for
+        // each its slot
+        let all_present = self.targets.all_present();
+        let present_truth;
+        let truth: &[Vec2] = if all_present {
+            &self.targets.positions
+        } else {
+            present_truth = self.present_positions();
+            &present_truth
+        };
+        let cost = horizon_cost_indexed(&paths, truth, s.tracking.rho, s.tracking.phi, &s.area);
         let first_sq: f64 = members.iter().map(|a| a.plan.first_input().iter().map(|u| u * u).sum::<f64>()).sum();
         let member_positions: Vec<Vec3> = members.iter().map(|a| a.state.position()).collect();
-        let cost_single_step =
-            closest_agent_sum_indexed(&member_positions, &self.targets.positions, &s.area) + s.tracking.rho * first_sq;
+        let cost_single_step = closest_agent_sum_indexed(&member_positions, truth, &s.area) + s.tracking.rho * first_sq;
         let with_range: Vec<(Vec3, f64)> = members.iter().map(|a| (a.state.position(), a.range)).collect();
-        let covered = covered_mask_indexed(&with_range, &self.targets.positions, &s.area);
+        let covered = covered_mask_indexed(&with_range, truth, &s.area);
         let violations = covered.iter().filter(|c| !**c).count();
-        let m = self.targets.len();
-        let owners: Vec<Option<usize>> =
-            self.targets.positions.iter().map(|t| index.owner_of(&self.partition, t)).collect();
+        let m = truth.len();
+        let owners: Vec<Option<usize>> = truth.iter().map(|t| index.owner_of(&self.partition, t)).collect();
         let plan = s.estimation.metrics.then(|| {
+            // by slot: an absent target is in no region
+            let by_slot;
+            let slot_owners = if all_present {
+                &owners
+            } else {
+                let mut o = vec![None; self.targets.len()];
+                for (q, owner) in self.targets.present_slots().into_iter().zip(&owners) {
+                    o[q] = *owner;
+                }
+                by_slot = o;
+                &by_slot
+            };
             crate::estimation::metrics(
                 &self.agents,
                 &self.active,
                 &self.partition,
                 &self.targets.positions,
-                &owners,
+                truth,
+                slot_owners,
                 &s.estimation,
             )
         });
@@ -681,7 +727,7 @@ impl Simulation {
             k: self.k,
             cost,
             cost_single_step,
-            energy: partition_energy(&owners, &self.targets.positions, self.partition.len()),
+            energy: partition_energy(&owners, truth, self.partition.len()),
             covered_fraction: if m == 0 { 1.0 } else { (m - violations) as f64 / m as f64 },
             coverage_violations: violations,
             softened,
@@ -693,15 +739,20 @@ impl Simulation {
             tp_solve_time_total_s: tp_total,
             step_time_s: 0.0,
             agents: positions.iter().map(|p| [p.x, p.y, p.z]).collect(),
-            targets: if full { self.targets.positions.iter().map(|t| [t.x, t.y]).collect() } else { Vec::new() },
+            targets: if full { truth.iter().map(|t| [t.x, t.y]).collect() } else { Vec::new() },
+            target_ids: match &self.replay {
+                Some(r) if full => {
+                    let ids = r.ids();
+                    self.targets.present_slots().into_iter().map(|q| ids[q].clone()).collect()
+                }
+                _ => Vec::new(),
+            },
+            targets_present: self.replay.is_some().then_some(m),
+            cost_per_target: self.replay.is_some().then(|| if m == 0 { 0.0 } else { cost / m as f64 }),
+            targets_over_w_max: self.replay.is_some().then_some(self.targets_over_w_max),
             centroids: centroids.iter().map(|c| [c.x, c.y]).collect(),
             targets_unassigned: owners.iter().filter(|o| o.is_none()).count(),
-            targets_in_overlap: self
-                .targets
-                .positions
-                .iter()
-                .filter(|t| index.containing_count(&self.partition, t) > 1)
-                .count(),
+            targets_in_overlap: truth.iter().filter(|t| index.containing_count(&self.partition, t) > 1).count(),
             assignment: if full { owners } else { Vec::new() },
             regions: if full { self.partition.regions.iter().map(|r| r.to_rings()).collect() } else { Vec::new() },
             active: if self.active.iter().all(|a| *a) { Vec::new() } else { self.active.clone() },
@@ -744,7 +795,13 @@ impl Simulation {
                 *altitude += a.vertical.climb;
             }
         }
-        self.targets.step(&s.area, dt, &mut self.rng_motion);
+        match &self.replay {
+            Some(r) => {
+                self.targets_over_w_max =
+                    r.place(&mut self.targets, self.k + 1, &s.area, s.targets.params().worst_case_speed());
+            }
+            None => self.targets.step(&s.area, dt, &mut self.rng_motion),
+        }
         self.k += 1;
         StepRecord { step_time_s: start.elapsed().as_secs_f64(), ..record }
     }
@@ -1128,7 +1185,15 @@ mod tests {
         let index = sim.partition.index();
         let owners: Vec<Option<usize>> = truth.iter().map(|t| index.owner_of(&sim.partition, t)).collect();
         assert_eq!(owners, vec![Some(0), Some(0), Some(1), Some(1)]);
-        let p = crate::estimation::metrics(&sim.agents, &sim.active, &sim.partition, &truth, &owners, &s.estimation);
+        let p = crate::estimation::metrics(
+            &sim.agents,
+            &sim.active,
+            &sim.partition,
+            &truth,
+            &truth,
+            &owners,
+            &s.estimation,
+        );
         // targets 1 and 2 are in no plan of their owner; both are in the
         // other agent's plan
         assert_eq!((p.off_plan, p.elsewhere), (2, 2));
@@ -1137,7 +1202,15 @@ mod tests {
         assert!((rmse - ((225.0_f64 + 144.0) / 4.0).sqrt()).abs() < 1e-12, "{rmse}");
         // a departed agent plans on nothing: its targets are off plan
         sim.active[1] = false;
-        let p = crate::estimation::metrics(&sim.agents, &sim.active, &sim.partition, &truth, &owners, &s.estimation);
+        let p = crate::estimation::metrics(
+            &sim.agents,
+            &sim.active,
+            &sim.partition,
+            &truth,
+            &truth,
+            &owners,
+            &s.estimation,
+        );
         assert_eq!((p.off_plan, p.elsewhere), (3, 1));
     }
 }

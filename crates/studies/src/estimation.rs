@@ -81,7 +81,7 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
                     if let Some(k) = options.steps {
                         s.steps = k;
                     }
-                    s.targets.w_max = w_max;
+                    s.targets.w_max = swarmtrack_sim::scenario::SpeedBound::Value(w_max);
                     s.targets.motion = motion;
                     s.targets.persistence = 0.9;
                     s.sensing.noise = xi;

@@ -95,7 +95,7 @@ pub(super) fn one_agent_scenario(name: String, seed: u64, steps: usize) -> Scena
     };
     s.agents.count = Some(1);
     s.targets.count = Some(10);
-    s.targets.w_max = 3.0;
+    s.targets.w_max = swarmtrack_sim::scenario::SpeedBound::Value(3.0);
     s.sensing.range = 50.0;
     s
 }
