@@ -297,3 +297,83 @@ fn recorded_targets_come_and_go_and_every_present_one_has_a_region() {
     assert!(present.len() > 5, "the number of targets present hardly changed: {present:?}");
     assert!(seen_ids.len() > 15, "{} ids seen", seen_ids.len());
 }
+
+/// The least total `min(d, c)^p` of matching every point of `small` to a
+/// distinct point of `large`: dynamic programming over the columns of
+/// `large` and the subsets of `small` already matched (exact; exponential
+/// in `small.len()`, so only for small sets; independent of the library's
+/// Hungarian method).
+fn matched_cost(small: &[[f64; 2]], large: &[[f64; 2]], c: f64, p: f64) -> f64 {
+    let n = small.len();
+    let mut best = vec![f64::INFINITY; 1 << n];
+    best[0] = 0.0;
+    for b in large {
+        let mut next = best.clone();
+        for mask in 0..best.len() {
+            if best[mask].is_infinite() {
+                continue;
+            }
+            for (i, a) in small.iter().enumerate() {
+                if mask & (1 << i) == 0 {
+                    let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt().min(c).powf(p);
+                    let to = mask | (1 << i);
+                    next[to] = next[to].min(best[mask] + d);
+                }
+            }
+        }
+        best = next;
+    }
+    best[(1 << n) - 1]
+}
+
+#[test]
+fn ospa_and_gospa_recompute_from_the_trace_alone() {
+    // recorded targets with noisy measurements and tracks; then a synthetic
+    // run: the trace's estimates and targets give the same OSPA and GOSPA
+    // as the run reported, by an independent computation
+    let recorded = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/recorded-skillcorner-quadrotor-gossip.toml");
+    let mut a = Scenario::from_file(&recorded).expect("scenario loads");
+    a.steps = 150;
+    a.sensing.noise = 0.5;
+    a.estimation.mode = swarmtrack::sim::estimation::EstimationMode::Filtered;
+    a.estimation.metrics = true;
+    let mut b = Scenario::from_toml(swarmtrack::DEFAULT_SCENARIO).unwrap();
+    b.steps = 30;
+    b.targets.count = Some(12);
+    b.sensing.noise = 0.3;
+    b.estimation.metrics = true;
+    b.estimation.ospa_order = 1.0;
+    for s in [a, b] {
+        let dir = std::env::temp_dir().join(format!("swarmtrack-gospa-{}-{}", s.name, std::process::id()));
+        swarmtrack::sim::run_to_dir(&s, &dir).expect("runs");
+        let (c, p) = (s.estimation.ospa_cutoff, s.estimation.ospa_order);
+        let text = std::fs::read_to_string(dir.join("trace.jsonl")).expect("trace");
+        let mut checked = 0;
+        for line in text.lines() {
+            let r: serde_json::Value = serde_json::from_str(line).expect("json");
+            let point = |v: &serde_json::Value| [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()];
+            let truth: Vec<[f64; 2]> = r["targets"].as_array().unwrap().iter().map(point).collect();
+            let est: Vec<[f64; 2]> = r["estimates"]
+                .as_array()
+                .map(|agents| {
+                    agents.iter().flat_map(|a| a.as_array().unwrap().iter().map(|e| point(&e["position"]))).collect()
+                })
+                .unwrap_or_default();
+            let (small, large) = if est.len() <= truth.len() { (&est, &truth) } else { (&truth, &est) };
+            if small.len() > 16 {
+                continue;
+            }
+            let (n, m) = (small.len() as f64, large.len() as f64);
+            let matched = if large.is_empty() { 0.0 } else { matched_cost(small, large, c, p) };
+            let ospa = if large.is_empty() { 0.0 } else { ((matched + c.powf(p) * (m - n)) / m).powf(1.0 / p) };
+            let gospa = (matched + 0.5 * c.powf(p) * (m - n)).powf(1.0 / p);
+            let (got_ospa, got_gospa) = (r["ospa"].as_f64().unwrap(), r["gospa"].as_f64().unwrap());
+            assert!((got_ospa - ospa).abs() <= 1e-9, "{} k = {}: OSPA {got_ospa} against {ospa}", s.name, r["k"]);
+            assert!((got_gospa - gospa).abs() <= 1e-9, "{} k = {}: GOSPA {got_gospa} against {gospa}", s.name, r["k"]);
+            checked += 1;
+        }
+        std::fs::remove_dir_all(&dir).ok();
+        eprintln!("{}: OSPA and GOSPA recomputed at {checked} of {} steps", s.name, s.steps);
+        assert!(checked * 3 >= s.steps * 2, "{}: only {checked} of {} steps small enough to check", s.name, s.steps);
+    }
+}

@@ -271,6 +271,26 @@ pub fn ospa(x: &[Vec2], y: &[Vec2], c: f64, p: f64) -> f64 {
     ((matched + c.powf(p) * (m - n) as f64) / m as f64).powf(1.0 / p)
 }
 
+/// GOSPA (generalised OSPA, alpha = 2) between two finite point sets,
+/// cut-off `c`, order `p`: `(min over assignments of sum of min(d, c)^p +
+/// c^p / 2 * (|X| + |Y| - 2 |assigned|))^(1/p)`. Unlike OSPA it is not
+/// normalised by the larger set: it grows with the number of missed and
+/// false targets, and splits into localisation, missed and false parts.
+/// 0 for two empty sets.
+pub fn gospa(x: &[Vec2], y: &[Vec2], c: f64, p: f64) -> f64 {
+    let (small, large) = if x.len() <= y.len() { (x, y) } else { (y, x) };
+    let (n, m) = (small.len(), large.len());
+    if m == 0 {
+        return 0.0;
+    }
+    // with alpha = 2, a pair at c or beyond costs what leaving both
+    // unassigned costs (c^p), so every row of the smaller set is assigned
+    let cost: Vec<Vec<f64>> =
+        small.iter().map(|a| large.iter().map(|b| (a - b).norm().min(c).powf(p)).collect()).collect();
+    let matched = min_cost_assignment(&cost);
+    (matched + 0.5 * c.powf(p) * (m - n) as f64).powf(1.0 / p)
+}
+
 /// The least total cost of assigning every row of `cost` (n rows, m >= n
 /// columns) to a distinct column: the Hungarian method with potentials,
 /// `O(n^2 m)`.
@@ -564,6 +584,22 @@ mod tests {
         assert!((ospa(&c, &a, 10.0, 2.0) - expected).abs() < 1e-12);
         assert_eq!(ospa(&[], &[], 10.0, 2.0), 0.0);
         assert!((ospa(&[], &a, 10.0, 2.0) - 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn gospa_matches_its_definition() {
+        let a = [Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0)];
+        let b = [Vec2::new(10.0, 1.0), Vec2::new(0.0, 1.0)];
+        // two 1 m errors, no missed or false target: sqrt(1 + 1)
+        assert!((gospa(&a, &b, 10.0, 2.0) - 2.0f64.sqrt()).abs() < 1e-12);
+        // one missed target costs c^p / 2, not normalised
+        let c = [Vec2::new(0.0, 0.0)];
+        assert!((gospa(&c, &a, 10.0, 2.0) - 50.0f64.sqrt()).abs() < 1e-12);
+        assert!((gospa(&[], &a, 10.0, 1.0) - 10.0).abs() < 1e-12);
+        // a pair farther than c counts as one missed and one false target
+        let far = [Vec2::new(0.0, 30.0)];
+        assert!((gospa(&c, &far, 10.0, 2.0) - 100.0f64.sqrt()).abs() < 1e-12);
+        assert_eq!(gospa(&[], &[], 10.0, 2.0), 0.0);
     }
 
     #[test]

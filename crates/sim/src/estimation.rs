@@ -8,7 +8,7 @@
 //! ```toml
 //! [estimation]
 //! mode = "filtered"   # raw (the thesis) | filtered | predicted
-//! metrics = true      # RMSE and OSPA of the positions the agents use, every step
+//! metrics = true      # RMSE, OSPA and GOSPA of the positions the agents use, and those positions, every step
 //! ospa_cutoff = 10.0  # c (m)
 //! ospa_order = 2.0    # p
 //! max_coast = 3       # steps a track lives without a measurement
@@ -610,13 +610,19 @@ impl Estimator {
 }
 
 /// What the agents planned on, against the truth ([`metrics`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PlanMetrics {
     /// RMSE of the planned positions against the true ones (m); `None`
     /// when no agent planned on any target.
     pub rmse: Option<f64>,
     /// OSPA distance of the planned set to the true set (m).
     pub ospa: f64,
+    /// GOSPA (alpha = 2, the same cut-off and order) of the planned set
+    /// to the true set (m).
+    pub gospa: f64,
+    /// What each agent planned on: for every position in its region, the
+    /// target slot it carries and the position.
+    pub planned: Vec<Vec<(usize, Vec2)>>,
     /// Targets in some region that are in the tracking problem of no agent
     /// whose region holds them (measured or estimated outside it, or not
     /// seen).
@@ -632,12 +638,16 @@ pub struct PlanMetrics {
 /// against the true set of the targets present (`present_truth`); and how
 /// far the agents' target sets differ from the partition's, by the
 /// identity each position carries (`owners[q]`: the region holding target
-/// `q`'s true position, if any; none for an absent target).
+/// `q`'s true position, if any; none for an absent target). A track of a
+/// recorded target that has gone (`present[q]` false) is in the OSPA as a
+/// false estimate but not in the RMSE, which has no truth for it.
+#[allow(clippy::too_many_arguments)]
 pub fn metrics(
     agents: &[AgentRuntime],
     active: &[bool],
     partition: &Partition,
     truth: &[Vec2],
+    present: &[bool],
     present_truth: &[Vec2],
     owners: &[Option<usize>],
     settings: &EstimationSettings,
@@ -645,13 +655,20 @@ pub fn metrics(
     let eps = partition.eps();
     let mut used = Vec::new();
     let mut sq = 0.0;
+    let mut scored = 0;
     let mut in_owner_plan = vec![false; truth.len()];
     let mut elsewhere = 0;
+    let mut planned = vec![Vec::new(); agents.len()];
     for (i, a) in agents.iter().enumerate().filter(|(i, _)| active[*i]) {
         for o in &a.observations {
             if partition.regions[i].contains(&o.position, eps) {
-                sq += (o.position - truth[o.target]).norm_squared();
                 used.push(o.position);
+                planned[i].push((o.target, o.position));
+                if !present[o.target] {
+                    continue;
+                }
+                sq += (o.position - truth[o.target]).norm_squared();
+                scored += 1;
                 if partition.regions[i].contains(&truth[o.target], eps) {
                     in_owner_plan[o.target] = true;
                 } else {
@@ -662,8 +679,10 @@ pub fn metrics(
     }
     let off_plan = owners.iter().zip(&in_owner_plan).filter(|(o, planned)| o.is_some() && !**planned).count();
     PlanMetrics {
-        rmse: (!used.is_empty()).then(|| (sq / used.len() as f64).sqrt()),
+        rmse: (scored > 0).then(|| (sq / scored as f64).sqrt()),
         ospa: ospa(&used, present_truth, settings.ospa_cutoff, settings.ospa_order),
+        gospa: swarmtrack_core::estimation::gospa(&used, present_truth, settings.ospa_cutoff, settings.ospa_order),
+        planned,
         off_plan,
         elsewhere,
     }

@@ -43,7 +43,7 @@ pub use controller::{Controller, Planned, Team, TwoLayer};
 #[cfg(feature = "progress")]
 pub use observer::Progress;
 pub use observer::{Observer, RecordCollector, SummaryAccumulator, TraceWriter, run, run_with};
-pub use record::{StepRecord, Summary, TrackingFailure};
+pub use record::{RecordedSummary, StepRecord, Summary, TrackEstimate, TrackingFailure};
 #[cfg(feature = "replay")]
 pub use replay::write_replay;
 pub use runner::{RunError, RunFiles, run_sim_to_dir, run_to_dir};

@@ -120,6 +120,18 @@ pub struct StepRecord {
     /// `estimation.metrics`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ospa: Option<f64>,
+    /// GOSPA (alpha = 2, cut-off `estimation.ospa_cutoff`, order
+    /// `estimation.ospa_order`) of those positions to the true target set
+    /// (m), when `estimation.metrics`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gospa: Option<f64>,
+    /// What each agent planned on, when `estimation.metrics`: for every
+    /// (measured or estimated) position in its region, the index in
+    /// `targets` of the target it belongs to (`null` for a recorded target
+    /// that is no longer there) and the position. With `targets`, every
+    /// estimation metric can be recomputed from the trace alone.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub estimates: Vec<Vec<TrackEstimate>>,
     /// Targets in some region that are in the tracking problem of no agent
     /// whose region holds them (the measurement or estimate fell outside
     /// it, or that agent does not see them), when `estimation.metrics`.
@@ -152,6 +164,16 @@ pub struct StepRecord {
     /// track's previous one.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub association_errors: usize,
+}
+
+/// One position an agent planned on ([`StepRecord::estimates`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrackEstimate {
+    /// Index in the step's `targets` of the target it is of (`None` for a
+    /// recorded target not present).
+    pub target: Option<usize>,
+    /// Estimated `[E, N]` (m).
+    pub position: [f64; 2],
 }
 
 fn is_zero(v: &usize) -> bool {

@@ -369,8 +369,27 @@ impl Simulation {
             r.association_errors = st.association_errors;
         }
         if let Some(p) = plan {
+            // a slot's index among the targets present (the trace's `targets`)
+            let mut index = vec![None; self.targets.len()];
+            let mut next = 0;
+            for (q, &on) in self.targets.present.iter().enumerate() {
+                if on {
+                    index[q] = Some(next);
+                    next += 1;
+                }
+            }
+            r.estimates = p
+                .planned
+                .iter()
+                .map(|a| {
+                    a.iter()
+                        .map(|(q, e)| crate::record::TrackEstimate { target: index[*q], position: [e.x, e.y] })
+                        .collect()
+                })
+                .collect();
             r.estimate_rmse = p.rmse;
             r.ospa = Some(p.ospa);
+            r.gospa = Some(p.gospa);
             r.targets_off_plan = Some(p.off_plan);
             r.targets_planned_elsewhere = Some(p.elsewhere);
         }
@@ -717,6 +736,7 @@ impl Simulation {
                 &self.active,
                 &self.partition,
                 &self.targets.positions,
+                &self.targets.present,
                 truth,
                 slot_owners,
                 &s.estimation,
@@ -1190,6 +1210,7 @@ mod tests {
             &sim.active,
             &sim.partition,
             &truth,
+            &sim.targets.present,
             &truth,
             &owners,
             &s.estimation,
@@ -1207,6 +1228,7 @@ mod tests {
             &sim.active,
             &sim.partition,
             &truth,
+            &sim.targets.present,
             &truth,
             &owners,
             &s.estimation,
