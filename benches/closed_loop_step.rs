@@ -2,9 +2,12 @@
 //! problem, metrics, motion) at (n, m) = (10, 100), (100, 10^4) and
 //! (1000, 10^5), synchronous and gossip, on the scaling study's scenarios
 //! (`swarmtrack experiment scaling`), after a few steps of settling; and
-//! the centralised baseline's step for n = 10, m = 100, both models.
+//! the centralised baseline's step for n = 10, m = 100, both models; and
+//! a recorded run's steps (SkillCorner match 2417, players and referee,
+//! 4 quadrotors) beside its synthetic twin's (the same targets present at
+//! every step, (2.14)'s motion): 100 steps from t = 1300 s, per run.
 
-use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, BenchmarkId, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use std::time::Duration;
 use swarmtrack::assign::AssignmentKind;
@@ -57,5 +60,29 @@ fn step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, step);
+fn recorded(c: &mut Criterion) {
+    let mut group = c.benchmark_group("recorded_run");
+    let mut base = swarmtrack::sim::library::scenario("recorded-skillcorner-quadrotor-gossip").expect("built in");
+    base.steps = 100;
+    base.targets.start = Some(1300.0);
+    for (label, twin) in [("recorded", false), ("twin", true)] {
+        let mut s = base.clone();
+        s.targets.synthetic_twin = twin;
+        // the setup (reading the file once, cutting the window) is not timed
+        group.bench_function(BenchmarkId::new(label, "100_steps"), |b| {
+            b.iter_batched(
+                || Simulation::new(&s).expect("recorded scenario"),
+                |mut sim| {
+                    while !sim.finished() {
+                        black_box(sim.step());
+                    }
+                },
+                BatchSize::PerIteration,
+            )
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, step, recorded);
 criterion_main!(benches);

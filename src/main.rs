@@ -50,7 +50,7 @@ enum Command {
     /// Studies: table-9-1, solver-comparison, assignment-convergence,
     /// table-7-1, scp-grid, chapter-9, chapter-4, centralised-scaling, sensing-noise,
     /// actuator-noise, collision, refuelling, endurance, estimation,
-    /// worst-case, scaling; `all` runs every one.
+    /// worst-case, recorded, scaling; `all` runs every one.
     Experiment {
         /// The study.
         name: String,

@@ -377,3 +377,25 @@ fn ospa_and_gospa_recompute_from_the_trace_alone() {
         assert!(checked * 3 >= s.steps * 2, "{}: only {checked} of {} steps small enough to check", s.name, s.steps);
     }
 }
+
+#[test]
+fn the_recorded_study_compares_windows_with_twins_and_prediction_with_raw() {
+    let dir = std::env::temp_dir().join(format!("swarmtrack-recorded-study-{}", std::process::id()));
+    let options = swarmtrack::studies::ExperimentOptions { steps: Some(40), seeds: None, multi: None };
+    let report = swarmtrack::studies::ExperimentKind::Recorded.run(&dir, &options).expect("study");
+    let md = std::fs::read_to_string(dir.join("recorded.md")).expect("table");
+    // six windows and the overall row, each against its twin
+    let rows = md.lines().filter(|l| l.starts_with("| ") && l.contains(" / ")).count();
+    assert!(rows >= 7, "{md}");
+    assert!(md.lines().any(|l| l.starts_with("| all |")), "{md}");
+    for xi in ["0", "0.05"] {
+        let line = format!("prediction against raw planning on real motion, xi = {xi}: J-bar per target ");
+        assert!(md.contains(&line) && md.contains("spread across windows"), "{md}");
+    }
+    assert!(md.contains("at a step with a breach of W_max"), "{md}");
+    for a in &report.artifacts {
+        assert!(a.path.is_file(), "{} was written", a.path.display());
+    }
+    assert!(report.artifacts.len() >= 7);
+    std::fs::remove_dir_all(&dir).ok();
+}

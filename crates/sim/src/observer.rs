@@ -94,7 +94,9 @@ impl SummaryAccumulator {
         s.exchanges_total += r.exchanges;
         if let Some(present) = r.targets_present {
             self.present.push(present);
-            self.per_target.push(r.cost_per_target.unwrap_or(0.0));
+            if present > 0 {
+                self.per_target.push(r.cost_per_target.unwrap_or(0.0));
+            }
             let rec = s.recorded.get_or_insert_with(Default::default);
             let over = r.targets_over_w_max.unwrap_or(0);
             rec.targets_over_w_max_total += over;

@@ -369,7 +369,7 @@ pub struct RecordedSummary {
     pub min_targets_present: usize,
     /// Most targets present at a step.
     pub max_targets_present: usize,
-    /// Mean of `cost_per_target` over the steps.
+    /// Mean of `cost_per_target` over the steps with a target present.
     pub mean_cost_per_target: f64,
     /// Sum of `targets_over_w_max`.
     pub targets_over_w_max_total: usize,

@@ -20,6 +20,9 @@
 //! `max_gap` either side) is one target slot, in order of first appearance
 //! in the file.
 //!
+//! A synthetic twin (`synthetic_twin = true`) keeps the recording's slots,
+//! presence and appearances and moves the targets present by (2.14).
+//!
 //! `w_max = "auto"`: the 99th percentile of the per-step speeds
 //! `|p(t + dt) - p(t)| / dt` of every slot present at both ends of a step
 //! of the run (the same steps the simulation takes), rounded up to a
@@ -410,6 +413,26 @@ impl Replay {
         }
         targets.started = true;
         over
+    }
+
+    /// The synthetic twin's step `k` (`[targets] synthetic_twin`): the
+    /// targets have moved by the random walk; a slot the recording has at
+    /// `k` but not before appears at its recorded position, one it has not
+    /// at `k` is absent.
+    pub fn place_twin(&self, targets: &mut TargetSet, k: usize, area: &Area) {
+        for q in 0..self.len() {
+            let was = targets.present[q];
+            match self.at(q, k, area) {
+                Some(p) => {
+                    if !was {
+                        targets.positions[q] = p;
+                        targets.velocities[q] = Vec2::zeros();
+                    }
+                    targets.present[q] = true;
+                }
+                None => targets.present[q] = false,
+            }
+        }
     }
 
     /// The first targets: every slot at its first in-`Q` position of the

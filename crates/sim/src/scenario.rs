@@ -46,6 +46,7 @@
 //! # start = 1000.0                           # file time at k = 0
 //! # offset = [52.5, 34.0]                    # added to every position
 //! # max_gap = 1.0                            # longest gap bridged (s)
+//! # synthetic_twin = true   # the file's presence, (2.14)'s motion
 //!
 //! [solver]
 //! formulation = "socp"
@@ -273,6 +274,14 @@ pub struct TargetsSpec {
     /// Recorded motion: the longest gap between two samples of a target
     /// bridged by interpolation (s); a longer one and the target is absent.
     pub max_gap: f64,
+    /// Recorded motion: the recording's synthetic twin. The file still says
+    /// which targets exist at each step and where each one appears, but
+    /// while present a target moves by (2.14)'s random walk at `W_max`
+    /// (drawn from the seed's target-motion stream), so the run has the
+    /// same area, team and per-step target count as the recorded one with
+    /// motion of the thesis's model.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub synthetic_twin: bool,
 }
 
 impl Default for TargetsSpec {
@@ -290,15 +299,17 @@ impl Default for TargetsSpec {
             start: None,
             offset: [0.0, 0.0],
             max_gap: 1.0,
+            synthetic_twin: false,
         }
     }
 }
 
 impl TargetsSpec {
-    /// The motion parameters.
+    /// The motion parameters (a synthetic twin's targets move as (2.14)'s
+    /// random walk).
     pub fn params(&self) -> TargetParams {
         TargetParams {
-            motion: self.motion,
+            motion: if self.recorded() && self.synthetic_twin { TargetMotion::RandomWalk } else { self.motion },
             w_max: self.w_max.value(),
             velocity_std: self.velocity_std,
             persistence: self.persistence,
@@ -323,6 +334,7 @@ impl TargetsSpec {
                 (self.kinds.is_some(), "targets.kinds"),
                 (self.start.is_some(), "targets.start"),
                 (self.w_max == SpeedBound::Auto, "targets.w_max"),
+                (self.synthetic_twin, "targets.synthetic_twin"),
             ] {
                 if set {
                     return Err(ConfigError::new(field, "only with targets.motion = \"recorded\""));

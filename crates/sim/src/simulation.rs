@@ -816,6 +816,10 @@ impl Simulation {
             }
         }
         match &self.replay {
+            Some(r) if s.targets.synthetic_twin => {
+                self.targets.step(&s.area, dt, &mut self.rng_motion);
+                r.place_twin(&mut self.targets, self.k + 1, &s.area);
+            }
             Some(r) => {
                 self.targets_over_w_max =
                     r.place(&mut self.targets, self.k + 1, &s.area, s.targets.params().worst_case_speed());

@@ -14,6 +14,7 @@ mod chapter_9;
 mod emergency;
 mod estimation;
 mod noise;
+mod recorded;
 pub mod scaling;
 pub mod scp_grid;
 mod solver_comparison;
@@ -117,6 +118,9 @@ pub enum ExperimentKind {
     /// Beyond the thesis: the coverage constraint's worst case one step
     /// ahead ((7.8)) against two, over many seeds of Table 9.1's runs.
     WorstCase,
+    /// Beyond the thesis: windows of a recorded football match against
+    /// their synthetic twins; estimation on real motion.
+    Recorded,
 }
 
 impl ExperimentKind {
@@ -137,6 +141,7 @@ impl ExperimentKind {
         ExperimentKind::Endurance,
         ExperimentKind::Estimation,
         ExperimentKind::WorstCase,
+        ExperimentKind::Recorded,
         ExperimentKind::Scaling,
     ];
 
@@ -159,6 +164,7 @@ impl ExperimentKind {
             ExperimentKind::Estimation => "estimation",
             ExperimentKind::Endurance => "endurance",
             ExperimentKind::WorstCase => "worst-case",
+            ExperimentKind::Recorded => "recorded",
         }
     }
 
@@ -196,6 +202,7 @@ impl ExperimentKind {
             ExperimentKind::Estimation => estimation::run_study(dir, options),
             ExperimentKind::Endurance => emergency::run_endurance(dir, options),
             ExperimentKind::WorstCase => worst_case::run_study(dir, options),
+            ExperimentKind::Recorded => recorded::run_study(dir, options),
         }
     }
 }
