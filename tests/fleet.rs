@@ -316,6 +316,30 @@ fn filtered_and_predicted_estimation_run_in_a_fleet_as_in_process() {
 }
 
 #[test]
+fn recorded_targets_come_and_go_in_a_fleet_as_in_process() {
+    // the football match with tracks: the world replays the recording,
+    // absent targets are seen by no agent process, tracks go over Zenoh
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("scenarios/recorded-skillcorner-quadrotor-gossip.toml"))
+        .expect("scenario")
+        .replace("steps = 300", "steps = 40")
+        .replace("\"../data/", &format!("\"{}/data/", root.display()))
+        .replace("noise = 0.0", "noise = 0.05")
+        + "\n[estimation]\nmode = \"filtered\"\nmetrics = true\n";
+    let (fleet, sim) = parity(&text, "recorded", &[]);
+    let present: Vec<Option<usize>> = fleet.iter().map(|r| r.targets_present).collect();
+    assert_eq!(present, sim.iter().map(|r| r.targets_present).collect::<Vec<_>>());
+    assert!(present.iter().flatten().any(|m| *m == 0) && present.iter().flatten().any(|m| *m > 10), "{present:?}");
+    for (a, b) in fleet.iter().zip(&sim) {
+        assert_eq!(a.target_ids, b.target_ids, "k = {}", a.k);
+    }
+    let gospa = |rs: &[StepRecord]| rs.iter().filter_map(|r| r.gospa).sum::<f64>() / rs.len() as f64;
+    let (f, s) = (gospa(&fleet), gospa(&sim));
+    println!("recorded: mean GOSPA {f:.3} in the fleet, {s:.3} in process");
+    assert!(f > 0.0 && (f / s - 1.0).abs() < 0.25, "GOSPA {f} in the fleet, {s} in process");
+}
+
+#[test]
 fn endurance_runs_in_a_fleet_as_in_process() {
     // five quadrotors whose staggered 40-step charges run out in turn; each
     // is away 15 steps; collision avoidance on

@@ -115,6 +115,10 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
     // every process sets the world up from the same seed: the same start
     // and the same initial partition
     let mut sim = Simulation::new(scenario)?;
+    // the scenario as the simulation resolved it (a recording's start,
+    // `w_max = "auto"`'s value)
+    let resolved = sim.scenario.clone();
+    let scenario = &resolved;
     let n = sim.agents.len();
     if id >= n {
         return Err(swarmtrack_core::error::ConfigError::new("id", format!("no agent {id} in a team of {n}")).into());
