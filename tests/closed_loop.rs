@@ -269,8 +269,7 @@ fn recorded_targets_come_and_go_and_every_present_one_has_a_region() {
     // SkillCorner's broadcast tracking: targets appear and vanish with the
     // camera; the partition never depends on who is present
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/recorded-skillcorner-quadrotor-gossip.toml");
-    let mut scenario = Scenario::from_file(&path).expect("scenario loads");
-    scenario.steps = 120;
+    let scenario = Scenario::from_file(&path).expect("scenario loads");
     let mut sim = Simulation::new(&scenario).expect("world sets up");
     let w_max = sim.scenario.targets.params().w_max;
     assert!(w_max > 3.0 && w_max < 12.0, "auto W_max {w_max}");
@@ -302,7 +301,7 @@ fn recorded_targets_come_and_go_and_every_present_one_has_a_region() {
 /// distinct point of `large`: dynamic programming over the columns of
 /// `large` and the subsets of `small` already matched (exact; exponential
 /// in `small.len()`, so only for small sets; independent of the library's
-/// Hungarian method).
+/// Hungarian method, as is [`matched_cost_by_flow`]).
 fn matched_cost(small: &[[f64; 2]], large: &[[f64; 2]], c: f64, p: f64) -> f64 {
     let n = small.len();
     let mut best = vec![f64::INFINITY; 1 << n];
@@ -324,6 +323,72 @@ fn matched_cost(small: &[[f64; 2]], large: &[[f64; 2]], c: f64, p: f64) -> f64 {
         best = next;
     }
     best[(1 << n) - 1]
+}
+
+/// The same least total cost by a second, different exact method:
+/// successive shortest augmenting paths (Bellman-Ford on the residual
+/// graph) in the flow network source -> rows -> columns -> sink, one unit
+/// per row. Polynomial, so every step can be checked.
+fn matched_cost_by_flow(small: &[[f64; 2]], large: &[[f64; 2]], c: f64, p: f64) -> f64 {
+    let (n, m) = (small.len(), large.len());
+    let (source, sink) = (0, n + m + 1);
+    // edges as (to, capacity, cost); edge e's reverse is e ^ 1
+    let mut to = Vec::new();
+    let mut cap = Vec::new();
+    let mut cost = Vec::new();
+    let mut out: Vec<Vec<usize>> = vec![Vec::new(); n + m + 2];
+    let mut add = |a: usize, b: usize, w: f64| {
+        for (x, y, k, w) in [(a, b, 1, w), (b, a, 0, -w)] {
+            out[x].push(to.len());
+            to.push(y);
+            cap.push(k);
+            cost.push(w);
+        }
+    };
+    for i in 0..n {
+        add(source, 1 + i, 0.0);
+        for (j, b) in large.iter().enumerate() {
+            let a = small[i];
+            let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt().min(c).powf(p);
+            add(1 + i, 1 + n + j, d);
+        }
+    }
+    for j in 0..m {
+        add(1 + n + j, sink, 0.0);
+    }
+    let mut total = 0.0;
+    for _ in 0..n {
+        let mut dist = vec![f64::INFINITY; n + m + 2];
+        let mut via = vec![usize::MAX; n + m + 2];
+        dist[source] = 0.0;
+        for _ in 0..n + m + 2 {
+            let mut changed = false;
+            for v in 0..n + m + 2 {
+                if dist[v].is_infinite() {
+                    continue;
+                }
+                for &e in &out[v] {
+                    if cap[e] > 0 && dist[v] + cost[e] < dist[to[e]] - 1e-15 {
+                        dist[to[e]] = dist[v] + cost[e];
+                        via[to[e]] = e;
+                        changed = true;
+                    }
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        let mut v = sink;
+        while v != source {
+            let e = via[v];
+            cap[e] -= 1;
+            cap[e ^ 1] += 1;
+            v = to[e ^ 1];
+        }
+        total += dist[sink];
+    }
+    total
 }
 
 #[test]
@@ -348,7 +413,7 @@ fn ospa_and_gospa_recompute_from_the_trace_alone() {
         swarmtrack::sim::run_to_dir(&s, &dir).expect("runs");
         let (c, p) = (s.estimation.ospa_cutoff, s.estimation.ospa_order);
         let text = std::fs::read_to_string(dir.join("trace.jsonl")).expect("trace");
-        let mut checked = 0;
+        let (mut checked, mut small_checked) = (0, 0);
         for line in text.lines() {
             let r: serde_json::Value = serde_json::from_str(line).expect("json");
             let point = |v: &serde_json::Value| [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()];
@@ -360,11 +425,14 @@ fn ospa_and_gospa_recompute_from_the_trace_alone() {
                 })
                 .unwrap_or_default();
             let (small, large) = if est.len() <= truth.len() { (&est, &truth) } else { (&truth, &est) };
-            if small.len() > 16 {
-                continue;
-            }
             let (n, m) = (small.len() as f64, large.len() as f64);
-            let matched = if large.is_empty() { 0.0 } else { matched_cost(small, large, c, p) };
+            let matched = if large.is_empty() { 0.0 } else { matched_cost_by_flow(small, large, c, p) };
+            if small.len() <= 14 {
+                // and the subset programme where it is cheap: the two agree
+                let dp = if large.is_empty() { 0.0 } else { matched_cost(small, large, c, p) };
+                assert!((dp - matched).abs() <= 1e-9 * (1.0 + dp), "{dp} against {matched}");
+                small_checked += 1;
+            }
             let ospa = if large.is_empty() { 0.0 } else { ((matched + c.powf(p) * (m - n)) / m).powf(1.0 / p) };
             let gospa = (matched + 0.5 * c.powf(p) * (m - n)).powf(1.0 / p);
             let (got_ospa, got_gospa) = (r["ospa"].as_f64().unwrap(), r["gospa"].as_f64().unwrap());
@@ -373,8 +441,12 @@ fn ospa_and_gospa_recompute_from_the_trace_alone() {
             checked += 1;
         }
         std::fs::remove_dir_all(&dir).ok();
-        eprintln!("{}: OSPA and GOSPA recomputed at {checked} of {} steps", s.name, s.steps);
-        assert!(checked * 3 >= s.steps * 2, "{}: only {checked} of {} steps small enough to check", s.name, s.steps);
+        eprintln!(
+            "{}: OSPA and GOSPA recomputed at {checked} of {} steps (the two matchings compared at {small_checked})",
+            s.name, s.steps
+        );
+        assert_eq!(checked, s.steps, "{}", s.name);
+        assert!(small_checked > s.steps / 2, "{}", s.name);
     }
 }
 
