@@ -56,6 +56,27 @@ fn bad_scenarios_exit_2_naming_the_problem() {
 }
 
 #[test]
+fn a_bad_recording_exits_2_naming_file_line_and_column() {
+    let recorded = "steps = 5\n[targets]\nmotion = \"recorded\"\nfile = \"track.csv\"\nw_max = \"auto\"\n";
+    let cases = [
+        ("rec-nan", "t,id,x,y\n0,a,1,2\n1,a,NaN,2\n", "track.csv, line 3, column x"),
+        ("rec-column", "t,id,x\n0,a,1\n", "track.csv, line 1, column y"),
+        ("rec-time", "t,id,x,y\n1,a,1,2\n0,a,1,2\n", "track.csv, line 3, column t"),
+        ("rec-window", "t,id,x,y\n0,a,1,2\n", "track.csv, line 2, column t"),
+    ];
+    for (name, csv, expected) in cases {
+        let dir = tmp(name);
+        std::fs::write(dir.join("track.csv"), csv).unwrap();
+        let text = if name == "rec-window" { format!("{recorded}start = 100.0\n") } else { recorded.to_string() };
+        let out = run_scenario(&text, name);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains(expected) && err.contains("targets.file"), "{name}: {err}");
+        assert_eq!(err.lines().count(), 1, "{name}: one line: {err}");
+    }
+}
+
+#[test]
 fn run_writes_summary_trace_and_plots() {
     let out = run_scenario("name = \"tiny\"\nsteps = 6\n[agents]\ncount = 4\n[targets]\ncount = 20\n", "tiny");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
