@@ -260,15 +260,7 @@ fn to_array(m: &Matrix4<f64>) -> [f64; 16] {
 /// the minimum over assignments found exactly (Hungarian method). 0 for
 /// two empty sets.
 pub fn ospa(x: &[Vec2], y: &[Vec2], c: f64, p: f64) -> f64 {
-    let (small, large) = if x.len() <= y.len() { (x, y) } else { (y, x) };
-    let (n, m) = (small.len(), large.len());
-    if m == 0 {
-        return 0.0;
-    }
-    let cost: Vec<Vec<f64>> =
-        small.iter().map(|a| large.iter().map(|b| (a - b).norm().min(c).powf(p)).collect()).collect();
-    let matched = min_cost_assignment(&cost);
-    ((matched + c.powf(p) * (m - n) as f64) / m as f64).powf(1.0 / p)
+    ospa_and_gospa(x, y, c, p).0
 }
 
 /// GOSPA (generalised OSPA, alpha = 2) between two finite point sets,
@@ -278,17 +270,26 @@ pub fn ospa(x: &[Vec2], y: &[Vec2], c: f64, p: f64) -> f64 {
 /// false targets, and splits into localisation, missed and false parts.
 /// 0 for two empty sets.
 pub fn gospa(x: &[Vec2], y: &[Vec2], c: f64, p: f64) -> f64 {
+    ospa_and_gospa(x, y, c, p).1
+}
+
+/// [`ospa`] and [`gospa`] of the same two sets from one optimal matching:
+/// both minimise the sum of `min(d, c)^p` over the assignments of the
+/// smaller set into the larger (with alpha = 2 a pair at `c` or beyond
+/// costs GOSPA what leaving both unassigned costs, `c^p`, so every point
+/// of the smaller set is assigned) and differ only in what they add for
+/// the unmatched points and whether they normalise.
+pub fn ospa_and_gospa(x: &[Vec2], y: &[Vec2], c: f64, p: f64) -> (f64, f64) {
     let (small, large) = if x.len() <= y.len() { (x, y) } else { (y, x) };
     let (n, m) = (small.len(), large.len());
     if m == 0 {
-        return 0.0;
+        return (0.0, 0.0);
     }
-    // with alpha = 2, a pair at c or beyond costs what leaving both
-    // unassigned costs (c^p), so every row of the smaller set is assigned
     let cost: Vec<Vec<f64>> =
         small.iter().map(|a| large.iter().map(|b| (a - b).norm().min(c).powf(p)).collect()).collect();
     let matched = min_cost_assignment(&cost);
-    (matched + 0.5 * c.powf(p) * (m - n) as f64).powf(1.0 / p)
+    let unmatched = c.powf(p) * (m - n) as f64;
+    (((matched + unmatched) / m as f64).powf(1.0 / p), (matched + 0.5 * unmatched).powf(1.0 / p))
 }
 
 /// The least total cost of assigning every row of `cost` (n rows, m >= n

@@ -53,9 +53,14 @@ impl TargetSet {
         self.present.iter().all(|p| *p)
     }
 
-    /// Number of targets present at this step.
-    pub fn present_count(&self) -> usize {
-        self.present.iter().filter(|p| **p).count()
+    /// The positions of the targets present, in slot order: the positions
+    /// themselves, borrowed, when every target is present.
+    pub fn present_positions(&self) -> std::borrow::Cow<'_, [Vec2]> {
+        if self.all_present() {
+            std::borrow::Cow::Borrowed(&self.positions)
+        } else {
+            self.positions.iter().zip(&self.present).filter(|(_, p)| **p).map(|(t, _)| *t).collect()
+        }
     }
 
     /// The slots of the targets present, in order.

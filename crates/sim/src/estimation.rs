@@ -46,7 +46,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use swarmtrack_assign::{Partition, RegionIndex};
 use swarmtrack_core::error::{ConfigError, non_negative, positive};
-use swarmtrack_core::estimation::{CvModel, Track, ospa};
+use swarmtrack_core::estimation::{CvModel, Track, ospa_and_gospa};
 use swarmtrack_core::{Envelope, Network, NetworkSettings, SimulatedNetwork, Vec2};
 
 /// What the agents plan on.
@@ -678,12 +678,6 @@ pub fn metrics(
         }
     }
     let off_plan = owners.iter().zip(&in_owner_plan).filter(|(o, planned)| o.is_some() && !**planned).count();
-    PlanMetrics {
-        rmse: (scored > 0).then(|| (sq / scored as f64).sqrt()),
-        ospa: ospa(&used, present_truth, settings.ospa_cutoff, settings.ospa_order),
-        gospa: swarmtrack_core::estimation::gospa(&used, present_truth, settings.ospa_cutoff, settings.ospa_order),
-        planned,
-        off_plan,
-        elsewhere,
-    }
+    let (ospa, gospa) = ospa_and_gospa(&used, present_truth, settings.ospa_cutoff, settings.ospa_order);
+    PlanMetrics { rmse: (scored > 0).then(|| (sq / scored as f64).sqrt()), ospa, gospa, planned, off_plan, elsewhere }
 }

@@ -280,6 +280,17 @@ impl Recording {
     }
 }
 
+/// Whether an object of `kind` is one of the chosen `kinds` (all when none
+/// are named).
+fn chosen(kinds: Option<&[String]>, kind: &str) -> bool {
+    kinds.is_none_or(|k| k.iter().any(|k| k == kind))
+}
+
+/// The chosen kinds, as a message names them.
+fn kinds_named(kinds: Option<&[String]>) -> String {
+    kinds.map_or_else(|| "any kind".to_string(), |k| format!("kinds {k:?}"))
+}
+
 fn shorten(s: &str) -> String {
     if s.chars().count() > 40 { format!("{}...", s.chars().take(40).collect::<String>()) } else { s.to_string() }
 }
@@ -341,7 +352,7 @@ impl Replay {
     ) -> Result<Self, RecordingError> {
         let end = start + steps as f64 * dt;
         let objects: Vec<usize> = (0..recording.ids.len())
-            .filter(|&o| kinds.is_none_or(|k| k.iter().any(|k| *k == recording.kinds[o])))
+            .filter(|&o| chosen(kinds, &recording.kinds[o]))
             .filter(|&o| {
                 let s = &recording.samples[o];
                 let lo = s.partition_point(|x| x.t < start - max_gap);
@@ -349,7 +360,7 @@ impl Replay {
             })
             .collect();
         if objects.is_empty() {
-            let which = kinds.map_or_else(|| "any kind".to_string(), |k| format!("kinds {k:?}"));
+            let which = kinds_named(kinds);
             return Err(RecordingError {
                 file: recording.file.clone(),
                 line: 2,
@@ -375,7 +386,12 @@ impl Replay {
 
     /// The recorded id of each slot.
     pub fn ids(&self) -> Vec<String> {
-        self.objects.iter().map(|&o| self.recording.ids[o].clone()).collect()
+        (0..self.len()).map(|q| self.id(q).to_string()).collect()
+    }
+
+    /// The recorded id of slot `q`.
+    pub fn id(&self, q: usize) -> &str {
+        &self.recording.ids[self.objects[q]]
     }
 
     /// Slot `q`'s position at step `k`, if it exists there and lies in `area`.
@@ -439,13 +455,12 @@ impl Replay {
     /// run (the centre of `area` for one never in it) and present as at
     /// step 0.
     pub fn initial(&self, area: &Area, params: swarmtrack_core::TargetParams, steps: usize) -> TargetSet {
+        // each slot's first step in Q and its position there
+        let first: Vec<Option<(usize, Vec2)>> =
+            (0..self.len()).map(|q| (0..=steps).find_map(|k| self.at(q, k, area).map(|p| (k, p)))).collect();
         let centre = area.centre();
-        let positions =
-            (0..self.len()).map(|q| (0..=steps).find_map(|k| self.at(q, k, area)).unwrap_or(centre)).collect();
-        let mut set = TargetSet::new(positions, params);
-        for q in 0..self.len() {
-            set.present[q] = self.at(q, 0, area).is_some();
-        }
+        let mut set = TargetSet::new(first.iter().map(|f| f.map_or(centre, |(_, p)| p)).collect(), params);
+        set.present = first.iter().map(|f| matches!(f, Some((0, _)))).collect();
         set
     }
 
@@ -492,12 +507,12 @@ pub fn resolve(s: &crate::Scenario) -> Result<(crate::Scenario, Option<Replay>),
     let start = match t.start {
         Some(start) => start,
         None => (0..recording.ids.len())
-            .filter(|&o| kinds.is_none_or(|k| k.iter().any(|k| *k == recording.kinds[o])))
+            .filter(|&o| chosen(kinds, &recording.kinds[o]))
             .filter_map(|o| recording.samples[o].first().map(|x| x.t))
             .fold(f64::INFINITY, f64::min),
     };
     if !start.is_finite() {
-        let which = kinds.map_or_else(|| "any kind".to_string(), |k| format!("kinds {k:?}"));
+        let which = kinds_named(kinds);
         return Err(RecordingError {
             file: file.to_string(),
             line: 2,

@@ -157,11 +157,7 @@ impl Simulation {
             }
         };
         // the start must cover the targets present at k = 0
-        let start_targets: Vec<Vec2> = if targets.all_present() {
-            targets.positions.clone()
-        } else {
-            targets.present_slots().into_iter().map(|q| targets.positions[q]).collect()
-        };
+        let start_targets = targets.present_positions();
         let n = s.agents.count();
         let range = s.sensing.range;
         let ranges: Vec<f64> = (0..n).map(|i| s.range_of(i)).collect();
@@ -325,11 +321,6 @@ impl Simulation {
         })
     }
 
-    /// The positions of the targets present now, in slot order.
-    pub fn present_positions(&self) -> Vec<Vec2> {
-        self.targets.positions.iter().zip(&self.targets.present).filter(|(_, p)| **p).map(|(t, _)| *t).collect()
-    }
-
     /// Whether the scenario's steps have all run.
     pub fn finished(&self) -> bool {
         self.k >= self.scenario.steps
@@ -371,12 +362,8 @@ impl Simulation {
         if let Some(p) = plan {
             // a slot's index among the targets present (the trace's `targets`)
             let mut index = vec![None; self.targets.len()];
-            let mut next = 0;
-            for (q, &on) in self.targets.present.iter().enumerate() {
-                if on {
-                    index[q] = Some(next);
-                    next += 1;
-                }
+            for (i, q) in self.targets.present_slots().into_iter().enumerate() {
+                index[q] = Some(i);
             }
             r.estimates = p
                 .planned
@@ -603,17 +590,11 @@ impl Simulation {
                 .then_some(s.estimation.margin_sigmas),
             velocity_decay: self.estimator.as_ref().map_or(1.0, |e| e.model().decay),
         };
-        let present_truth;
-        let truth: &[Vec2] = if self.targets.all_present() {
-            &self.targets.positions
-        } else {
-            present_truth = self.present_positions();
-            &present_truth
-        };
+        let truth = self.targets.present_positions();
         let mut team = crate::controller::Team {
             agents: &mut self.agents,
             inputs,
-            truth,
+            truth: &truth,
             w_max: s.targets.params().worst_case_speed(),
             pool: self.pool.as_ref(),
         };
@@ -699,16 +680,10 @@ impl Simulation {
             .iter()
             .map(|a| PlannedPath { positions: &a.plan.positions, input_sq_sum: a.plan.input_sq_sum() })
             .collect();
-        // the targets present (every one for synthetic motion), and for
-        // each its slot
-        let all_present = self.targets.all_present();
-        let present_truth;
-        let truth: &[Vec2] = if all_present {
-            &self.targets.positions
-        } else {
-            present_truth = self.present_positions();
-            &present_truth
-        };
+        // the targets present (every one for synthetic motion)
+        let present_truth = self.targets.present_positions();
+        let truth: &[Vec2] = &present_truth;
+        let all_present = truth.len() == self.targets.len();
         let cost = horizon_cost_indexed(&paths, truth, s.tracking.rho, s.tracking.phi, &s.area);
         let first_sq: f64 = members.iter().map(|a| a.plan.first_input().iter().map(|u| u * u).sum::<f64>()).sum();
         let member_positions: Vec<Vec3> = members.iter().map(|a| a.state.position()).collect();
@@ -761,10 +736,7 @@ impl Simulation {
             agents: positions.iter().map(|p| [p.x, p.y, p.z]).collect(),
             targets: if full { truth.iter().map(|t| [t.x, t.y]).collect() } else { Vec::new() },
             target_ids: match &self.replay {
-                Some(r) if full => {
-                    let ids = r.ids();
-                    self.targets.present_slots().into_iter().map(|q| ids[q].clone()).collect()
-                }
+                Some(r) if full => self.targets.present_slots().into_iter().map(|q| r.id(q).to_string()).collect(),
                 _ => Vec::new(),
             },
             targets_present: self.replay.is_some().then_some(m),
@@ -1209,16 +1181,19 @@ mod tests {
         let index = sim.partition.index();
         let owners: Vec<Option<usize>> = truth.iter().map(|t| index.owner_of(&sim.partition, t)).collect();
         assert_eq!(owners, vec![Some(0), Some(0), Some(1), Some(1)]);
-        let p = crate::estimation::metrics(
-            &sim.agents,
-            &sim.active,
-            &sim.partition,
-            &truth,
-            &sim.targets.present,
-            &truth,
-            &owners,
-            &s.estimation,
-        );
+        let metrics = |sim: &Simulation| {
+            crate::estimation::metrics(
+                &sim.agents,
+                &sim.active,
+                &sim.partition,
+                &truth,
+                &sim.targets.present,
+                &truth,
+                &owners,
+                &s.estimation,
+            )
+        };
+        let p = metrics(&sim);
         // targets 1 and 2 are in no plan of their owner; both are in the
         // other agent's plan
         assert_eq!((p.off_plan, p.elsewhere), (2, 2));
@@ -1227,16 +1202,7 @@ mod tests {
         assert!((rmse - ((225.0_f64 + 144.0) / 4.0).sqrt()).abs() < 1e-12, "{rmse}");
         // a departed agent plans on nothing: its targets are off plan
         sim.active[1] = false;
-        let p = crate::estimation::metrics(
-            &sim.agents,
-            &sim.active,
-            &sim.partition,
-            &truth,
-            &sim.targets.present,
-            &truth,
-            &owners,
-            &s.estimation,
-        );
+        let p = metrics(&sim);
         assert_eq!((p.off_plan, p.elsewhere), (3, 1));
     }
 }

@@ -70,7 +70,21 @@ fn window(base: &Scenario, start: f64, algorithm: AssignmentKind, twin: bool) ->
     s
 }
 
-/// Population standard deviation (0 for fewer than two values).
+/// Draws `series` into `path` (a linear line chart with its title, x axis
+/// and y axis labels) and lists it with `caption`.
+fn chart(
+    artifacts: &mut Vec<Artifact>,
+    path: &Path,
+    [title, x, y]: [&str; 3],
+    series: &[Series<'_>],
+    caption: &str,
+) -> Result<(), RunError> {
+    line_chart(path, title, x, y, series, Scale::Linear)?;
+    artifacts.push(Artifact { path: path.to_path_buf(), caption: caption.into(), reproduces: None });
+    Ok(())
+}
+
+/// Sample standard deviation (divisor `n - 1`; 0 for fewer than two values).
 fn spread(v: &[f64]) -> f64 {
     if v.len() < 2 {
         return 0.0;
@@ -297,20 +311,13 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         ("sync, twin", per_window(&|w| w.sync_twin.rec.mean_cost_per_target)),
     ];
     let series: Vec<Series<'_>> = curves.iter().map(|(l, p)| Series { label: l, points: p }).collect();
-    let path = dir.join("recorded_cost_per_target.svg");
-    line_chart(
-        &path,
-        "cost per present target, per window",
-        "window start (s)",
-        "cost per target (m^2)",
+    chart(
+        &mut artifacts,
+        &dir.join("recorded_cost_per_target.svg"),
+        ["cost per present target, per window", "window start (s)", "cost per target (m^2)"],
         &series,
-        Scale::Linear,
+        "cost per present target per window, recorded and twin",
     )?;
-    artifacts.push(Artifact {
-        path,
-        caption: "cost per present target per window, recorded and twin".into(),
-        reproduces: None,
-    });
 
     let mut predicted: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     for (x, xi) in NOISE.iter().enumerate() {
@@ -322,49 +329,32 @@ pub(super) fn run_study(dir: &Path, options: &ExperimentOptions) -> Result<Exper
         }
     }
     let series: Vec<Series<'_>> = predicted.iter().map(|(l, p)| Series { label: l, points: p }).collect();
-    let path = dir.join("recorded_prediction.svg");
-    line_chart(
-        &path,
-        "prediction against raw planning on real motion",
-        "window start (s)",
-        "cost per target, difference (%)",
+    chart(
+        &mut artifacts,
+        &dir.join("recorded_prediction.svg"),
+        ["prediction against raw planning on real motion", "window start (s)", "cost per target, difference (%)"],
         &series,
-        Scale::Linear,
+        "prediction against raw planning per window",
     )?;
-    artifacts.push(Artifact { path, caption: "prediction against raw planning per window".into(), reproduces: None });
 
     let first = &windows[0];
     let present: Vec<(f64, f64)> = first.recorded.steps.iter().map(|s| (s.0, s.1)).collect();
     let cost_rec: Vec<(f64, f64)> = first.recorded.steps.iter().filter(|s| s.1 > 0.0).map(|s| (s.0, s.2)).collect();
     let cost_twin: Vec<(f64, f64)> = first.twin.steps.iter().filter(|s| s.1 > 0.0).map(|s| (s.0, s.2)).collect();
-    let path = dir.join("recorded_window_1.svg");
-    line_chart(
-        &path,
-        &format!("window {:.0} s: cost per present target", first.start),
-        "step k",
-        "cost per target (m^2)",
+    chart(
+        &mut artifacts,
+        &dir.join("recorded_window_1.svg"),
+        [&format!("window {:.0} s: cost per present target", first.start), "step k", "cost per target (m^2)"],
         &[Series { label: "recorded", points: &cost_rec }, Series { label: "twin", points: &cost_twin }],
-        Scale::Linear,
+        "the first window step by step, recorded and twin",
     )?;
-    artifacts.push(Artifact {
-        path,
-        caption: "the first window step by step, recorded and twin".into(),
-        reproduces: None,
-    });
-    let path = dir.join("recorded_presence.svg");
-    line_chart(
-        &path,
-        &format!("window {:.0} s: targets present", first.start),
-        "step k",
-        "targets present",
+    chart(
+        &mut artifacts,
+        &dir.join("recorded_presence.svg"),
+        [&format!("window {:.0} s: targets present", first.start), "step k", "targets present"],
         &[Series { label: "recorded (and twin)", points: &present }],
-        Scale::Linear,
+        "targets present at each step of the first window",
     )?;
-    artifacts.push(Artifact {
-        path,
-        caption: "targets present at each step of the first window".into(),
-        reproduces: None,
-    });
     for name in ["window-1-recorded", "window-1-twin"] {
         artifacts.push(Artifact {
             path: dir.join(name).join("replay.html"),
