@@ -122,6 +122,29 @@ impl AgentModel {
             AgentModel::Custom(m) => m.0.input_dim(),
         }
     }
+
+    /// The bound on each component of an input: `f_max` of a quadrotor,
+    /// `u_max` of a fixed-wing; infinite for a custom vehicle (its
+    /// [`VehicleDynamics::step`] clips to its own limits).
+    pub fn input_bound(&self) -> f64 {
+        match self {
+            AgentModel::Quadrotor(p) => p.f_max,
+            AgentModel::FixedWing(p) => p.u_max,
+            AgentModel::Custom(_) => f64::INFINITY,
+        }
+    }
+
+    /// `input` clipped as [`AgentState::step`] clips it (a custom vehicle's
+    /// is passed through: its model clips it).
+    pub fn clamp_input(&self, input: &[f64]) -> Vec<f64> {
+        match self {
+            AgentModel::Custom(_) => input.to_vec(),
+            _ => {
+                let b = self.input_bound();
+                input.iter().map(|u| if u.is_nan() { 0.0 } else { u.clamp(-b, b) }).collect()
+            }
+        }
+    }
 }
 
 /// The state of one agent.

@@ -35,6 +35,26 @@ pub fn closest_agent_sum_indexed(agents: &[Vec3], targets: &[Vec2], area: &crate
         .sum()
 }
 
+/// Per target, its closest agent and the squared distance
+/// `min_i ||x^i - t^q||^2` of [`closest_agent_sum_indexed`] (`None` with no
+/// agents), written into `out`: who carries each term of (2.7).
+pub fn closest_agents_indexed(
+    agents: &[Vec3],
+    targets: &[Vec2],
+    area: &crate::Area,
+    out: &mut Vec<Option<(usize, f64)>>,
+) {
+    out.clear();
+    if agents.is_empty() {
+        out.resize(targets.len(), None);
+        return;
+    }
+    let ground: Vec<Vec2> = agents.iter().map(|x| Vec2::new(x.x, x.y)).collect();
+    let cell = (area.measure() / agents.len() as f64).sqrt();
+    let grid = crate::PointGrid::build(area, cell, &ground);
+    out.extend(targets.iter().map(|t| grid.nearest_by(t, |i, d2| d2 + agents[i].z * agents[i].z)));
+}
+
 /// The single-step criterion (2.7):
 ///
 /// ```text

@@ -20,6 +20,7 @@
 pub mod baseline;
 pub mod builder;
 pub mod controller;
+pub mod environment;
 pub mod estimation;
 pub mod events;
 pub mod library;
@@ -40,6 +41,7 @@ pub mod trace_event;
 pub use baseline::CentralisedBaseline;
 pub use builder::SimulationBuilder;
 pub use controller::{Controller, Planned, Team, TwoLayer};
+pub use environment::{EnvOptions, Environment, Transition};
 #[cfg(feature = "progress")]
 pub use observer::Progress;
 pub use observer::{Observer, RecordCollector, SummaryAccumulator, TraceWriter, run, run_with};
@@ -48,5 +50,5 @@ pub use record::{RecordedSummary, StepRecord, Summary, TrackEstimate, TrackingFa
 pub use replay::write_replay;
 pub use runner::{RunError, RunFiles, run_sim_to_dir, run_to_dir};
 pub use scenario::Scenario;
-pub use simulation::{AgentRuntime, Simulation, TrackingInputs, arrival_state, braking_plan};
+pub use simulation::{AgentRuntime, PendingStep, Simulation, TrackingInputs, arrival_state, braking_plan};
 pub use trace_event::{TraceEvent, TraceEventCause, TraceEventKind, TraceEventRefusal};

@@ -530,8 +530,21 @@ impl Simulation {
         TraceEvent::new(TraceEventKind::Arrive, j).with(i)
     }
 
-    /// Runs step `k` and returns its record.
+    /// Runs step `k` and returns its record: [`Simulation::begin_step`]
+    /// with the controller's plans, then [`Simulation::finish_step`].
     pub fn step(&mut self) -> StepRecord {
+        let pending = self.begin_step(true);
+        self.finish_step(pending)
+    }
+
+    /// The first half of step `k`: events, sensing and estimation,
+    /// assignment, hand-overs, collision avoidance and, when `plan`, the
+    /// controller's plans (otherwise every agent's plan is left empty, for
+    /// a caller that sets them with [`Simulation::set_input`]). Between
+    /// this and [`Simulation::finish_step`] a caller reads what the agents
+    /// observed and planned (an environment's observation) and may replace
+    /// plans; nothing of the truth has moved yet.
+    pub fn begin_step(&mut self, plan: bool) -> PendingStep {
         let start = Instant::now();
         // 0. events due now
         let events = self.apply_events();
@@ -590,16 +603,66 @@ impl Simulation {
                 .then_some(s.estimation.margin_sigmas),
             velocity_decay: self.estimator.as_ref().map_or(1.0, |e| e.model().decay),
         };
-        let truth = self.targets.present_positions();
-        let mut team = crate::controller::Team {
-            agents: &mut self.agents,
-            inputs,
-            truth: &truth,
-            w_max: s.targets.params().worst_case_speed(),
-            pool: self.pool.as_ref(),
-        };
-        self.joint_plans = self.controller.plan(&mut team).joint;
+        if plan {
+            let truth = self.targets.present_positions();
+            let mut team = crate::controller::Team {
+                agents: &mut self.agents,
+                inputs,
+                truth: &truth,
+                w_max: s.targets.params().worst_case_speed(),
+                pool: self.pool.as_ref(),
+            };
+            self.joint_plans = self.controller.plan(&mut team).joint;
+        } else {
+            for a in &mut self.agents {
+                a.plan = Plan::default();
+            }
+            self.joint_plans = false;
+        }
+        PendingStep { start, events, stats, centroids, index }
+    }
+
+    /// The second half of step `k` ([`Simulation::conclude`] with what
+    /// [`Simulation::begin_step`] found): metrics and record against the
+    /// truth, then every plan's first input applied and the targets moved.
+    pub fn finish_step(&mut self, pending: PendingStep) -> StepRecord {
+        let PendingStep { start, events, stats, centroids, index } = pending;
         self.conclude(start, events, stats, &centroids, &index)
+    }
+
+    /// Replaces agent `i`'s plan with the single input `input` (clipped to
+    /// its vehicle's limits, as actuation clips it), for a caller that
+    /// decides the inputs itself between [`Simulation::begin_step`] and
+    /// [`Simulation::finish_step`]. The plan's path is that one step.
+    ///
+    /// # Errors
+    /// A [`ConfigError`] naming `input` when `i` is not an agent, the
+    /// input has the wrong length for the vehicle or a non-finite number.
+    pub fn set_input(&mut self, i: usize, input: &[f64]) -> Result<(), ConfigError> {
+        let dt = self.scenario.tracking.dt;
+        let Some(a) = self.agents.get_mut(i) else {
+            return Err(ConfigError::new("input", format!("agent {i} is not in a team of {}", self.agents.len())));
+        };
+        let dim = a.model.input_dim();
+        if input.len() != dim {
+            return Err(ConfigError::new("input", format!("agent {i} takes {dim} numbers, got {}", input.len())));
+        }
+        if let Some(x) = input.iter().find(|x| !x.is_finite()) {
+            return Err(ConfigError::new("input", format!("agent {i}: {x} is not a finite number")));
+        }
+        let clipped = a.model.clamp_input(input);
+        let Some(next) = a.state.step(&a.model, &clipped, dt) else {
+            return Err(ConfigError::new("input", format!("agent {i}: state and vehicle model disagree")));
+        };
+        a.plan = Plan {
+            status: PlanStatus::Solved,
+            inputs: clipped,
+            input_dim: dim,
+            positions: vec![next.position()],
+            coverage_ok: true,
+            ..Plan::default()
+        };
+        Ok(())
     }
 
     /// Step 1, sensing (2.15): every agent in the team observes the targets
@@ -800,6 +863,25 @@ impl Simulation {
         }
         self.k += 1;
         StepRecord { step_time_s: start.elapsed().as_secs_f64(), ..record }
+    }
+}
+
+/// Step `k` between [`Simulation::begin_step`] and
+/// [`Simulation::finish_step`]: what the first half found that the second
+/// records.
+pub struct PendingStep {
+    start: Instant,
+    events: Vec<TraceEvent>,
+    stats: ExchangeStats,
+    centroids: Vec<Vec2>,
+    index: RegionIndex,
+}
+
+impl PendingStep {
+    /// Every region's centroid after this step's assignment (the point an
+    /// agent is drawn towards), indexed by agent.
+    pub fn centroids(&self) -> &[Vec2] {
+        &self.centroids
     }
 }
 
