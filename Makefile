@@ -37,7 +37,7 @@ define ensure
 	fi
 endef
 
-.PHONY: all prereq prereq-browser build run test bench lint doc clean
+.PHONY: all prereq prereq-browser build run test bench lint doc clean python python-test
 
 all: build
 
@@ -74,6 +74,27 @@ test: prereq prereq-browser
 	for f in clarabel osqp sdp; do \
 	  $(CARGO) build --quiet -p swarmtrack-solvers --no-default-features --features $$f || exit 1; \
 	done
+	# the Python package, installed the documented way, and its tests
+	$(MAKE) --no-print-directory python-test
+
+# The Python package (python/): a virtual environment in .venv with the
+# test tools, and the package built from source and installed into it by
+# the documented command, `pip install ./python` (maturin builds the
+# extension module in release into this workspace's target/).
+VENV := $(CURDIR)/.venv
+PY := $(VENV)/bin/python
+PY_TOOLS := maturin numpy gymnasium pettingzoo pytest mypy
+
+python: prereq
+	@test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check $(PY_TOOLS)
+	$(PY) -m pip install --quiet --disable-pip-version-check ./python
+
+# pytest (PettingZoo's and Gymnasium's own checks among them) and mypy
+# --strict on the example, against the installed package
+python-test: python
+	$(VENV)/bin/pytest -q python/tests
+	cd python && $(VENV)/bin/mypy --strict examples/table_9_1.py examples/bench_env.py swarmtrack
 
 bench: prereq
 	$(CARGO) bench --workspace

@@ -537,6 +537,22 @@ impl Scenario {
         Ok(scenario)
     }
 
+    /// A scenario from a TOML value shaped like its file (what a binding
+    /// hands over: a dict, or a scenario serialised with
+    /// `toml::Value::try_from` and edited).
+    ///
+    /// # Errors
+    /// A [`ConfigError`] naming the offending field, as [`Scenario::from_toml`].
+    pub fn from_toml_value(value: toml::Value) -> Result<Self, ConfigError> {
+        let scenario: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
+            let path = e.path().to_string();
+            let field = if path.is_empty() || path == "." || path == "?" { "scenario".to_string() } else { path };
+            ConfigError::new(field, one_line(&e.into_inner().to_string()))
+        })?;
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
     /// Reads and parses a TOML file; the name defaults to the file stem.
     ///
     /// # Errors

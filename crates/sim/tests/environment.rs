@@ -99,3 +99,17 @@ fn bad_actions_and_options_name_their_field_and_change_nothing() {
     let quiet = Environment::new(&s, EnvOptions { baseline: false, ..EnvOptions::default() }).unwrap();
     assert_eq!(quiet.baseline_actions().unwrap_err().field, "baseline");
 }
+
+#[test]
+fn every_built_in_scenario_survives_a_toml_value_and_a_bad_field_is_named() {
+    for (name, _) in library::FILES {
+        let s = library::scenario(name).unwrap();
+        let back = swarmtrack_sim::Scenario::from_toml_value(toml::Value::try_from(&s).unwrap()).unwrap();
+        assert_eq!(back, s, "{name}");
+    }
+    let mut v = toml::Value::try_from(library::scenario("table-9-1-slow-quadrotor-sync").unwrap()).unwrap();
+    v["tracking"]["horizon"] = toml::Value::from("five");
+    assert_eq!(swarmtrack_sim::Scenario::from_toml_value(v.clone()).unwrap_err().field, "tracking.horizon");
+    v["tracking"]["horizon"] = toml::Value::from(0);
+    assert!(swarmtrack_sim::Scenario::from_toml_value(v).unwrap_err().field.starts_with("tracking"));
+}
