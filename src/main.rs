@@ -42,6 +42,10 @@ enum Command {
         /// Override the scenario's number of steps.
         #[arg(long)]
         steps: Option<usize>,
+        /// Print where a step's time goes: each phase's median over the
+        /// run, and its share of the median step.
+        #[arg(long)]
+        profile: bool,
     },
     /// Reproduce a thesis table or figure (writes a markdown table and
     /// figures), or `all` of them with a linked report (DIR/README.md).
@@ -188,7 +192,7 @@ fn bad_input(msg: impl std::fmt::Display) -> ExitCode {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { scenario, out, seed, steps } => {
+        Command::Run { scenario, out, seed, steps, profile } => {
             let mut s = match &scenario {
                 Some(path) => match Scenario::from_file(path) {
                     Ok(s) => s,
@@ -241,6 +245,9 @@ fn main() -> ExitCode {
                         summary.tp_solve_time_median_s * 1e6,
                         summary.step_time_median_s * 1e3
                     );
+                    if profile {
+                        say!("{}", profile_table(&summary));
+                    }
                     for f in [
                         &files.summary,
                         &files.trace,
@@ -424,4 +431,21 @@ fn fleet(role: FleetRole) -> ExitCode {
             }
         }
     }
+}
+
+/// `run --profile`: each phase's median time and its share of the median
+/// step (the medians need not add up to the step's).
+fn profile_table(summary: &swarmtrack::sim::Summary) -> String {
+    let step = summary.step_time_median_s;
+    let mut out = format!("{:<12}{:>14}{:>10}\n", "phase", "median (us)", "of step");
+    let mut total = 0.0;
+    for (name, t) in summary.phase_time_medians_s.named() {
+        total += t;
+        let share = if step > 0.0 { 100.0 * t / step } else { 0.0 };
+        out.push_str(&format!("{name:<12}{:>14.1}{:>9.1}%\n", t * 1e6, share));
+    }
+    let share = if step > 0.0 { 100.0 * total / step } else { 0.0 };
+    out.push_str(&format!("{:<12}{:>14.1}{:>9.1}%\n", "sum", total * 1e6, share));
+    out.push_str(&format!("{:<12}{:>14.1}{:>9.1}%", "step", step * 1e6, 100.0));
+    out
 }

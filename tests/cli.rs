@@ -216,3 +216,25 @@ fn fleet_refuses_what_it_cannot_run_naming_the_field() {
         assert!(err.contains(&format!("error: {field}")), "{text}: {err}");
     }
 }
+
+#[test]
+fn run_profile_prints_every_phase_with_its_median_and_share() {
+    let dir = tmp("profile");
+    let out = bin().args(["run", "--steps", "5", "--profile", "--out"]).arg(&dir).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for phase in
+        ["events", "sensing", "estimation", "assignment", "collision", "tracking", "metrics", "recording", "actuation"]
+    {
+        let line = text.lines().find(|l| l.split_whitespace().next() == Some(phase)).unwrap_or_else(|| {
+            panic!("no line for {phase} in:\n{text}");
+        });
+        let us: f64 = line.split_whitespace().nth(1).unwrap().parse().unwrap();
+        let median = summary["phase_time_medians_s"][phase].as_f64().unwrap();
+        assert!((us - median * 1e6).abs() <= 0.05 + 1e-9, "{phase}: {us} vs {median}");
+        assert!(line.trim_end().ends_with('%'));
+    }
+    assert!(text.lines().any(|l| l.starts_with("step")));
+}

@@ -70,6 +70,7 @@ pub struct SummaryAccumulator {
     costs: Vec<f64>,
     tp_times: Vec<f64>,
     step_times: Vec<f64>,
+    phase_times: Vec<crate::record::PhaseTimes>,
     first_energy: Option<f64>,
     last_energy: f64,
     per_target: Vec<f64>,
@@ -83,6 +84,7 @@ impl SummaryAccumulator {
         self.costs.push(r.cost);
         self.tp_times.push(r.tp_solve_time_s);
         self.step_times.push(r.step_time_s);
+        self.phase_times.push(r.phase_times_s);
         self.first_energy.get_or_insert(r.energy);
         self.last_energy = r.energy;
         let s = &mut self.summary;
@@ -120,6 +122,7 @@ impl SummaryAccumulator {
             final_energy: self.last_energy,
             tp_solve_time_median_s: median(&self.tp_times),
             step_time_median_s: median(&self.step_times),
+            phase_time_medians_s: crate::record::PhaseTimes::medians(&self.phase_times),
             recorded: self.summary.recorded.clone().map(|r| crate::record::RecordedSummary {
                 mean_targets_present: self.present.iter().sum::<usize>() as f64 / self.present.len().max(1) as f64,
                 min_targets_present: self.present.iter().copied().min().unwrap_or(0),

@@ -14,6 +14,67 @@ pub struct TrackingFailure {
     pub reason: String,
 }
 
+/// Wall time of each phase of a step (s), in the order they run. In a
+/// multi-process fleet's world only the second half's phases (metrics,
+/// recording, actuation) are the world's own; the rest happen in the agent
+/// processes and stay 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct PhaseTimes {
+    /// Scripted events, endurance, and the assignment layer told of them.
+    pub events: f64,
+    /// Sensing (2.15): every agent's measurements.
+    pub sensing: f64,
+    /// Track filters' updates and the hand-over of tracks between regions.
+    pub estimation: f64,
+    /// The assignment layer with its exchanges, the centroids and the
+    /// regions' index.
+    pub assignment: f64,
+    /// Collision avoidance's vertical commands (Algorithm 6).
+    pub collision: f64,
+    /// Every agent's tracking problem (the controller's plans).
+    pub tracking: f64,
+    /// The step's metrics against the true targets (costs, coverage,
+    /// owners, H, estimation metrics).
+    pub metrics: f64,
+    /// Copying the state into the record (targets, assignment, regions).
+    pub recording: f64,
+    /// The first inputs applied (with actuator noise), the targets moved.
+    pub actuation: f64,
+}
+
+impl PhaseTimes {
+    /// `(name, seconds)` of every phase, in order.
+    pub fn named(&self) -> [(&'static str, f64); 9] {
+        [
+            ("events", self.events),
+            ("sensing", self.sensing),
+            ("estimation", self.estimation),
+            ("assignment", self.assignment),
+            ("collision", self.collision),
+            ("tracking", self.tracking),
+            ("metrics", self.metrics),
+            ("recording", self.recording),
+            ("actuation", self.actuation),
+        ]
+    }
+
+    /// The phases' medians over `steps`.
+    pub fn medians(steps: &[PhaseTimes]) -> PhaseTimes {
+        let of = |f: fn(&PhaseTimes) -> f64| median(&steps.iter().map(f).collect::<Vec<f64>>());
+        PhaseTimes {
+            events: of(|p| p.events),
+            sensing: of(|p| p.sensing),
+            estimation: of(|p| p.estimation),
+            assignment: of(|p| p.assignment),
+            collision: of(|p| p.collision),
+            tracking: of(|p| p.tracking),
+            metrics: of(|p| p.metrics),
+            recording: of(|p| p.recording),
+            actuation: of(|p| p.actuation),
+        }
+    }
+}
+
 /// Metrics and state of one closed-loop step `k`.
 ///
 /// State is as it was at time `k` (before the step's inputs were applied);
@@ -52,6 +113,10 @@ pub struct StepRecord {
     pub tp_solve_time_total_s: f64,
     /// Wall time of the whole step (s).
     pub step_time_s: f64,
+    /// Wall time of each phase of the step (s); they add up to about
+    /// `step_time_s`.
+    #[serde(default)]
+    pub phase_times_s: PhaseTimes,
     /// Agent positions `[E, N, h]` at `k`.
     pub agents: Vec<[f64; 3]>,
     /// True positions `[E, N]` at `k` of the targets present (all of
@@ -348,6 +413,9 @@ pub struct Summary {
     pub tp_solve_time_median_s: f64,
     /// Median of `step_time_s` (s).
     pub step_time_median_s: f64,
+    /// Median of each phase's time (`phase_times_s`) (s).
+    #[serde(default)]
+    pub phase_time_medians_s: PhaseTimes,
     /// Wall time of the whole run (s).
     pub wall_time_s: f64,
     /// With recorded targets: how many were present, and the speed bound's

@@ -20,7 +20,7 @@
 
 use crate::events::EventKind;
 use crate::manoeuvre::{Manoeuvre, Vertical};
-use crate::record::StepRecord;
+use crate::record::{PhaseTimes, StepRecord};
 use crate::scenario::{Placement, RecordDetail, Scenario, StartCoverage};
 use crate::trace_event::{TraceEvent, TraceEventCause, TraceEventKind, TraceEventRefusal};
 use rand::Rng;
@@ -546,13 +546,18 @@ impl Simulation {
     /// plans; nothing of the truth has moved yet.
     pub fn begin_step(&mut self, plan: bool) -> PendingStep {
         let start = Instant::now();
+        let mut clock = PhaseClock { last: start };
+        let mut times = PhaseTimes::default();
         // 0. events due now
         let events = self.apply_events();
+        times.events += clock.lap();
         // 1. sensing (and estimation)
         self.sense();
+        times.sensing += clock.lap();
         if let Some(e) = &mut self.estimator {
             e.update(self.k, &mut self.agents, &mut self.observed, &self.active);
         }
+        times.estimation += clock.lap();
         let s = &self.scenario;
         let dt = s.tracking.dt;
 
@@ -564,9 +569,11 @@ impl Simulation {
             (stats, ctx.centroids(&self.partition))
         };
         let index = self.partition.index();
+        times.assignment += clock.lap();
         if let Some(e) = &mut self.estimator {
             e.hand_over(&mut self.agents, &mut self.observed, &self.active, &self.partition, &index);
         }
+        times.estimation += clock.lap();
 
         // 3. collision avoidance sets the vertical commands; then tracking:
         // targets observed inside the own region, each agent on its own (in
@@ -588,6 +595,7 @@ impl Simulation {
                 a.vertical = *v;
             }
         }
+        times.collision += clock.lap();
         let positions: Vec<Vec3> = self.agents.iter().map(|a| a.state.position()).collect();
         let reach: Vec<f64> = self.agents.iter().map(|a| a.reach(dt)).collect();
         let inputs = TrackingInputs {
@@ -619,15 +627,16 @@ impl Simulation {
             }
             self.joint_plans = false;
         }
-        PendingStep { start, events, stats, centroids, index }
+        times.tracking += clock.lap();
+        PendingStep { start, events, stats, centroids, index, times }
     }
 
     /// The second half of step `k` ([`Simulation::conclude`] with what
     /// [`Simulation::begin_step`] found): metrics and record against the
     /// truth, then every plan's first input applied and the targets moved.
     pub fn finish_step(&mut self, pending: PendingStep) -> StepRecord {
-        let PendingStep { start, events, stats, centroids, index } = pending;
-        self.conclude(start, events, stats, &centroids, &index)
+        let PendingStep { start, events, stats, centroids, index, times } = pending;
+        self.conclude_timed(start, events, stats, &centroids, &index, times)
     }
 
     /// Replaces agent `i`'s plan with the single input `input` (clipped to
@@ -715,6 +724,21 @@ impl Simulation {
         centroids: &[Vec2],
         index: &RegionIndex,
     ) -> StepRecord {
+        self.conclude_timed(start, events, stats, centroids, index, PhaseTimes::default())
+    }
+
+    /// [`Simulation::conclude`] adding its own phases to `times`, those of
+    /// the step's first half.
+    fn conclude_timed(
+        &mut self,
+        start: Instant,
+        events: Vec<TraceEvent>,
+        stats: ExchangeStats,
+        centroids: &[Vec2],
+        index: &RegionIndex,
+        mut times: PhaseTimes,
+    ) -> StepRecord {
+        let mut clock = PhaseClock { last: Instant::now() };
         let s = &self.scenario;
         let dt = s.tracking.dt;
         let positions: Vec<Vec3> = self.agents.iter().map(|a| a.state.position()).collect();
@@ -780,12 +804,16 @@ impl Simulation {
                 &s.estimation,
             )
         });
+        let energy = partition_energy(&owners, truth, self.partition.len());
+        let targets_in_overlap = truth.iter().filter(|t| index.containing_count(&self.partition, t) > 1).count();
+        let min_separation = crate::manoeuvre::min_separation(&positions, &self.active);
+        times.metrics += clock.lap();
         let full = s.record == RecordDetail::Full;
         let record = StepRecord {
             k: self.k,
             cost,
             cost_single_step,
-            energy: partition_energy(&owners, truth, self.partition.len()),
+            energy,
             covered_fraction: if m == 0 { 1.0 } else { (m - violations) as f64 / m as f64 },
             coverage_violations: violations,
             softened,
@@ -807,14 +835,14 @@ impl Simulation {
             targets_over_w_max: self.replay.is_some().then_some(self.targets_over_w_max),
             centroids: centroids.iter().map(|c| [c.x, c.y]).collect(),
             targets_unassigned: owners.iter().filter(|o| o.is_none()).count(),
-            targets_in_overlap: truth.iter().filter(|t| index.containing_count(&self.partition, t) > 1).count(),
+            targets_in_overlap,
             assignment: if full { owners } else { Vec::new() },
             regions: if full { self.partition.regions.iter().map(|r| r.to_rings()).collect() } else { Vec::new() },
             active: if self.active.iter().all(|a| *a) { Vec::new() } else { self.active.clone() },
             events,
             charge: if s.endurance.enabled { self.endurance.charge().to_vec() } else { Vec::new() },
             avoiding: self.manoeuvres.iter().map(|m| [m.climber, m.holder]).collect(),
-            min_separation: crate::manoeuvre::min_separation(&positions, &self.active),
+            min_separation,
             tracking_failures: self
                 .agents
                 .iter()
@@ -830,6 +858,7 @@ impl Simulation {
             ..StepRecord::default()
         };
         let record = self.estimation_record(record, plan);
+        times.recording += clock.lap();
 
         // 5. apply the first inputs (with actuator noise); targets move
         let (mu, bound) = (s.actuation.noise, s.actuation.noise_bound * s.actuation.noise);
@@ -862,7 +891,8 @@ impl Simulation {
             None => self.targets.step(&s.area, dt, &mut self.rng_motion),
         }
         self.k += 1;
-        StepRecord { step_time_s: start.elapsed().as_secs_f64(), ..record }
+        times.actuation += clock.lap();
+        StepRecord { step_time_s: start.elapsed().as_secs_f64(), phase_times_s: times, ..record }
     }
 }
 
@@ -875,6 +905,22 @@ pub struct PendingStep {
     stats: ExchangeStats,
     centroids: Vec<Vec2>,
     index: RegionIndex,
+    times: PhaseTimes,
+}
+
+/// Times the phases of a step, one lap after another.
+struct PhaseClock {
+    last: Instant,
+}
+
+impl PhaseClock {
+    /// Seconds since the last lap (or the start).
+    fn lap(&mut self) -> f64 {
+        let now = Instant::now();
+        let d = now.duration_since(self.last).as_secs_f64();
+        self.last = now;
+        d
+    }
 }
 
 impl PendingStep {
