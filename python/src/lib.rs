@@ -366,6 +366,11 @@ fn record_to_py<'py>(py: Python<'py>, r: &StepRecord) -> PyResult<Bound<'py, PyD
     d.set_item("agents", f64_matrix(py, r.agents.iter().flatten().copied().collect(), 3)?)?;
     d.set_item("targets", f64_matrix(py, r.targets.iter().flatten().copied().collect(), 2)?)?;
     d.set_item("centroids", f64_matrix(py, r.centroids.iter().flatten().copied().collect(), 2)?)?;
+    if r.target_ids.is_empty() {
+        // synthetic targets: a target's id is its index
+        let ids: Vec<i64> = (0..r.targets.len() as i64).collect();
+        d.set_item("target_ids", ids.into_pyarray(py))?;
+    }
     let owners: Vec<i64> = r.assignment.iter().map(|o| o.map_or(-1, |i| i as i64)).collect();
     d.set_item("assignment", owners.into_pyarray(py))?;
     let regions = PyList::empty(py);

@@ -95,6 +95,7 @@ def test_records_carry_arrays_with_their_shapes_and_dtypes() -> None:
     assert r["agents"].shape == (10, 3) and r["agents"].dtype == np.float64
     assert r["targets"].shape == (100, 2) and r["targets"].dtype == np.float64
     assert r["centroids"].shape == (10, 2)
+    assert r["target_ids"].tolist() == list(range(100))
     assert r["assignment"].shape == (100,) and r["assignment"].dtype == np.int64
     assert ((r["assignment"] >= 0) & (r["assignment"] < 10)).all()
     assert len(r["regions"]) == 10
@@ -156,6 +157,15 @@ def test_solve_is_the_command_line_solve(tmp_path: pathlib.Path) -> None:
         assert e.value.field.startswith(field), (field, e.value.field)
     with pytest.raises(st.ConfigError):
         st.solve("{not json")
+
+
+def test_recorded_targets_carry_their_recorded_ids() -> None:
+    s = st.Scenario(ROOT / "scenarios" / "recorded-skillcorner-quadrotor-gossip.toml")
+    s["steps"] = 3
+    r = st.Simulation(s).step()
+    ids = r["target_ids"]
+    assert len(ids) == len(r["targets"]) == r["targets_present"] == len(r["assignment"])
+    assert all(isinstance(i, str) for i in ids)
 
 
 def test_rust_work_releases_the_gil() -> None:
