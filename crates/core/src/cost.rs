@@ -13,6 +13,12 @@ fn dist2(x: &Vec3, t: &Vec2) -> f64 {
     de * de + dn * dn + x.z * x.z
 }
 
+/// Up to this many agents a scan of all of them beats building a grid
+/// for the closest-agent queries (measured: docs/performance.md, "Where a
+/// step's time goes"); the grid and the scan give bit-identical results
+/// (the same squared distances, `de^2 + dn^2 + h^2`, minimised).
+pub const SMALL_TEAM: usize = 32;
+
 /// `sum_q min_i ||x^i - t^q||^2`: every target is charged to its closest
 /// agent. With no agents the sum is `+inf` unless there are no targets.
 pub fn closest_agent_sum(agents: &[Vec3], targets: &[Vec2]) -> f64 {
@@ -25,6 +31,10 @@ pub fn closest_agent_sum(agents: &[Vec3], targets: &[Vec2]) -> f64 {
 pub fn closest_agent_sum_indexed(agents: &[Vec3], targets: &[Vec2], area: &crate::Area) -> f64 {
     if agents.is_empty() {
         return if targets.is_empty() { 0.0 } else { f64::INFINITY };
+    }
+    if agents.len() <= SMALL_TEAM {
+        // the same minimum from the same arithmetic, without building a grid
+        return closest_agent_sum(agents, targets);
     }
     let ground: Vec<Vec2> = agents.iter().map(|x| Vec2::new(x.x, x.y)).collect();
     let cell = (area.measure() / agents.len() as f64).sqrt();
@@ -47,6 +57,16 @@ pub fn closest_agents_indexed(
     out.clear();
     if agents.is_empty() {
         out.resize(targets.len(), None);
+        return;
+    }
+    if agents.len() <= SMALL_TEAM {
+        // ties to the lower index, as the grid's search
+        out.extend(targets.iter().map(|t| {
+            agents.iter().enumerate().fold(None, |best: Option<(usize, f64)>, (i, x)| {
+                let d = dist2(x, t);
+                if best.is_none_or(|(_, b)| d < b) { Some((i, d)) } else { best }
+            })
+        }));
         return;
     }
     let ground: Vec<Vec2> = agents.iter().map(|x| Vec2::new(x.x, x.y)).collect();
@@ -185,6 +205,39 @@ mod tests {
         let targets: Vec<Vec2> =
             (0..500).map(|_| Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0))).collect();
         assert_eq!(closest_agent_sum(&agents, &targets), closest_agent_sum_indexed(&agents, &targets, &area));
+    }
+
+    #[test]
+    fn closest_agents_on_both_paths_are_the_scan() {
+        use rand::Rng;
+        let mut rng = crate::rng::stream_rng(6, crate::rng::RngStream::Study);
+        let area = crate::Area::default();
+        // both sides of SMALL_TEAM: the scan and the grid
+        for n in [1, 10, SMALL_TEAM, SMALL_TEAM + 1, 120] {
+            let agents: Vec<Vec3> = (0..n)
+                .map(|_| {
+                    Vec3::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0), rng.random_range(10.0..30.0))
+                })
+                .collect();
+            let targets: Vec<Vec2> =
+                (0..300).map(|_| Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0))).collect();
+            let mut out = Vec::new();
+            closest_agents_indexed(&agents, &targets, &area, &mut out);
+            for (t, got) in targets.iter().zip(&out) {
+                let d: Vec<f64> = agents.iter().map(|x| dist2(x, t)).collect();
+                let best = d.iter().copied().fold(f64::INFINITY, f64::min);
+                let i = d.iter().position(|x| *x == best).unwrap();
+                assert_eq!(*got, Some((i, best)), "n = {n}");
+            }
+            let sum: f64 = out.iter().map(|c| c.unwrap().1).sum();
+            assert_eq!(sum, closest_agent_sum_indexed(&agents, &targets, &area));
+            assert_eq!(sum, closest_agent_sum(&agents, &targets));
+            let ranged: Vec<(Vec3, f64)> = agents.iter().map(|x| (*x, 25.0)).collect();
+            assert_eq!(
+                crate::coverage::covered_mask_indexed(&ranged, &targets, &area),
+                crate::coverage::covered_mask(&ranged, &targets)
+            );
+        }
     }
 
     #[test]

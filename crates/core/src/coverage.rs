@@ -60,6 +60,10 @@ pub fn covered_mask_indexed(agents: &[(Vec3, f64)], targets: &[Vec2], area: &cra
     if agents.is_empty() {
         return vec![false; targets.len()];
     }
+    if agents.len() <= crate::cost::SMALL_TEAM {
+        // the same predicate on every agent, without building a grid
+        return covered_mask(agents, targets);
+    }
     let ground: Vec<Vec2> = agents.iter().map(|(x, _)| Vec2::new(x.x, x.y)).collect();
     let reach = agents.iter().map(|(_, r)| *r).fold(0.0, f64::max);
     let grid = crate::PointGrid::build(area, reach.max(1e-9), &ground);
