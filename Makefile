@@ -67,6 +67,9 @@ test: prereq prereq-browser
 	# closed loop through the public API; it shares target/ with the
 	# workspace, so only its own crate and the facade are built again
 	CARGO_TARGET_DIR=$(CURDIR)/target $(CARGO) test --manifest-path examples/out_of_tree/Cargo.toml
+	# the Python package, installed the documented way, and its tests (they
+	# compare against the `swarmtrack` command `cargo test` just built)
+	$(MAKE) --no-print-directory python-test SWARMTRACK_BIN=$(CURDIR)/target/debug/swarmtrack
 	# feature combinations other than the default: the facade without any
 	# optional part, and the solvers crate with each back-end alone
 	$(CARGO) build --quiet --no-default-features
@@ -74,8 +77,6 @@ test: prereq prereq-browser
 	for f in clarabel osqp sdp; do \
 	  $(CARGO) build --quiet -p swarmtrack-solvers --no-default-features --features $$f || exit 1; \
 	done
-	# the Python package, installed the documented way, and its tests
-	$(MAKE) --no-print-directory python-test
 
 # The Python package (python/): a virtual environment in .venv with the
 # test tools, and the package built from source and installed into it by
@@ -91,9 +92,10 @@ python: prereq
 	$(PY) -m pip install --quiet --disable-pip-version-check ./python
 
 # pytest (PettingZoo's and Gymnasium's own checks among them) and mypy
-# --strict on the example, against the installed package
+# --strict on the example, against the installed package. The tests compare
+# with the `swarmtrack` command: SWARMTRACK_BIN when set, else `cargo run`.
 python-test: python
-	$(VENV)/bin/pytest -q python/tests
+	SWARMTRACK_BIN=$(SWARMTRACK_BIN) $(VENV)/bin/pytest -q python/tests
 	cd python && $(VENV)/bin/mypy --strict examples/table_9_1.py examples/bench_env.py swarmtrack
 
 bench: prereq

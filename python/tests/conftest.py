@@ -4,6 +4,7 @@ cargo from this workspace) to compare the package against."""
 from __future__ import annotations
 
 import json
+import os
 import pathlib
 import subprocess
 from typing import Any
@@ -14,9 +15,13 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
 def cli(*args: str) -> subprocess.CompletedProcess[str]:
-    """Runs `swarmtrack ARGS` (cargo builds the command when it is stale)."""
+    """Runs `swarmtrack ARGS`: the executable SWARMTRACK_BIN names when set
+    (`make test` passes the one its `cargo test` built), else through
+    `cargo run`, which builds it when stale."""
+    exe = os.environ.get("SWARMTRACK_BIN")
+    command = [exe] if exe else ["cargo", "run", "--quiet", "--bin", "swarmtrack", "--"]
     return subprocess.run(
-        ["cargo", "run", "--quiet", "--bin", "swarmtrack", "--", *args],
+        [*command, *args],
         cwd=ROOT,
         capture_output=True,
         text=True,
