@@ -70,6 +70,7 @@ fn same_seed_same_trace() {
                 step_time_s: 0.0,
                 tp_solve_time_s: 0.0,
                 tp_solve_time_total_s: 0.0,
+                phase_times_s: Default::default(),
                 ..r
             })
             .map(|r| serde_json::to_string(&r).unwrap())

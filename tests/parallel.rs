@@ -10,7 +10,13 @@ fn trace(s: &Scenario) -> Vec<String> {
     run(&mut sim, &mut [&mut c]);
     c.records
         .into_iter()
-        .map(|r| StepRecord { step_time_s: 0.0, tp_solve_time_s: 0.0, tp_solve_time_total_s: 0.0, ..r })
+        .map(|r| StepRecord {
+            step_time_s: 0.0,
+            tp_solve_time_s: 0.0,
+            tp_solve_time_total_s: 0.0,
+            phase_times_s: Default::default(),
+            ..r
+        })
         .map(|r| serde_json::to_string(&r).expect("serialisable"))
         .collect()
 }
