@@ -528,13 +528,7 @@ impl Scenario {
     /// type, invalid value).
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
         let de = toml::Deserializer::parse(text).map_err(|e| ConfigError::new("scenario", one_line(&e.to_string())))?;
-        let scenario: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
-            let path = e.path().to_string();
-            let field = if path.is_empty() || path == "." || path == "?" { "scenario".to_string() } else { path };
-            ConfigError::new(field, one_line(&e.into_inner().to_string()))
-        })?;
-        scenario.validate()?;
-        Ok(scenario)
+        Self::deserialize_valid(de)
     }
 
     /// A scenario from a TOML value shaped like its file (what a binding
@@ -544,7 +538,17 @@ impl Scenario {
     /// # Errors
     /// A [`ConfigError`] naming the offending field, as [`Scenario::from_toml`].
     pub fn from_toml_value(value: toml::Value) -> Result<Self, ConfigError> {
-        let scenario: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
+        Self::deserialize_valid(value)
+    }
+
+    /// A scenario from any deserializer of its TOML shape, validated; an
+    /// error names the path of the field it arose at.
+    fn deserialize_valid<'de, D>(de: D) -> Result<Self, ConfigError>
+    where
+        D: serde::Deserializer<'de>,
+        D::Error: std::fmt::Display,
+    {
+        let scenario: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
             let field = if path.is_empty() || path == "." || path == "?" { "scenario".to_string() } else { path };
             ConfigError::new(field, one_line(&e.into_inner().to_string()))
