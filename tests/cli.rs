@@ -8,14 +8,20 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_swarmtrack"))
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("swarmtrack-cli-{}-{name}", std::process::id()));
+/// A scratch directory for one test, removed when dropped (pass or fail).
+fn scratch() -> tempfile::TempDir {
+    tempfile::Builder::new().prefix("swarmtrack-cli-").tempdir().expect("scratch directory")
+}
+
+/// `root`/`name`, made.
+fn tmp(root: &tempfile::TempDir, name: &str) -> PathBuf {
+    let dir = root.path().join(name);
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
 
-fn run_scenario(text: &str, name: &str) -> std::process::Output {
-    let dir = tmp(name);
+fn run_scenario(root: &tempfile::TempDir, text: &str, name: &str) -> std::process::Output {
+    let dir = tmp(root, name);
     let file = dir.join("scenario.toml");
     std::fs::write(&file, text).unwrap();
     bin().arg("run").arg(&file).arg("--out").arg(dir.join("out")).output().unwrap()
@@ -33,6 +39,7 @@ fn the_experiment_help_names_every_study() {
 
 #[test]
 fn bad_scenarios_exit_2_naming_the_problem() {
+    let root = scratch();
     let cases = [
         ("unknown", "steps = 5\nbogus_field = 3\n", "bogus_field"),
         ("zero-agents", "[agents]\ncount = 0\n", "agents.count"),
@@ -44,7 +51,7 @@ fn bad_scenarios_exit_2_naming_the_problem() {
         ("syntax", "steps = = 3\n", "scenario"),
     ];
     for (name, text, field) in cases {
-        let out = run_scenario(text, name);
+        let out = run_scenario(&root, text, name);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{name}: {err}");
         assert!(err.contains(field), "{name}: message should name `{field}`: {err}");
@@ -57,6 +64,7 @@ fn bad_scenarios_exit_2_naming_the_problem() {
 
 #[test]
 fn a_bad_recording_exits_2_naming_file_line_and_column() {
+    let root = scratch();
     let recorded = "steps = 5\n[targets]\nmotion = \"recorded\"\nfile = \"track.csv\"\nw_max = \"auto\"\n";
     let cases = [
         ("rec-nan", "t,id,x,y\n0,a,1,2\n1,a,NaN,2\n", "track.csv, line 3, column x"),
@@ -65,10 +73,10 @@ fn a_bad_recording_exits_2_naming_file_line_and_column() {
         ("rec-window", "t,id,x,y\n0,a,1,2\n", "track.csv, line 2, column t"),
     ];
     for (name, csv, expected) in cases {
-        let dir = tmp(name);
+        let dir = tmp(&root, name);
         std::fs::write(dir.join("track.csv"), csv).unwrap();
         let text = if name == "rec-window" { format!("{recorded}start = 100.0\n") } else { recorded.to_string() };
-        let out = run_scenario(&text, name);
+        let out = run_scenario(&root, &text, name);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{name}: {err}");
         assert!(err.contains(expected) && err.contains("targets.file"), "{name}: {err}");
@@ -78,9 +86,10 @@ fn a_bad_recording_exits_2_naming_file_line_and_column() {
 
 #[test]
 fn run_writes_summary_trace_and_plots() {
-    let out = run_scenario("name = \"tiny\"\nsteps = 6\n[agents]\ncount = 4\n[targets]\ncount = 20\n", "tiny");
+    let root = scratch();
+    let out = run_scenario(&root, "name = \"tiny\"\nsteps = 6\n[agents]\ncount = 4\n[targets]\ncount = 20\n", "tiny");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let dir = tmp("tiny").join("out");
+    let dir = tmp(&root, "tiny").join("out");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     for key in [
@@ -134,7 +143,8 @@ fn run_writes_summary_trace_and_plots() {
 
 #[test]
 fn every_formulation_and_backend_pair_solves_from_the_cli() {
-    let dir = tmp("pairs");
+    let root = scratch();
+    let dir = tmp(&root, "pairs");
     for (f, b) in [("socp", "clarabel"), ("sdp", "clarabel"), ("qp", "clarabel"), ("qp", "osqp")] {
         let file = dir.join(format!("{f}-{b}.json"));
         std::fs::write(
@@ -155,7 +165,8 @@ fn every_formulation_and_backend_pair_solves_from_the_cli() {
 
 #[test]
 fn solve_prints_json_and_refuses_bad_requests() {
-    let dir = tmp("solve");
+    let root = scratch();
+    let dir = tmp(&root, "solve");
     let good = dir.join("good.json");
     std::fs::write(
         &good,
@@ -202,13 +213,14 @@ fn solve_prints_json_and_refuses_bad_requests() {
 
 #[test]
 fn fleet_refuses_what_it_cannot_run_naming_the_field() {
+    let root = scratch();
     let cases = [
         ("algorithm = \"lloyd\"\n", "algorithm"),
         ("algorithm = \"centralised\"\n", "algorithm"),
         ("algorithm = \"gossip\"\n[[events]]\nstep = 3\nkind = \"swap_regions\"\nagent = 1\nwith = 0\n", "events"),
     ];
     for (i, (text, field)) in cases.iter().enumerate() {
-        let path = tmp(&format!("fleet-bad-{i}")).join("scenario.toml");
+        let path = tmp(&root, &format!("fleet-bad-{i}")).join("scenario.toml");
         std::fs::write(&path, text).expect("write");
         let out = bin().args(["fleet", "launch"]).arg(&path).output().expect("runs");
         assert_eq!(out.status.code(), Some(2), "{text}");
@@ -219,7 +231,8 @@ fn fleet_refuses_what_it_cannot_run_naming_the_field() {
 
 #[test]
 fn run_profile_prints_every_phase_with_its_median_and_share() {
-    let dir = tmp("profile");
+    let root = scratch();
+    let dir = tmp(&root, "profile");
     let out = bin().args(["run", "--steps", "5", "--profile", "--out"]).arg(&dir).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8(out.stdout).unwrap();

@@ -195,9 +195,10 @@ fn mixed_team_runs_to_the_end_with_coverage() {
 
 #[test]
 fn the_chapter_9_study_draws_the_fixed_wing_and_centralised_paths() {
-    let dir = std::env::temp_dir().join(format!("swarmtrack-chapter9-{}", std::process::id()));
+    let scratch = tempfile::Builder::new().prefix("swarmtrack-chapter9-").tempdir().expect("scratch directory");
+    let dir = scratch.path();
     let options = swarmtrack::studies::ExperimentOptions { steps: Some(6), seeds: Some(1), multi: None };
-    let report = swarmtrack::studies::ExperimentKind::Chapter9.run(&dir, &options).expect("study");
+    let report = swarmtrack::studies::ExperimentKind::Chapter9.run(dir, &options).expect("study");
     let paths: Vec<_> = report.artifacts.iter().filter(|a| a.path.ends_with("paths.png")).collect();
     // nine fixed-wing runs and the three centralised quadrotor runs
     assert_eq!(paths.len(), 12, "{:?}", report.artifacts);
@@ -216,14 +217,14 @@ fn the_chapter_9_study_draws_the_fixed_wing_and_centralised_paths() {
     assert!(title("table-9-1-fast-fixedwing-gossip").contains("over the final partition"));
     let sync = paths.iter().find(|a| a.path.starts_with(dir.join("table-9-1-static-fixedwing-sync"))).expect("linked");
     assert_eq!(sync.reproduces.as_deref(), Some("Figures 9.4, 9.5 (fixed-wing panel)"));
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn the_chapter_4_study_finds_table_4_1s_optimum_and_draws_figures_4_2_to_4_7() {
-    let dir = std::env::temp_dir().join(format!("swarmtrack-chapter4-{}", std::process::id()));
+    let scratch = tempfile::Builder::new().prefix("swarmtrack-chapter4-").tempdir().expect("scratch directory");
+    let dir = scratch.path();
     let options = swarmtrack::studies::ExperimentOptions { steps: None, seeds: Some(2), multi: None };
-    let report = swarmtrack::studies::ExperimentKind::Chapter4.run(&dir, &options).expect("study");
+    let report = swarmtrack::studies::ExperimentKind::Chapter4.run(dir, &options).expect("study");
     let md = std::fs::read_to_string(dir.join("chapter_4.md")).expect("table");
     // seeds 1 and 2 start where one start per step finds the optimum:
     // each quadrotor above one group's centre at h_min, J-bar (2.8) = 3612
@@ -244,14 +245,14 @@ fn the_chapter_4_study_finds_table_4_1s_optimum_and_draws_figures_4_2_to_4_7() {
     for a in &report.artifacts {
         assert!(a.path.is_file(), "{} was written", a.path.display());
     }
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn the_table_7_1_study_runs_problem_6_as_an_sdp_and_an_socp_to_the_same_plans() {
-    let dir = std::env::temp_dir().join(format!("swarmtrack-table71-{}", std::process::id()));
+    let scratch = tempfile::Builder::new().prefix("swarmtrack-table71-").tempdir().expect("scratch directory");
+    let dir = scratch.path();
     let options = swarmtrack::studies::ExperimentOptions { steps: Some(30), seeds: Some(1), multi: None };
-    let report = swarmtrack::studies::ExperimentKind::Table71.run(&dir, &options).expect("study");
+    let report = swarmtrack::studies::ExperimentKind::Table71.run(dir, &options).expect("study");
     let md = std::fs::read_to_string(dir.join("table_7_1.md")).expect("table");
     assert!(report.summary.contains("(agree)"), "{}", report.summary);
     assert!(report.summary.contains("the cost falls, then settles (Figures 7.3, 7.4): stationary J-bar below the first step's in both formulations: yes"));
@@ -262,7 +263,6 @@ fn the_table_7_1_study_runs_problem_6_as_an_sdp_and_an_socp_to_the_same_plans() 
     }
     let figures: Vec<&str> = report.artifacts.iter().filter_map(|a| a.reproduces.as_deref()).collect();
     assert!(figures.contains(&"Figure 7.3") && figures.contains(&"Figure 7.4"), "{figures:?}");
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
@@ -410,8 +410,12 @@ fn ospa_and_gospa_recompute_from_the_trace_alone() {
     b.estimation.metrics = true;
     b.estimation.ospa_order = 1.0;
     for s in [a, b] {
-        let dir = std::env::temp_dir().join(format!("swarmtrack-gospa-{}-{}", s.name, std::process::id()));
-        swarmtrack::sim::run_to_dir(&s, &dir).expect("runs");
+        let scratch = tempfile::Builder::new()
+            .prefix(&format!("swarmtrack-gospa-{}-", s.name))
+            .tempdir()
+            .expect("scratch directory");
+        let dir = scratch.path();
+        swarmtrack::sim::run_to_dir(&s, dir).expect("runs");
         let (c, p) = (s.estimation.ospa_cutoff, s.estimation.ospa_order);
         let text = std::fs::read_to_string(dir.join("trace.jsonl")).expect("trace");
         let (mut checked, mut small_checked) = (0, 0);
@@ -441,7 +445,6 @@ fn ospa_and_gospa_recompute_from_the_trace_alone() {
             assert!((got_gospa - gospa).abs() <= 1e-9, "{} k = {}: GOSPA {got_gospa} against {gospa}", s.name, r["k"]);
             checked += 1;
         }
-        std::fs::remove_dir_all(&dir).ok();
         eprintln!(
             "{}: OSPA and GOSPA recomputed at {checked} of {} steps (the two matchings compared at {small_checked})",
             s.name, s.steps
@@ -453,9 +456,10 @@ fn ospa_and_gospa_recompute_from_the_trace_alone() {
 
 #[test]
 fn the_recorded_study_compares_windows_with_twins_and_prediction_with_raw() {
-    let dir = std::env::temp_dir().join(format!("swarmtrack-recorded-study-{}", std::process::id()));
+    let scratch = tempfile::Builder::new().prefix("swarmtrack-recorded-study-").tempdir().expect("scratch directory");
+    let dir = scratch.path();
     let options = swarmtrack::studies::ExperimentOptions { steps: Some(40), seeds: None, multi: None };
-    let report = swarmtrack::studies::ExperimentKind::Recorded.run(&dir, &options).expect("study");
+    let report = swarmtrack::studies::ExperimentKind::Recorded.run(dir, &options).expect("study");
     let md = std::fs::read_to_string(dir.join("recorded.md")).expect("table");
     // six windows and the overall row, each against its twin
     let rows = md.lines().filter(|l| l.starts_with("| ") && l.contains(" / ")).count();
@@ -470,5 +474,4 @@ fn the_recorded_study_compares_windows_with_twins_and_prediction_with_raw() {
         assert!(a.path.is_file(), "{} was written", a.path.display());
     }
     assert!(report.artifacts.len() >= 7);
-    std::fs::remove_dir_all(&dir).ok();
 }

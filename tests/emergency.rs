@@ -271,24 +271,25 @@ fn the_figures_mark_an_agent_that_is_away() {
     let mut s = scenario("emergency-refuelling-quadrotor-gossip");
     s.steps = 50;
     s.events.retain(|e| e.step < 50);
-    let dir = std::env::temp_dir().join(format!("swarmtrack-away-{}", std::process::id()));
-    let (_, files) = swarmtrack::sim::run_to_dir(&s, &dir).expect("run");
+    let scratch = tempfile::Builder::new().prefix("swarmtrack-away-").tempdir().expect("scratch directory");
+    let dir = scratch.path();
+    let (_, files) = swarmtrack::sim::run_to_dir(&s, dir).expect("run");
     let svg = std::fs::read_to_string(&files.paths_plot).expect("paths.svg");
     assert!(svg.contains("2 away"), "paths.svg marks agent 2");
     assert!(!svg.contains("1 away") && !svg.contains("0 away"));
-    let page = std::fs::read_to_string(swarmtrack::sim::write_replay(&dir).expect("replay")).expect("replay.html");
+    let page = std::fs::read_to_string(swarmtrack::sim::write_replay(dir).expect("replay")).expect("replay.html");
     let last = page.rfind("\"away\":").expect("frames carry away");
     assert!(page[last..].starts_with("\"away\":[false,false,true]"), "{}", &page[last..last + 40]);
     let first = page.find("\"away\":").expect("frames carry away");
     assert!(page[first..].starts_with("\"away\":[false,false,false]") || page[first..].starts_with("\"away\":[]"));
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn the_endurance_study_compares_the_rotations_with_a_team_that_stays() {
-    let dir = std::env::temp_dir().join(format!("swarmtrack-endurance-{}", std::process::id()));
+    let scratch = tempfile::Builder::new().prefix("swarmtrack-endurance-").tempdir().expect("scratch directory");
+    let dir = scratch.path();
     let options = swarmtrack::studies::ExperimentOptions { steps: Some(60), seeds: Some(2), multi: None };
-    let report = swarmtrack::studies::ExperimentKind::Endurance.run(&dir, &options).expect("study");
+    let report = swarmtrack::studies::ExperimentKind::Endurance.run(dir, &options).expect("study");
     let md = std::fs::read_to_string(dir.join("endurance.md")).expect("table");
     let rows: Vec<Vec<&str>> = md
         .lines()
@@ -316,14 +317,14 @@ fn the_endurance_study_compares_the_rotations_with_a_team_that_stays() {
     let cost = |r: &Vec<&str>| r[2].parse::<f64>().unwrap();
     assert!(cost(&rows[1]) > cost(&rows[0]) && cost(&rows[2]) > cost(&rows[0]), "{md}");
     assert!(report.summary.contains("valid") && report.summary.contains("coverage violations over all runs: 0"));
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn the_sensing_noise_study_splits_the_cost_between_the_layers() {
-    let dir = std::env::temp_dir().join(format!("swarmtrack-sensing-split-{}", std::process::id()));
+    let scratch = tempfile::Builder::new().prefix("swarmtrack-sensing-split-").tempdir().expect("scratch directory");
+    let dir = scratch.path();
     let options = swarmtrack::studies::ExperimentOptions { steps: Some(16), seeds: Some(1), multi: None };
-    swarmtrack::studies::ExperimentKind::SensingNoise.run(&dir, &options).expect("study");
+    swarmtrack::studies::ExperimentKind::SensingNoise.run(dir, &options).expect("study");
     let md = std::fs::read_to_string(dir.join("sensing_noise.md")).expect("table");
     let section = |heading: &str| {
         let after = md.split(heading).nth(1).unwrap_or_else(|| panic!("{heading}: {md}"));
@@ -377,5 +378,4 @@ fn the_sensing_noise_study_splits_the_cost_between_the_layers() {
     assert_eq!(b, ["0.5", "1", "2", "3", "10"], "{bounds}");
     assert_eq!(rows[3][1], at_one[1], "b = 3 is the default: {bounds}");
     assert!(value(&rows[0][1]) < value(&rows[4][1]), "{bounds}");
-    std::fs::remove_dir_all(&dir).ok();
 }

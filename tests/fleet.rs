@@ -37,8 +37,9 @@ fn partition_of(r: &StepRecord, area: &swarmtrack::core::Area) -> Partition {
     Partition { area: *area, regions: r.regions.iter().map(|rings| Region::from_rings(rings)).collect() }
 }
 
-fn out_dir(name: &str) -> PathBuf {
-    std::env::temp_dir().join(format!("swarmtrack-fleet-test-{}-{name}", std::process::id()))
+/// A scratch directory for one test, removed when dropped (pass or fail).
+fn out_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new().prefix(&format!("swarmtrack-fleet-test-{name}-")).tempdir().expect("scratch directory")
 }
 
 /// Runs the scenario `text` as a fleet (`extra`: more launch options) and
@@ -49,8 +50,8 @@ fn out_dir(name: &str) -> PathBuf {
 /// 5 % of the in-process run's. Returns the fleet's records and the
 /// in-process run's.
 fn parity(text: &str, name: &str, extra: &[&str]) -> (Vec<StepRecord>, Vec<StepRecord>) {
-    let dir = out_dir(name);
-    std::fs::create_dir_all(&dir).expect("dir");
+    let scratch = out_dir(name);
+    let dir = scratch.path();
     let file = dir.join(format!("{name}.toml"));
     std::fs::write(&file, text).expect("write");
     let s = Scenario::from_toml(text).expect("scenario");
@@ -89,8 +90,9 @@ fn five(steps: usize, more: &str) -> String {
 #[test]
 fn five_agents_on_loopback_keep_a_valid_partition_and_full_coverage() {
     let s = Scenario::from_file(&scenario_file()).expect("scenario");
-    let out = out_dir("five");
-    let records = launch(&scenario_file(), &out, "five", &[]);
+    let scratch = out_dir("five");
+    let out = scratch.path();
+    let records = launch(&scenario_file(), out, "five", &[]);
     assert_eq!(records.len(), 30);
     assert!(out.join("summary.json").is_file());
     for r in &records {
@@ -107,8 +109,9 @@ fn five_agents_on_loopback_keep_a_valid_partition_and_full_coverage() {
 #[test]
 fn a_killed_agent_s_region_is_taken_within_two_seconds() {
     let s = Scenario::from_file(&scenario_file()).expect("scenario");
-    let out = out_dir("kill");
-    let records = launch(&scenario_file(), &out, "kill", &["--kill", "2@15"]);
+    let scratch = out_dir("kill");
+    let out = scratch.path();
+    let records = launch(&scenario_file(), out, "kill", &["--kill", "2@15"]);
     assert_eq!(records.len(), 30);
     let lost = records.iter().position(|r| r.events.iter().any(|e| e.is(TraceEventKind::Lost, 2))).expect("loss seen");
     assert!(lost >= 15, "lost at {lost}");
@@ -158,8 +161,9 @@ fn sync_runs_in_a_fleet_as_in_process() {
 #[test]
 fn a_late_agent_joins_by_its_token_and_takes_half_a_region() {
     let s = Scenario::from_file(&scenario_file()).expect("scenario");
-    let out = out_dir("late");
-    let records = launch(&scenario_file(), &out, "late", &["--late", "4@10"]);
+    let scratch = out_dir("late");
+    let out = scratch.path();
+    let records = launch(&scenario_file(), out, "late", &["--late", "4@10"]);
     assert_eq!(records.len(), 30);
     let arrived = records
         .iter()
@@ -183,8 +187,8 @@ fn a_late_agent_joins_by_its_token_and_takes_half_a_region() {
 /// run without it must come within R_CA / 2 (so the checks on the run with
 /// it can fail). Returns the run with it.
 fn avoided_and_not(text: &str, name: &str) -> Vec<StepRecord> {
-    let dir = out_dir(name);
-    std::fs::create_dir_all(&dir).expect("dir");
+    let scratch = out_dir(name);
+    let dir = scratch.path();
     let r_ca = Scenario::from_toml(text).expect("scenario").collision.range;
     let mut runs = Vec::new();
     for (enabled, label) in [(false, "off"), (true, "on")] {

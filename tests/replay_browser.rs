@@ -21,11 +21,9 @@ const ELEMENT: &str = "element-6066-11e4-a52e-4f735466cecf";
 const ARROW_RIGHT: char = '\u{E014}';
 const END: char = '\u{E010}';
 
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("swarmtrack-replay-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A scratch directory for one test, removed when dropped (pass or fail).
+fn tmp(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new().prefix(&format!("swarmtrack-replay-{name}-")).tempdir().expect("scratch directory")
 }
 
 /// A chromedriver process, killed when dropped.
@@ -189,7 +187,8 @@ fn assert_matches(drawn: &[[f64; 2]], truth: &[[f64; 2]], what: &str) {
 
 #[test]
 fn replay_page_follows_the_slider_and_fetches_nothing() {
-    let dir = tmp("gossip");
+    let scratch = tmp("gossip");
+    let dir = scratch.path();
     let run = dir.join("run");
     let out = Command::new(env!("CARGO_BIN_EXE_swarmtrack"))
         .args(["run", "scenarios/table-9-1-slow-quadrotor-gossip.toml", "--steps", "12", "--out"])
@@ -275,5 +274,5 @@ fn replay_page_follows_the_slider_and_fetches_nothing() {
     assert!(for_page.iter().all(|u| *u == url), "the page requested more than itself: {for_page:?}");
     assert!(external.is_empty(), "network requests: {external:?}");
     let _ = driver.call("DELETE", &format!("/session/{session}"), None);
-    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(dir);
 }

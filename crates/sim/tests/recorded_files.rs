@@ -6,7 +6,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use swarmtrack_core::{Area, TargetMotion, TargetParams, Vec2};
 use swarmtrack_sim::recorded::{Recording, Replay};
@@ -178,15 +178,15 @@ fn check_file(path: &Path, name: &str, window_start: f64) -> Result<(), String> 
     }
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("swarmtrack-recorded-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temporary directory");
-    dir
+/// A scratch directory for one test, removed when dropped (pass or fail).
+fn scratch(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new().prefix(&format!("swarmtrack-recorded-{name}-")).tempdir().expect("scratch directory")
 }
 
 #[test]
 fn thousands_of_malformed_files_are_refused_by_line_and_column_and_none_panics() {
-    let dir = scratch("fuzz");
+    let guard = scratch("fuzz");
+    let dir = guard.path();
     let mut rng = ChaCha8Rng::seed_from_u64(2417);
     let (mut refused, mut accepted) = (0, 0);
     let mut labels = std::collections::BTreeMap::<&str, [usize; 2]>::new();
@@ -221,7 +221,6 @@ fn thousands_of_malformed_files_are_refused_by_line_and_column_and_none_panics()
             Ok(Err(e)) => panic!("case {c} ({label}): {e}"),
         }
     }
-    std::fs::remove_dir_all(&dir).ok();
     eprintln!("{refused} refused, {accepted} accepted; by kind [accepted, refused]: {labels:?}");
     assert_eq!(refused + accepted, 2400);
     // every malformed kind is refused at least once, and the valid ones pass
@@ -237,7 +236,8 @@ fn thousands_of_malformed_files_are_refused_by_line_and_column_and_none_panics()
 
 #[test]
 fn a_million_ids_load_and_an_empty_window_is_refused() {
-    let dir = scratch("ids");
+    let guard = scratch("ids");
+    let dir = guard.path();
     let path = dir.join("ids.csv");
     let mut text = String::from("t,id,x,y\n");
     for i in 0..1_000_000 {
@@ -256,5 +256,4 @@ fn a_million_ids_load_and_an_empty_window_is_refused() {
     std::fs::write(&gz, [0x1f, 0x8b, 8, 0, 1, 2, 3]).expect("write");
     let e = Recording::read(&gz, "broken.csv.gz").unwrap_err();
     assert!(e.to_string().starts_with("broken.csv.gz, line 0, column -: not a readable gzip stream"), "{e}");
-    std::fs::remove_dir_all(&dir).ok();
 }
