@@ -65,7 +65,8 @@ struct Team {
     beacon_k: Vec<Option<usize>>,
 }
 
-/// Takes in beacons until `done` holds of the view, or until `until`.
+/// Takes in beacons until `done` holds of the view, or until `until`
+/// (blocking on the subscriber between them).
 fn await_beacons(
     beacons: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
     team: &mut Team,
@@ -73,35 +74,44 @@ fn await_beacons(
     until: Instant,
     done: impl Fn(&Team) -> bool,
 ) -> Result<(), FleetError> {
-    while !done(team) && Instant::now() < until {
-        std::thread::sleep(std::time::Duration::from_millis(1));
+    take_beacons(beacons, team, me)?;
+    while !done(team) {
+        let Some(left) = until.checked_duration_since(Instant::now()) else { break };
+        if let Some(s) = beacons.recv_timeout(left).map_err(zerr)? {
+            take_beacon(&s, team, me);
+        }
         take_beacons(beacons, team, me)?;
     }
     Ok(())
 }
 
-/// Takes in the beacons that have arrived: a member's region, position and
-/// centroid as it last reported them.
+/// Takes in the beacons that have arrived.
 fn take_beacons(
     beacons: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
     team: &mut Team,
     me: usize,
 ) -> Result<(), FleetError> {
     while let Some(s) = beacons.try_recv().map_err(zerr)? {
-        let Ok(b) = serde_json::from_slice::<Beacon>(&s.payload().to_bytes()) else { continue };
-        // a member listens to the members it knows; an agent out of the
-        // team to everyone (it sees no arrivals, only beacons)
-        if b.id < team.alive.len() && b.id != me && (team.alive[b.id] || !team.alive[me]) {
-            team.regions[b.id] = Region::from_rings(&b.region);
-            team.positions[b.id] = Vec3::new(b.position[0], b.position[1], b.position[2]);
-            team.centroids[b.id] = Vec2::new(b.centroid[0], b.centroid[1]);
-            team.beacon_k[b.id] = Some(b.k);
-            if let Some((j, rings)) = b.granted.filter(|(j, _)| *j < team.alive.len() && *j != me) {
-                team.regions[j] = Region::from_rings(&rings);
-            }
-        }
+        take_beacon(&s, team, me);
     }
     Ok(())
+}
+
+/// Takes in one beacon: a member's region, position and centroid as it
+/// last reported them.
+fn take_beacon(s: &zenoh::sample::Sample, team: &mut Team, me: usize) {
+    let Ok(b) = serde_json::from_slice::<Beacon>(&s.payload().to_bytes()) else { return };
+    // a member listens to the members it knows; an agent out of the
+    // team to everyone (it sees no arrivals, only beacons)
+    if b.id < team.alive.len() && b.id != me && (team.alive[b.id] || !team.alive[me]) {
+        team.regions[b.id] = Region::from_rings(&b.region);
+        team.positions[b.id] = Vec3::new(b.position[0], b.position[1], b.position[2]);
+        team.centroids[b.id] = Vec2::new(b.centroid[0], b.centroid[1]);
+        team.beacon_k[b.id] = Some(b.k);
+        if let Some((j, rings)) = b.granted.filter(|(j, _)| *j < team.alive.len() && *j != me) {
+            team.regions[j] = Region::from_rings(&rings);
+        }
+    }
 }
 
 /// Runs agent `id` of `scenario` until the world says stop, or no tick has
@@ -244,17 +254,20 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         let Ok(tick) = serde_json::from_slice::<Tick>(&sample.payload().to_bytes()) else { continue };
         current_k = tick.k;
         // the team's changes at this step, before anything else (as the
-        // simulator applies its events); a departure is decided on the
-        // members' beacons of the step before, which may still be on
-        // their way when the tick comes
-        take_beacons(&beacons, &mut team, id)?;
+        // simulator applies its events); they and the step's draws are
+        // decided on the members' beacons of the step before, which may
+        // still be on their way when the tick comes (a beacon crosses the
+        // router to the other agents while the reply behind it reaches the
+        // world, which is the router): every member waits for them
         let departures: Vec<usize> =
             tick.changes.iter().filter(|c| matches!(c, TeamChange::Depart { .. })).map(|c| c.agent()).collect();
-        if !departures.is_empty() && member {
+        if member && tick.k > 0 {
             let until = Instant::now() + settings.tick_timeout / 4;
             await_beacons(&beacons, &mut team, id, until, |t| {
                 (0..n).all(|j| j == id || !t.alive[j] || t.beacon_k[j].is_some_and(|b| b + 1 >= tick.k))
             })?;
+        } else {
+            take_beacons(&beacons, &mut team, id)?;
         }
         if departures.contains(&id) {
             // a scripted departure: out of the team, token down, holding
@@ -381,6 +394,11 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         // its own wait for that round
         let per_agent =
             scenario.algorithm == AssignmentKind::Gossip && scenario.gossip.variant == GossipVariant::PerAgent;
+        // the offers this agent will get at this step, as its view of the
+        // team draws them (every process draws alike): its windows end
+        // when these are in and its own exchange is over, not on a clock
+        team.regions[id] = exchange.held().clone();
+        let expected = expected_offers(scenario, &team, id, k, tol);
         let mut offers: Vec<Envelope> = Vec::new();
         first_round(&mut exchange, &mut net, &mut inbox, &observed, k, per_agent.then_some(&mut offers));
         exchange.on_step(k, &mut net);
@@ -426,17 +444,30 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
                 }
             }
         }
+        let mut offered: Vec<usize> = Vec::new();
         if per_agent {
             // the offers first, in initiator order; then what else came
-            // (an answer to its own offer is the second round's)
-            std::thread::sleep(FIRST_ROUND);
-            inbox.clear();
-            swarmtrack_core::Network::receive(&mut net, id, &mut inbox);
-            let (more, rest): (Vec<Envelope>, Vec<Envelope>) = inbox
-                .drain(..)
-                .partition(|e| matches!(ExchangeMessage::decode(&e.payload), Some(ExchangeMessage::Offer { .. })));
-            offers.extend(more);
+            // (an answer to its own offer is the second round's). The
+            // round lasts until the offers expected are in, at most
+            // FIRST_ROUND.
+            let until = Instant::now() + FIRST_ROUND;
+            let mut rest: Vec<Envelope> = Vec::new();
+            loop {
+                inbox.clear();
+                swarmtrack_core::Network::receive(&mut net, id, &mut inbox);
+                for env in inbox.drain(..) {
+                    if matches!(ExchangeMessage::decode(&env.payload), Some(ExchangeMessage::Offer { .. })) {
+                        offers.push(env);
+                    } else {
+                        rest.push(env);
+                    }
+                }
+                if expected.iter().all(|j| offers.iter().any(|e| e.from == *j)) || !net.wait_until(until)? {
+                    break;
+                }
+            }
             offers.sort_by_key(|e| e.from);
+            offered.extend(offers.iter().map(|e| e.from));
             for env in offers.iter().chain(&rest) {
                 exchange.handle(env, &observed, k, &mut net);
             }
@@ -445,11 +476,23 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         // overlap (the responder has taken in, not yet given up): it gets
         // up to a quarter of the tick's deadline more, so that the replies
         // carry a partition rather than the middle of an exchange
+        // The window closes early once this agent's own exchange is over
+        // and every offer its view expects has come (what else may come is
+        // a retry or a stray offer, which the protocol takes at the next
+        // step as it would a late one).
         let until = Instant::now() + settings.exchange_window;
         let settle = until + settings.tick_timeout / 4;
-        while Instant::now() < until || (exchange.busy() && Instant::now() < settle) {
-            std::thread::sleep(std::time::Duration::from_millis(1));
-            handle(&mut exchange, &mut net, &mut inbox, &observed, k);
+        loop {
+            handle(&mut exchange, &mut net, &mut inbox, &observed, k, &mut offered);
+            let busy = exchange.busy();
+            if !busy && expected.iter().all(|j| offered.contains(j)) {
+                break;
+            }
+            let now = Instant::now();
+            if now >= settle || (now >= until && !busy) {
+                break;
+            }
+            net.wait_until(if busy { settle } else { until })?;
         }
 
         // hand-overs: the tracks of its targets whose estimate left its
@@ -700,7 +743,8 @@ fn sync_rounds(
             if done || Instant::now() >= deadline {
                 break;
             }
-            std::thread::sleep(std::time::Duration::from_millis(1));
+            // a closed inbox ends the run at the next tick's receive
+            let _ = net.wait_until(deadline);
             inbox.clear();
             swarmtrack_core::Network::receive(net, me, inbox);
             waiting.append(inbox);
@@ -773,8 +817,11 @@ impl HandOver<'_> {
             self.session.put(self.settings.key(&format!("agent/{j}/handover")), bytes).wait().map_err(zerr)?;
         }
         let mut heard: Vec<usize> = Vec::new();
+        // the batch a blocking wait took off the channel, taken in first
+        let mut first: Option<zenoh::sample::Sample> = None;
         loop {
-            while let Some(s) = inbox.try_recv().map_err(zerr)? {
+            let arrived = first.take().into_iter().chain(std::iter::from_fn(|| inbox.try_recv().ok().flatten()));
+            for s in arrived {
                 let Ok(b) = serde_json::from_slice::<Batch>(&s.payload().to_bytes()) else { continue };
                 if b.k == k {
                     heard.push(b.from);
@@ -783,10 +830,11 @@ impl HandOver<'_> {
                     tracks.take_in(f, t, labels);
                 }
             }
-            if neighbours.iter().all(|j| heard.contains(j)) || Instant::now() >= self.until {
+            let now = Instant::now();
+            if neighbours.iter().all(|j| heard.contains(j)) || now >= self.until {
                 break;
             }
-            std::thread::sleep(std::time::Duration::from_millis(1));
+            first = inbox.recv_timeout(self.until - now).map_err(zerr)?;
         }
         tracks.own(region, eps);
         Ok(())
@@ -818,12 +866,64 @@ fn first_round(
     }
 }
 
-/// Handles every exchange message that has arrived.
-fn handle(exchange: &mut ExchangeAgent, net: &mut ZenohNetwork, inbox: &mut Vec<Envelope>, observed: &[Vec2], k: u64) {
+/// Handles every exchange message that has arrived; notes in `offered`
+/// who sent an offer.
+fn handle(
+    exchange: &mut ExchangeAgent,
+    net: &mut ZenohNetwork,
+    inbox: &mut Vec<Envelope>,
+    observed: &[Vec2],
+    k: u64,
+    offered: &mut Vec<usize>,
+) {
     inbox.clear();
     swarmtrack_core::Network::receive(net, exchange.id, inbox);
     for env in inbox.iter() {
+        if matches!(ExchangeMessage::decode(&env.payload), Some(ExchangeMessage::Offer { .. })) {
+            offered.push(env.from);
+        }
         exchange.handle(env, observed, k, net);
+    }
+}
+
+/// Who offers agent `me` an exchange at step `k`, in `me`'s view of the
+/// team: under Algorithm 2 the initiator of the pair every process draws
+/// alike, when `me` is its responder; under Algorithm 5 each member whose
+/// own draw (the simulator's, [`gossip::per_agent_draw_position`]) picks
+/// `me` among its neighbours; under Algorithm 1 no one outside the rounds.
+/// A member busy with an older exchange does not offer, and a view that
+/// lags may be wrong either way: the windows that wait for these offers
+/// are bounded by their clocks as before.
+fn expected_offers(scenario: &Scenario, team: &Team, me: usize, k: u64, tol: f64) -> Vec<usize> {
+    let n = team.alive.len();
+    let neighbours = |i: usize| -> Vec<usize> {
+        (0..n).filter(|&j| j != i && team.alive[j] && team.regions[j].touches(&team.regions[i], tol)).collect()
+    };
+    match (scenario.algorithm, scenario.gossip.variant) {
+        (AssignmentKind::Gossip, GossipVariant::Pairwise) => {
+            let area = scenario.area;
+            let pairs = Partition { area, regions: team.regions.clone() }.neighbours();
+            if pairs.is_empty() {
+                return Vec::new();
+            }
+            let h = swarmtrack_core::rng::shared_hash(scenario.seed, &[k, 2]);
+            let (a, b) = pairs[(h % pairs.len() as u64) as usize];
+            let (from, to) = if h >> 63 == 1 { (b, a) } else { (a, b) };
+            if to == me { vec![from] } else { Vec::new() }
+        }
+        (AssignmentKind::Gossip, GossipVariant::PerAgent) => {
+            let members = team.alive.iter().filter(|a| **a).count();
+            let p = scenario.gossip.start_probability(members);
+            let mut rng = stream_rng(scenario.seed, RngStream::Assignment);
+            (0..n)
+                .filter(|&i| i != me && team.alive[i])
+                .filter(|&i| {
+                    rng.set_word_pos(gossip::per_agent_draw_position(k, n, i));
+                    gossip::pick_peer(&mut rng, p, &neighbours(i)) == Some(me)
+                })
+                .collect()
+        }
+        _ => Vec::new(),
     }
 }
 

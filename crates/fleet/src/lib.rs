@@ -30,13 +30,17 @@
 //! applies the team's changes, updates its tracks (estimation on), handles
 //! the exchange messages that arrived (offers aside), retries, starts the
 //! step's exchanges of its assignment (Algorithm 5: with the simulator's
-//! draw; then, 5 ms later, the step's offers in initiator order, the
-//! simulator's first round), handles messages for a short window
-//! (`exchange_window`) so an exchange can finish within the tick, and on
-//! past the window while its own exchange is in progress (up to a quarter
-//! of `tick_timeout`: an offer that reached a peer which had already
-//! replied waits out that bound), hands over tracks (estimation on), then
-//! plans and replies. Every message an agent handles is handled before its
+//! draw; then the step's offers in initiator order, the simulator's first
+//! round), handles messages until its exchange is over, hands over tracks
+//! (estimation on), then plans and replies. Every process draws every
+//! member's choice alike, so an agent knows which offers its view expects
+//! at the step: the first round ends when those are in (at most 5 ms), and
+//! the exchange window when its own exchange is over and those offers are
+//! handled (at most `exchange_window`, and on past it while its own
+//! exchange is in progress, up to a quarter of `tick_timeout`: an offer
+//! that reached a peer which had already replied waits out that bound).
+//! The waits block on the inbox (no polling), so a tick takes about the
+//! middleware's round trips, not the windows' lengths. Every message an agent handles is handled before its
 //! reply, so the regions the replies carry never leave a gap (the exchange
 //! protocol takes in before it gives up), and they overlap only when an
 //! exchange outlasts that bound.

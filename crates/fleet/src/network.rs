@@ -22,6 +22,9 @@ pub struct ZenohNetwork {
     faults: NetworkSettings,
     rng: ChaCha8Rng,
     inbox: Subscriber<FifoChannelHandler<Sample>>,
+    /// A message [`ZenohNetwork::wait_until`] took off the inbox, for the
+    /// next `receive`.
+    waiting: Option<Sample>,
     held: Vec<(u64, AgentId, Vec<u8>)>,
     tick: u64,
     stats: NetworkStats,
@@ -47,6 +50,7 @@ impl ZenohNetwork {
             faults,
             rng,
             inbox,
+            waiting: None,
             held: Vec::new(),
             tick: 0,
             stats: NetworkStats::default(),
@@ -68,6 +72,22 @@ impl ZenohNetwork {
     pub fn count_other(&mut self, bytes: usize) {
         self.stats.sent += 1;
         self.stats.bytes_sent += bytes as u64;
+    }
+
+    /// Blocks until a message is on the inbox or `until` has come;
+    /// whether one is. The message stays for the next `receive`: an agent
+    /// waiting for its exchange's answer wakes when it arrives, instead of
+    /// polling.
+    ///
+    /// # Errors
+    /// [`FleetError::Zenoh`] when the inbox's channel has closed.
+    pub fn wait_until(&mut self, until: std::time::Instant) -> Result<bool, FleetError> {
+        if self.waiting.is_some() {
+            return Ok(true);
+        }
+        let Some(left) = until.checked_duration_since(std::time::Instant::now()) else { return Ok(false) };
+        self.waiting = self.inbox.recv_timeout(left).map_err(zerr)?;
+        Ok(self.waiting.is_some())
     }
 
     fn put(&self, to: AgentId, payload: Vec<u8>) {
@@ -97,7 +117,9 @@ impl Network for ZenohNetwork {
     }
 
     fn receive(&mut self, to: AgentId, out: &mut Vec<Envelope>) {
-        while let Ok(Some(sample)) = self.inbox.try_recv() {
+        let first = self.waiting.take();
+        let rest = std::iter::from_fn(|| self.inbox.try_recv().ok().flatten());
+        for sample in first.into_iter().chain(rest) {
             let bytes = sample.payload().to_bytes();
             if bytes.len() < 8 {
                 continue;
