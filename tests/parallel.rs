@@ -39,3 +39,25 @@ fn parallel_and_sequential_runs_give_identical_traces() {
         }
     }
 }
+
+#[test]
+fn sensing_and_metrics_on_the_pool_give_identical_traces() {
+    use swarmtrack::sim::simulation::{PARALLEL_METRICS_FROM, PARALLEL_SENSING_FROM};
+    // enough agents and targets that sensing (noise-free) and the metrics'
+    // passes run on the pool, and agents past the small-team scan (grids)
+    let (n, m) = (100, 5000);
+    assert!(n >= PARALLEL_SENSING_FROM, "sensing on the pool");
+    assert!(n > swarmtrack::core::cost::SMALL_TEAM, "grids, not the small team's scan");
+    assert!(m >= PARALLEL_METRICS_FROM, "metrics on the pool");
+    let base = Scenario::from_toml(&format!(
+        "steps = 4\nseed = 7\nrecord = \"full\"\n[area]\ne_max = 316.0\nn_max = 316.0\n\
+         [agents]\ncount = {n}\nplacement = \"grid\"\n[targets]\ncount = {m}\nw_max = 1.0"
+    ))
+    .expect("valid scenario");
+    assert_eq!(base.sensing.noise, 0.0);
+    let sequential = trace(&Scenario { threads: 1, ..base.clone() });
+    assert_eq!(sequential.len(), 4);
+    for threads in [2, 0] {
+        assert_eq!(trace(&Scenario { threads, ..base.clone() }), sequential, "threads = {threads}");
+    }
+}

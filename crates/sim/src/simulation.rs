@@ -25,6 +25,7 @@ use crate::scenario::{Placement, RecordDetail, Scenario, StartCoverage};
 use crate::trace_event::{TraceEvent, TraceEventCause, TraceEventKind, TraceEventRefusal};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use rayon::iter::{IntoParallelRefMutIterator, ParallelIterator};
 use std::time::Instant;
 use swarmtrack_assign::{AssignContext, AssignmentAlgorithm, ExchangeStats, Partition, RegionIndex, membership};
 use swarmtrack_core::cost::{PlannedPath, closest_agent_sum_indexed, horizon_cost_indexed};
@@ -74,6 +75,54 @@ impl AgentRuntime {
         self.problem.escort.len()
     }
 }
+
+/// From this many agents sensing runs on the simulation's thread pool
+/// (when there is one and there is no noise to draw).
+pub const PARALLEL_SENSING_FROM: usize = 64;
+
+/// What sensing (2.15) needs of the world, for one agent at a time.
+struct SensingWorld<'a> {
+    scenario: &'a Scenario,
+    targets: &'a [Vec2],
+    grid: &'a PointGrid,
+    /// Recorded targets: which are there.
+    present: Option<&'a [bool]>,
+    /// Whether observations are clipped to the footprint.
+    clip: bool,
+}
+
+impl SensingWorld<'_> {
+    /// Agent `a`'s observations of step `k`, and their positions in `obs`.
+    fn sense(
+        &self,
+        a: &mut AgentRuntime,
+        obs: &mut Vec<Vec2>,
+        on: bool,
+        rng: &mut ChaCha8Rng,
+        candidates: &mut Vec<usize>,
+    ) {
+        obs.clear();
+        if !on {
+            a.observations.clear();
+            return;
+        }
+        let sensing = swarmtrack_core::SensingParams { range: a.range, ..self.scenario.sensing };
+        let x = a.state.position();
+        sense_indexed(&x, self.targets, self.grid, &sensing, rng, candidates, &mut a.observations);
+        if let Some(present) = self.present {
+            a.observations.retain(|o| present[o.target]);
+        }
+        if self.clip {
+            swarmtrack_core::sensing::clip_to_footprint(&x, a.range, &self.scenario.area, &mut a.observations);
+        }
+        obs.extend(a.observations.iter().map(|o| o.position));
+    }
+}
+
+/// From this many targets the step's metrics run their passes at once
+/// when the simulation has a thread pool (`threads` other than 1); below
+/// it the join costs more than it saves.
+pub const PARALLEL_METRICS_FROM: usize = 4096;
 
 /// A closed-loop simulation of one scenario.
 pub struct Simulation {
@@ -681,33 +730,36 @@ impl Simulation {
         let s = &self.scenario;
         let max_range = self.agents.iter().map(|a| a.range).fold(0.0, f64::max);
         self.target_grid.rebuild(&s.area, 0.5 * max_range, &self.targets.positions);
-        for ((a, obs), &on) in self.agents.iter_mut().zip(self.observed.iter_mut()).zip(&self.active) {
-            if !on {
-                a.observations.clear();
-                obs.clear();
-                continue;
+        let world = SensingWorld {
+            scenario: s,
+            targets: &self.targets.positions,
+            grid: &self.target_grid,
+            // an absent recorded target is not there to be seen
+            present: self.replay.is_some().then_some(self.targets.present.as_slice()),
+            // with tracks, the estimates are moved instead (Estimator::clip_to)
+            clip: s.sensing.clip && s.sensing.noise > 0.0 && self.estimator.is_none(),
+        };
+        let many = self.agents.len() >= PARALLEL_SENSING_FROM;
+        let agents = self.agents.iter_mut().zip(self.observed.iter_mut()).zip(self.active.iter().copied());
+        match &self.pool {
+            // without noise nothing is drawn, so the agents sense
+            // independently: at once on the pool's threads, the same
+            // observations as one after the other
+            Some(pool) if s.sensing.noise <= 0.0 && many => {
+                let rng = &self.rng_sensing;
+                let mut all: Vec<_> = agents.collect();
+                pool.install(|| {
+                    all.par_iter_mut().for_each_init(
+                        || (Vec::new(), rng.clone()),
+                        |(candidates, rng), ((a, obs), on)| world.sense(a, obs, *on, rng, candidates),
+                    );
+                });
             }
-            let sensing = swarmtrack_core::SensingParams { range: a.range, ..s.sensing };
-            sense_indexed(
-                &a.state.position(),
-                &self.targets.positions,
-                &self.target_grid,
-                &sensing,
-                &mut self.rng_sensing,
-                &mut self.candidates,
-                &mut a.observations,
-            );
-            if self.replay.is_some() {
-                // an absent recorded target is not there to be seen
-                let present = &self.targets.present;
-                a.observations.retain(|o| present[o.target]);
+            _ => {
+                for ((a, obs), on) in agents {
+                    world.sense(a, obs, on, &mut self.rng_sensing, &mut self.candidates);
+                }
             }
-            if s.sensing.clip && s.sensing.noise > 0.0 && self.estimator.is_none() {
-                // with tracks, the estimates are moved instead (Estimator::clip_to)
-                swarmtrack_core::sensing::clip_to_footprint(&a.state.position(), a.range, &s.area, &mut a.observations);
-            }
-            obs.clear();
-            obs.extend(a.observations.iter().map(|o| o.position));
         }
     }
 
@@ -771,15 +823,31 @@ impl Simulation {
         let present_truth = self.targets.present_positions();
         let truth: &[Vec2] = &present_truth;
         let all_present = truth.len() == self.targets.len();
-        let cost = horizon_cost_indexed(&paths, truth, s.tracking.rho, s.tracking.phi, &s.area);
         let first_sq: f64 = members.iter().map(|a| a.plan.first_input().iter().map(|u| u * u).sum::<f64>()).sum();
         let member_positions: Vec<Vec3> = members.iter().map(|a| a.state.position()).collect();
-        let cost_single_step = closest_agent_sum_indexed(&member_positions, truth, &s.area) + s.tracking.rho * first_sq;
         let with_range: Vec<(Vec3, f64)> = members.iter().map(|a| (a.state.position(), a.range)).collect();
-        let covered = covered_mask_indexed(&with_range, truth, &s.area);
+        // The passes over the targets: (2.8) over the horizon, (2.7),
+        // coverage (2.17), owners and overlap, each computed by the same
+        // code whether they run one after the other or at once on the
+        // pool's threads (the same numbers to the bit: each pass sums in
+        // its own order and nothing is summed across passes).
+        let (area, partition) = (&s.area, &self.partition);
+        let horizon = || horizon_cost_indexed(&paths, truth, s.tracking.rho, s.tracking.phi, area);
+        let single = || closest_agent_sum_indexed(&member_positions, truth, area);
+        let covered = || covered_mask_indexed(&with_range, truth, area);
+        let owners = || truth.iter().map(|t| index.owner_of(partition, t)).collect::<Vec<Option<usize>>>();
+        let overlap = || truth.iter().filter(|t| index.containing_count(partition, t) > 1).count();
+        let ((cost, single), ((covered, owners), targets_in_overlap)) = match &self.pool {
+            // five tasks in a tree of joins: the pool's threads steal the
+            // branches, which balances passes of unequal length
+            Some(pool) if truth.len() >= PARALLEL_METRICS_FROM => pool.install(|| {
+                rayon::join(|| rayon::join(horizon, single), || rayon::join(|| rayon::join(covered, owners), overlap))
+            }),
+            _ => ((horizon(), single()), ((covered(), owners()), overlap())),
+        };
+        let cost_single_step = single + s.tracking.rho * first_sq;
         let violations = covered.iter().filter(|c| !**c).count();
         let m = truth.len();
-        let owners: Vec<Option<usize>> = truth.iter().map(|t| index.owner_of(&self.partition, t)).collect();
         let plan = s.estimation.metrics.then(|| {
             // by slot: an absent target is in no region
             let by_slot;
@@ -805,7 +873,6 @@ impl Simulation {
             )
         });
         let energy = partition_energy(&owners, truth, self.partition.len());
-        let targets_in_overlap = truth.iter().filter(|t| index.containing_count(&self.partition, t) > 1).count();
         let min_separation = crate::manoeuvre::min_separation(&positions, &self.active);
         times.metrics += clock.lap();
         let full = s.record == RecordDetail::Full;
