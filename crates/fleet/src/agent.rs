@@ -394,16 +394,17 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         // its own wait for that round
         let per_agent =
             scenario.algorithm == AssignmentKind::Gossip && scenario.gossip.variant == GossipVariant::PerAgent;
-        // the offers this agent will get at this step, as its view of the
-        // team draws them (every process draws alike): its windows end
-        // when these are in and its own exchange is over, not on a clock
-        team.regions[id] = exchange.held().clone();
-        let expected = expected_offers(scenario, &team, id, k, tol);
         let mut offers: Vec<Envelope> = Vec::new();
         first_round(&mut exchange, &mut net, &mut inbox, &observed, k, per_agent.then_some(&mut offers));
         exchange.on_step(k, &mut net);
         team.regions[id] = exchange.held().clone();
-        match (scenario.algorithm, scenario.gossip.variant) {
+        // each arm starts this agent's exchanges and says which offers it
+        // expects at this step, as its view of the team draws them (every
+        // process draws alike): its windows end when these are in and its
+        // own exchange is over, not on a clock. A member busy with an
+        // older exchange does not offer, and a view that lags may be wrong
+        // either way: those windows are bounded by their clocks as before.
+        let expected: Vec<usize> = match (scenario.algorithm, scenario.gossip.variant) {
             (AssignmentKind::Sync, _) => {
                 // Algorithm 1: every neighbour pair once, in the rounds
                 // every member computes alike from the same view
@@ -414,36 +415,32 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
                     .collect();
                 let deadline = Instant::now() + settings.tick_timeout / 4;
                 sync_rounds(&mut exchange, &mut net, &mut inbox, &observed, k, &peers, deadline);
+                // no one offers outside the rounds
+                Vec::new()
             }
             (_, GossipVariant::Pairwise) => {
                 // Algorithm 2: one neighbour pair of the team, the same
                 // draw in every process
-                let pairs = Partition { area, regions: team.regions.clone() }.neighbours();
-                if !pairs.is_empty() {
-                    let h = swarmtrack_core::rng::shared_hash(seed, &[k, 2]);
-                    let (a, b) = pairs[(h % pairs.len() as u64) as usize];
-                    let (from, to) = if h >> 63 == 1 { (b, a) } else { (a, b) };
-                    if from == id && !exchange.busy() {
-                        exchange.start(to, &observed, k, &mut net);
-                    }
+                let pair = pairwise_pair(seed, k, &team, area);
+                if let Some((from, to)) = pair
+                    && from == id
+                    && !exchange.busy()
+                {
+                    exchange.start(to, &observed, k, &mut net);
                 }
+                pair.filter(|p| p.1 == id).map(|p| p.0).into_iter().collect()
             }
             (_, GossipVariant::PerAgent) => {
-                let members = team.alive.iter().filter(|a| **a).count();
-                let p = scenario.gossip.start_probability(members);
-                let neighbours: Vec<usize> = (0..n)
-                    .filter(|&j| j != id && team.alive[j] && team.regions[j].touches(exchange.held(), tol))
-                    .collect();
-                // the simulator's draw for this agent and step
-                let mut rng = stream_rng(seed, RngStream::Assignment);
-                rng.set_word_pos(gossip::per_agent_draw_position(k, n, id));
-                if let Some(j) = gossip::pick_peer(&mut rng, p, &neighbours)
+                if let Some(j) = per_agent_choice(scenario, &team, id, k, tol)
                     && !exchange.busy()
                 {
                     exchange.start(j, &observed, k, &mut net);
                 }
+                (0..n)
+                    .filter(|&i| i != id && team.alive[i] && per_agent_choice(scenario, &team, i, k, tol) == Some(id))
+                    .collect()
             }
-        }
+        };
         let mut offered: Vec<usize> = Vec::new();
         if per_agent {
             // the offers first, in initiator order; then what else came
@@ -456,7 +453,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
                 inbox.clear();
                 swarmtrack_core::Network::receive(&mut net, id, &mut inbox);
                 for env in inbox.drain(..) {
-                    if matches!(ExchangeMessage::decode(&env.payload), Some(ExchangeMessage::Offer { .. })) {
+                    if is_offer(&env) {
                         offers.push(env);
                     } else {
                         rest.push(env);
@@ -732,7 +729,7 @@ fn sync_rounds(
         let mut waiting = std::mem::take(&mut later);
         loop {
             for env in waiting.drain(..) {
-                let offer = matches!(ExchangeMessage::decode(&env.payload), Some(ExchangeMessage::Offer { .. }));
+                let offer = is_offer(&env);
                 if offer && env.from != peer && peers[r + 1..].contains(&env.from) {
                     later.push(env);
                 } else {
@@ -858,12 +855,17 @@ fn first_round(
     inbox.clear();
     swarmtrack_core::Network::receive(net, exchange.id, inbox);
     for env in inbox.drain(..) {
-        let offer = matches!(ExchangeMessage::decode(&env.payload), Some(ExchangeMessage::Offer { .. }));
+        let offer = is_offer(&env);
         match offers.as_deref_mut() {
             Some(keep) if offer => keep.push(env),
             _ => exchange.handle(&env, observed, k, net),
         }
     }
+}
+
+/// Whether `env` carries an exchange offer.
+fn is_offer(env: &Envelope) -> bool {
+    matches!(ExchangeMessage::decode(&env.payload), Some(ExchangeMessage::Offer { .. }))
 }
 
 /// Handles every exchange message that has arrived; notes in `offered`
@@ -879,52 +881,38 @@ fn handle(
     inbox.clear();
     swarmtrack_core::Network::receive(net, exchange.id, inbox);
     for env in inbox.iter() {
-        if matches!(ExchangeMessage::decode(&env.payload), Some(ExchangeMessage::Offer { .. })) {
+        if is_offer(env) {
             offered.push(env.from);
         }
         exchange.handle(env, observed, k, net);
     }
 }
 
-/// Who offers agent `me` an exchange at step `k`, in `me`'s view of the
-/// team: under Algorithm 2 the initiator of the pair every process draws
-/// alike, when `me` is its responder; under Algorithm 5 each member whose
-/// own draw (the simulator's, [`gossip::per_agent_draw_position`]) picks
-/// `me` among its neighbours; under Algorithm 1 no one outside the rounds.
-/// A member busy with an older exchange does not offer, and a view that
-/// lags may be wrong either way: the windows that wait for these offers
-/// are bounded by their clocks as before.
-fn expected_offers(scenario: &Scenario, team: &Team, me: usize, k: u64, tol: f64) -> Vec<usize> {
-    let n = team.alive.len();
-    let neighbours = |i: usize| -> Vec<usize> {
-        (0..n).filter(|&j| j != i && team.alive[j] && team.regions[j].touches(&team.regions[i], tol)).collect()
-    };
-    match (scenario.algorithm, scenario.gossip.variant) {
-        (AssignmentKind::Gossip, GossipVariant::Pairwise) => {
-            let area = scenario.area;
-            let pairs = Partition { area, regions: team.regions.clone() }.neighbours();
-            if pairs.is_empty() {
-                return Vec::new();
-            }
-            let h = swarmtrack_core::rng::shared_hash(scenario.seed, &[k, 2]);
-            let (a, b) = pairs[(h % pairs.len() as u64) as usize];
-            let (from, to) = if h >> 63 == 1 { (b, a) } else { (a, b) };
-            if to == me { vec![from] } else { Vec::new() }
-        }
-        (AssignmentKind::Gossip, GossipVariant::PerAgent) => {
-            let members = team.alive.iter().filter(|a| **a).count();
-            let p = scenario.gossip.start_probability(members);
-            let mut rng = stream_rng(scenario.seed, RngStream::Assignment);
-            (0..n)
-                .filter(|&i| i != me && team.alive[i])
-                .filter(|&i| {
-                    rng.set_word_pos(gossip::per_agent_draw_position(k, n, i));
-                    gossip::pick_peer(&mut rng, p, &neighbours(i)) == Some(me)
-                })
-                .collect()
-        }
-        _ => Vec::new(),
+/// Algorithm 2's pair at step `k` in this view of the team, (initiator,
+/// responder): one neighbour pair, drawn alike by every process.
+fn pairwise_pair(seed: u64, k: u64, team: &Team, area: swarmtrack_core::Area) -> Option<(usize, usize)> {
+    let pairs = Partition { area, regions: team.regions.clone() }.neighbours();
+    if pairs.is_empty() {
+        return None;
     }
+    let h = swarmtrack_core::rng::shared_hash(seed, &[k, 2]);
+    let (a, b) = pairs[(h % pairs.len() as u64) as usize];
+    Some(if h >> 63 == 1 { (b, a) } else { (a, b) })
+}
+
+/// Algorithm 5's choice of member `i` at step `k` in this view of the
+/// team: the neighbour it offers an exchange, if any, by the simulator's
+/// draw for that agent and step ([`gossip::per_agent_draw_position`]),
+/// which every process makes alike.
+fn per_agent_choice(scenario: &Scenario, team: &Team, i: usize, k: u64, tol: f64) -> Option<usize> {
+    let n = team.alive.len();
+    let members = team.alive.iter().filter(|a| **a).count();
+    let p = scenario.gossip.start_probability(members);
+    let neighbours: Vec<usize> =
+        (0..n).filter(|&j| j != i && team.alive[j] && team.regions[j].touches(&team.regions[i], tol)).collect();
+    let mut rng = stream_rng(scenario.seed, RngStream::Assignment);
+    rng.set_word_pos(gossip::per_agent_draw_position(k, n, i));
+    gossip::pick_peer(&mut rng, p, &neighbours)
 }
 
 /// Algorithm 7 without a coordinator: every live agent applies the

@@ -40,10 +40,10 @@
 //! exchange is in progress, up to a quarter of `tick_timeout`: an offer
 //! that reached a peer which had already replied waits out that bound).
 //! The waits block on the inbox (no polling), so a tick takes about the
-//! middleware's round trips, not the windows' lengths. Every message an agent handles is handled before its
-//! reply, so the regions the replies carry never leave a gap (the exchange
-//! protocol takes in before it gives up), and they overlap only when an
-//! exchange outlasts that bound.
+//! middleware's round trips, not the windows' lengths. Every message an
+//! agent handles is handled before its reply, so the regions the replies
+//! carry never leave a gap (the exchange protocol takes in before it gives
+//! up), and they overlap only when an exchange outlasts that bound.
 //!
 //! ## Membership
 //!
