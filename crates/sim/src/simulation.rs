@@ -25,7 +25,7 @@ use crate::scenario::{Placement, RecordDetail, Scenario, StartCoverage};
 use crate::trace_event::{TraceEvent, TraceEventCause, TraceEventKind, TraceEventRefusal};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use rayon::iter::{IntoParallelRefMutIterator, ParallelIterator};
+use rayon::iter::{IndexedParallelIterator, IntoParallelRefIterator, IntoParallelRefMutIterator, ParallelIterator};
 use std::time::Instant;
 use swarmtrack_assign::{AssignContext, AssignmentAlgorithm, ExchangeStats, Partition, RegionIndex, membership};
 use swarmtrack_core::cost::{PlannedPath, closest_agent_sum_indexed, horizon_cost_indexed};
@@ -739,25 +739,24 @@ impl Simulation {
             // with tracks, the estimates are moved instead (Estimator::clip_to)
             clip: s.sensing.clip && s.sensing.noise > 0.0 && self.estimator.is_none(),
         };
-        let many = self.agents.len() >= PARALLEL_SENSING_FROM;
-        let agents = self.agents.iter_mut().zip(self.observed.iter_mut()).zip(self.active.iter().copied());
         match &self.pool {
             // without noise nothing is drawn, so the agents sense
             // independently: at once on the pool's threads, the same
             // observations as one after the other
-            Some(pool) if s.sensing.noise <= 0.0 && many => {
+            Some(pool) if s.sensing.noise <= 0.0 && self.agents.len() >= PARALLEL_SENSING_FROM => {
                 let rng = &self.rng_sensing;
-                let mut all: Vec<_> = agents.collect();
+                let agents = self.agents.par_iter_mut().zip(self.observed.par_iter_mut()).zip(self.active.par_iter());
                 pool.install(|| {
-                    all.par_iter_mut().for_each_init(
+                    agents.for_each_init(
                         || (Vec::new(), rng.clone()),
                         |(candidates, rng), ((a, obs), on)| world.sense(a, obs, *on, rng, candidates),
                     );
                 });
             }
             _ => {
+                let agents = self.agents.iter_mut().zip(self.observed.iter_mut()).zip(&self.active);
                 for ((a, obs), on) in agents {
-                    world.sense(a, obs, on, &mut self.rng_sensing, &mut self.candidates);
+                    world.sense(a, obs, *on, &mut self.rng_sensing, &mut self.candidates);
                 }
             }
         }
