@@ -5,7 +5,7 @@
 //! [`Network`].
 
 use crate::exchange::{ExchangeAgent, ProtocolSettings};
-use crate::partition::Partition;
+use crate::partition::{NeighbourCache, Partition};
 use crate::{AssignContext, AssignmentAlgorithm, ExchangeStats};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -91,6 +91,8 @@ pub struct GossipAssignment {
     active: Vec<bool>,
     step: u64,
     inbox: Vec<Envelope>,
+    /// The neighbour pairs, tested again only where a region changed.
+    neighbours: NeighbourCache,
 }
 
 impl GossipAssignment {
@@ -103,6 +105,7 @@ impl GossipAssignment {
             rounds_per_step: rounds_per_step.max(1),
             agents: Vec::new(),
             active: Vec::new(),
+            neighbours: NeighbourCache::default(),
             step: 0,
             inbox: Vec::new(),
         }
@@ -167,7 +170,7 @@ impl AssignmentAlgorithm for GossipAssignment {
             a.on_step(step, net);
         }
         // the neighbour sets, an input of Algorithms 2 and 5
-        let pairs = partition.neighbours();
+        let pairs = self.neighbours.neighbours(partition).to_vec();
         match self.settings.variant {
             GossipVariant::Pairwise => {
                 let idle: Vec<(usize, usize)> =
@@ -211,7 +214,10 @@ impl AssignmentAlgorithm for GossipAssignment {
             }
         }
         for (r, a) in partition.regions.iter_mut().zip(&self.agents) {
-            r.clone_from(a.held());
+            // most regions are as they were: no copy for them
+            if r != a.held() {
+                r.clone_from(a.held());
+            }
         }
         self.step += 1;
         let after = self.network.stats();

@@ -35,7 +35,7 @@ pub mod testing;
 pub use exchange::{ExchangeAgent, ExchangeMessage, ProtocolSettings};
 pub use gossip::{GossipAssignment, GossipSettings, GossipVariant};
 pub use lloyd::LloydAssignment;
-pub use partition::{CoverCheck, Partition, PartitionCheck, RegionIndex};
+pub use partition::{CoverCheck, NeighbourCache, Partition, PartitionCheck, RegionIndex};
 pub use region::{HalfPlane, Region};
 pub use sync::SyncAssignment;
 

@@ -93,16 +93,85 @@ impl RegionIndex {
 
     /// [`Partition::containing_count`] through the index.
     pub fn containing_count(&self, partition: &Partition, p: &Vec2) -> usize {
+        self.owner_and_count(partition, p).1
+    }
+
+    /// [`RegionIndex::owner_of`] and [`RegionIndex::containing_count`] of
+    /// `p` from one walk over its cell's pieces (the owner is the first
+    /// region found, as the candidates are in region order).
+    pub fn owner_and_count(&self, partition: &Partition, p: &Vec2) -> (Option<usize>, usize) {
         let eps = partition.eps();
-        let mut count = 0;
+        let (mut owner, mut count) = (None, 0);
         let mut last = u32::MAX;
         for (i, j) in self.candidates(p) {
             if *i != last && partition.regions[*i as usize].piece_contains(*j as usize, p, eps) {
+                owner.get_or_insert(*i as usize);
                 count += 1;
                 last = *i;
             }
         }
-        count
+        (owner, count)
+    }
+}
+
+/// The neighbour pairs (6.11) of a partition that changes a little from
+/// one call to the next: a pair of regions neither of which changed keeps
+/// what it was; every pair with a changed region is tested again, with the
+/// same bounding-box test and the same [`Region::touches`] as
+/// [`Partition::neighbours`], so the list is that function's, exactly. A
+/// region's change is seen by comparing it with the copy kept at the last
+/// call (regions that did not change are not copied again).
+#[derive(Debug, Clone, Default)]
+pub struct NeighbourCache {
+    area: Option<Area>,
+    regions: Vec<Region>,
+    pairs: Vec<(usize, usize)>,
+}
+
+impl NeighbourCache {
+    /// [`Partition::neighbours`] of `partition`.
+    pub fn neighbours(&mut self, partition: &Partition) -> &[(usize, usize)] {
+        let n = partition.len();
+        if self.area != Some(partition.area) || self.regions.len() != n {
+            self.area = Some(partition.area);
+            self.regions.clone_from(&partition.regions);
+            self.pairs = partition.neighbours();
+            return &self.pairs;
+        }
+        let changed: Vec<bool> = partition.regions.iter().zip(&self.regions).map(|(a, b)| a != b).collect();
+        let count = changed.iter().filter(|c| **c).count();
+        if count == 0 {
+            return &self.pairs;
+        }
+        if count * 2 > n {
+            // most changed: the sweep over all of them is cheaper
+            self.regions.clone_from(&partition.regions);
+            self.pairs = partition.neighbours();
+            return &self.pairs;
+        }
+        let tol = partition.touch_tolerance();
+        let boxes: Vec<Option<(Vec2, Vec2)>> = partition.regions.iter().map(|r| r.bounding_box()).collect();
+        self.pairs.retain(|&(i, j)| !changed[i] && !changed[j]);
+        for i in (0..n).filter(|&i| changed[i]) {
+            let Some((lo_i, hi_i)) = boxes[i] else { continue };
+            // each pair once: a changed j only from the lower of the two
+            for j in (0..n).filter(|&j| j != i && (!changed[j] || j > i)) {
+                let Some((lo_j, hi_j)) = boxes[j] else { continue };
+                if lo_j.x > hi_i.x + tol || lo_i.x > hi_j.x + tol || lo_j.y > hi_i.y + tol || lo_i.y > hi_j.y + tol {
+                    continue;
+                }
+                if partition.regions[i].touches(&partition.regions[j], tol) {
+                    self.pairs.push((i.min(j), i.max(j)));
+                }
+            }
+        }
+        self.pairs.sort_unstable();
+        for (i, r) in partition.regions.iter().enumerate() {
+            if changed[i] {
+                self.regions[i].clone_from(r);
+            }
+        }
+        &self.pairs
     }
 }
 

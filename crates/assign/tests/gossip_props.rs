@@ -13,8 +13,8 @@ use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use swarmtrack_assign::{
-    AssignContext, AssignmentAlgorithm, AssignmentKind, GossipAssignment, GossipSettings, GossipVariant, Partition,
-    ProtocolSettings,
+    AssignContext, AssignmentAlgorithm, AssignmentKind, GossipAssignment, GossipSettings, GossipVariant,
+    NeighbourCache, Partition, ProtocolSettings,
 };
 use swarmtrack_core::{
     AgentId, Area, Envelope, Network, NetworkKind, NetworkSettings, NetworkStats, SimulatedNetwork, Vec2,
@@ -101,6 +101,31 @@ proptest! {
             let h2 = partition.energy(&targets);
             prop_assert!(h2 <= h * (1.0 + 1e-12) + 1e-9, "H rose at step {}: {} -> {}", k, h, h2);
             h = h2;
+        }
+    }
+
+    #[test]
+    fn the_kept_neighbour_list_is_the_one_computed_afresh(
+        agents in points(9..40), targets in points(20..120), pairwise in any::<bool>(), seed in 0u64..1000,
+    ) {
+        // gossip over a lossy network: a few regions change at each step
+        // (overlapping ones too), sometimes none, sometimes many
+        let (agents, targets) = (to_vec2(&agents), to_vec2(&targets));
+        let area = Area::default();
+        let mut partition = Partition::voronoi(&area, &agents);
+        let observations = vec![targets.clone(); agents.len()];
+        let weights = vec![0.0; agents.len()];
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let lossy = NetworkSettings { kind: NetworkKind::LossyDelayed, p_loss: 0.3, delay: 1, rounds_per_step: 2 };
+        let network = Box::new(SimulatedNetwork::new(&lossy, ChaCha8Rng::seed_from_u64(seed ^ 3)));
+        let variant = if pairwise { GossipVariant::Pairwise } else { GossipVariant::PerAgent };
+        let settings = GossipSettings { variant, p_gossip: Some(0.05), protocol: ProtocolSettings::default() };
+        let mut algo = GossipAssignment::new(settings, network, 2);
+        let mut cache = NeighbourCache::default();
+        for k in 0..40 {
+            prop_assert_eq!(cache.neighbours(&partition).to_vec(), partition.neighbours(), "step {}", k);
+            let mut ctx = AssignContext { observations: &observations, weights: &weights, rng: &mut rng };
+            algo.step(&mut partition, &mut ctx);
         }
     }
 

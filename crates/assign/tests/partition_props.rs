@@ -124,6 +124,7 @@ proptest! {
         for p in &probes {
             prop_assert_eq!(index.owner_of(&partition, p), partition.owner_of(p));
             prop_assert_eq!(index.containing_count(&partition, p), partition.containing_count(p));
+            prop_assert_eq!(index.owner_and_count(&partition, p), (partition.owner_of(p), partition.containing_count(p)));
         }
         let tol = partition.touch_tolerance();
         let mut brute = Vec::new();

@@ -25,9 +25,47 @@ pub fn closest_agent_sum(agents: &[Vec3], targets: &[Vec2]) -> f64 {
     targets.iter().map(|t| agents.iter().map(|x| dist2(x, t)).fold(f64::INFINITY, f64::min)).sum()
 }
 
-/// [`closest_agent_sum`] with the agents in a [`crate::PointGrid`] over
-/// `area`: the same minimum for every target (exact, not approximate) and
-/// the same summation order, in `O(m)` grid queries instead of `O(m n)`.
+/// The agents of one instant ready for closest-agent queries: scanned
+/// when there are at most [`SMALL_TEAM`], otherwise in a
+/// [`crate::PointGrid`] over the area with about one agent per cell. Every
+/// query gives the minimum of `||x^i - t||^2` (the same squared distances,
+/// `de^2 + dn^2 + h^2`, either way) and its agent, ties to the lower index.
+#[derive(Debug, Clone)]
+pub struct ClosestIndex<'a> {
+    agents: &'a [Vec3],
+    grid: Option<crate::PointGrid>,
+}
+
+impl<'a> ClosestIndex<'a> {
+    /// Indexes `agents` over `area`.
+    pub fn new(agents: &'a [Vec3], area: &crate::Area) -> Self {
+        let grid = (agents.len() > SMALL_TEAM).then(|| {
+            let ground: Vec<Vec2> = agents.iter().map(|x| Vec2::new(x.x, x.y)).collect();
+            let cell = (area.measure() / agents.len() as f64).sqrt();
+            crate::PointGrid::build(area, cell, &ground)
+        });
+        ClosestIndex { agents, grid }
+    }
+
+    /// The agent closest to `t` and the squared distance (`None` with no
+    /// agents).
+    #[inline]
+    pub fn closest(&self, t: &Vec2) -> Option<(usize, f64)> {
+        let agents = self.agents;
+        match &self.grid {
+            Some(grid) => grid.nearest_by(t, |i, d2| d2 + agents[i].z * agents[i].z),
+            // ties to the lower index, as the grid's search
+            None => agents.iter().enumerate().fold(None, |best: Option<(usize, f64)>, (i, x)| {
+                let d = dist2(x, t);
+                if best.is_none_or(|(_, b)| d < b) { Some((i, d)) } else { best }
+            }),
+        }
+    }
+}
+
+/// [`closest_agent_sum`] with the agents in a [`ClosestIndex`]: the same
+/// minimum for every target (exact, not approximate) and the same
+/// summation order, in `O(m)` grid queries instead of `O(m n)`.
 pub fn closest_agent_sum_indexed(agents: &[Vec3], targets: &[Vec2], area: &crate::Area) -> f64 {
     if agents.is_empty() {
         return if targets.is_empty() { 0.0 } else { f64::INFINITY };
@@ -36,13 +74,8 @@ pub fn closest_agent_sum_indexed(agents: &[Vec3], targets: &[Vec2], area: &crate
         // the same minimum from the same arithmetic, without building a grid
         return closest_agent_sum(agents, targets);
     }
-    let ground: Vec<Vec2> = agents.iter().map(|x| Vec2::new(x.x, x.y)).collect();
-    let cell = (area.measure() / agents.len() as f64).sqrt();
-    let grid = crate::PointGrid::build(area, cell, &ground);
-    targets
-        .iter()
-        .map(|t| grid.nearest_by(t, |i, d2| d2 + agents[i].z * agents[i].z).map_or(f64::INFINITY, |(_, d)| d))
-        .sum()
+    let index = ClosestIndex::new(agents, area);
+    targets.iter().map(|t| index.closest(t).map_or(f64::INFINITY, |(_, d)| d)).sum()
 }
 
 /// Per target, its closest agent and the squared distance
@@ -55,24 +88,8 @@ pub fn closest_agents_indexed(
     out: &mut Vec<Option<(usize, f64)>>,
 ) {
     out.clear();
-    if agents.is_empty() {
-        out.resize(targets.len(), None);
-        return;
-    }
-    if agents.len() <= SMALL_TEAM {
-        // ties to the lower index, as the grid's search
-        out.extend(targets.iter().map(|t| {
-            agents.iter().enumerate().fold(None, |best: Option<(usize, f64)>, (i, x)| {
-                let d = dist2(x, t);
-                if best.is_none_or(|(_, b)| d < b) { Some((i, d)) } else { best }
-            })
-        }));
-        return;
-    }
-    let ground: Vec<Vec2> = agents.iter().map(|x| Vec2::new(x.x, x.y)).collect();
-    let cell = (area.measure() / agents.len() as f64).sqrt();
-    let grid = crate::PointGrid::build(area, cell, &ground);
-    out.extend(targets.iter().map(|t| grid.nearest_by(t, |i, d2| d2 + agents[i].z * agents[i].z)));
+    let index = ClosestIndex::new(agents, area);
+    out.extend(targets.iter().map(|t| index.closest(t)));
 }
 
 /// The single-step criterion (2.7):

@@ -55,26 +55,46 @@ pub fn covered_mask(agents: &[(Vec3, f64)], targets: &[Vec2]) -> Vec<bool> {
     targets.iter().map(|t| agents.iter().any(|(x, r)| in_range(x, *r, t))).collect()
 }
 
-/// [`covered_mask`] with the agents in a grid (exact).
+/// The agents of one instant with their ranges, ready for the coverage
+/// test (2.17) of single targets: scanned when there are at most
+/// [`crate::cost::SMALL_TEAM`], otherwise in a grid with cells of the
+/// largest range. [`CoverIndex::covers`] is [`covered_mask`]'s predicate,
+/// exactly.
+#[derive(Debug, Clone)]
+pub struct CoverIndex<'a> {
+    agents: &'a [(Vec3, f64)],
+    grid: Option<(crate::PointGrid, f64)>,
+}
+
+impl<'a> CoverIndex<'a> {
+    /// Indexes `agents` (positions and ranges `R^i`) over `area`.
+    pub fn new(agents: &'a [(Vec3, f64)], area: &crate::Area) -> Self {
+        let grid = (agents.len() > crate::cost::SMALL_TEAM).then(|| {
+            let ground: Vec<Vec2> = agents.iter().map(|(x, _)| Vec2::new(x.x, x.y)).collect();
+            let reach = agents.iter().map(|(_, r)| *r).fold(0.0, f64::max);
+            (crate::PointGrid::build(area, reach.max(1e-9), &ground), reach)
+        });
+        CoverIndex { agents, grid }
+    }
+
+    /// Whether some agent has `t` within its range. In the grid only the
+    /// agents within the largest range on the ground are asked, which
+    /// loses none: a 3-D range test that passes has its ground part within
+    /// the range.
+    #[inline]
+    pub fn covers(&self, t: &Vec2) -> bool {
+        let agents = self.agents;
+        match &self.grid {
+            Some((grid, reach)) => grid.any_within(t, *reach, |i| in_range(&agents[i].0, agents[i].1, t)),
+            None => agents.iter().any(|(x, r)| in_range(x, *r, t)),
+        }
+    }
+}
+
+/// [`covered_mask`] with the agents in a [`CoverIndex`] (exact).
 pub fn covered_mask_indexed(agents: &[(Vec3, f64)], targets: &[Vec2], area: &crate::Area) -> Vec<bool> {
-    if agents.is_empty() {
-        return vec![false; targets.len()];
-    }
-    if agents.len() <= crate::cost::SMALL_TEAM {
-        // the same predicate on every agent, without building a grid
-        return covered_mask(agents, targets);
-    }
-    let ground: Vec<Vec2> = agents.iter().map(|(x, _)| Vec2::new(x.x, x.y)).collect();
-    let reach = agents.iter().map(|(_, r)| *r).fold(0.0, f64::max);
-    let grid = crate::PointGrid::build(area, reach.max(1e-9), &ground);
-    let mut near = Vec::new();
-    targets
-        .iter()
-        .map(|t| {
-            grid.within(t, reach, &mut near);
-            near.iter().any(|&i| in_range(&agents[i].0, agents[i].1, t))
-        })
-        .collect()
+    let index = CoverIndex::new(agents, area);
+    targets.iter().map(|t| index.covers(t)).collect()
 }
 
 /// Number of targets outside the range of every agent: the violations of

@@ -26,19 +26,25 @@ impl GridFrame {
     /// Column and row of the cell holding `p`; points outside the grid are
     /// clamped into its border cells, and a non-finite coordinate goes to
     /// the first column or row.
+    #[inline]
     pub fn coords(&self, p: &Vec2) -> (usize, usize) {
+        // Clamped below at 0 before the cast truncates, so truncation is the
+        // floor wherever it matters (no call to `floor`, which is a library
+        // call on this target): the same cell as `floor` for every input.
         let clamp = |v: f64, n: usize| if v.is_finite() { v.clamp(0.0, (n - 1) as f64) as usize } else { 0 };
-        let cx = ((p.x - self.origin.x) / self.cell).floor();
-        let cy = ((p.y - self.origin.y) / self.cell).floor();
+        let cx = (p.x - self.origin.x) / self.cell;
+        let cy = (p.y - self.origin.y) / self.cell;
         (clamp(cx, self.cols), clamp(cy, self.rows))
     }
 
     /// Index of the cell at column `cx`, row `cy`.
+    #[inline]
     pub fn index(&self, cx: usize, cy: usize) -> usize {
         cy * self.cols + cx
     }
 
     /// Index of the cell holding `p` (as [`GridFrame::coords`] places it).
+    #[inline]
     pub fn cell_of(&self, p: &Vec2) -> usize {
         let (cx, cy) = self.coords(p);
         self.index(cx, cy)
@@ -134,17 +140,39 @@ impl PointGrid {
         let r2 = radius * radius;
         let (x0, y0) = self.frame.coords(&Vec2::new(centre.x - radius, centre.y - radius));
         let (x1, y1) = self.frame.coords(&Vec2::new(centre.x + radius, centre.y + radius));
+        // a row's cells are consecutive in `items`: one run of points each
         for cy in y0..=y1 {
-            for cx in x0..=x1 {
-                let c = self.frame.index(cx, cy);
-                for &i in &self.items[self.start[c]..self.start[c + 1]] {
-                    if (self.points[i] - centre).norm_squared() <= r2 {
-                        out.push(i);
-                    }
+            let run = self.start[self.frame.index(x0, cy)]..self.start[self.frame.index(x1, cy) + 1];
+            for &i in &self.items[run] {
+                if (self.points[i] - centre).norm_squared() <= r2 {
+                    out.push(i);
                 }
             }
         }
         out.sort_unstable();
+    }
+
+    /// Whether some point within `radius` of `centre` (closed disc)
+    /// satisfies `pred`, asked of the candidates cell by cell until one
+    /// does. For a predicate that implies the disc (for example a 3-D
+    /// range test whose ground part is within `radius`), the answer is the
+    /// predicate's `any` over all points.
+    pub fn any_within(&self, centre: &Vec2, radius: f64, mut pred: impl FnMut(usize) -> bool) -> bool {
+        if self.points.is_empty() || radius.is_nan() || radius < 0.0 {
+            return false;
+        }
+        let r2 = radius * radius;
+        let (x0, y0) = self.frame.coords(&Vec2::new(centre.x - radius, centre.y - radius));
+        let (x1, y1) = self.frame.coords(&Vec2::new(centre.x + radius, centre.y + radius));
+        for cy in y0..=y1 {
+            let run = self.start[self.frame.index(x0, cy)]..self.start[self.frame.index(x1, cy) + 1];
+            for &i in &self.items[run] {
+                if (self.points[i] - centre).norm_squared() <= r2 && pred(i) {
+                    return true;
+                }
+            }
+        }
+        false
     }
 
     /// The point minimising `cost(i, ground distance^2)` where `cost` is at
@@ -157,46 +185,65 @@ impl PointGrid {
             return None;
         }
         let (cx, cy) = self.frame.coords(centre);
+        let (cols, rows) = (self.frame.cols, self.frame.rows);
         let mut best: Option<(usize, f64)> = None;
-        let max_ring = self.frame.cols.max(self.frame.rows);
-        for ring in 0..=max_ring {
+        // Rings 0 and 1 (no test can stop the search before them: a point
+        // of ring 1 may be as close as one of ring 0) as the 3 x 3 block of
+        // cells around the centre's, row by row: a row's cells are
+        // consecutive in `items`, so each row is one run of points.
+        let (x0, x1) = (cx.saturating_sub(1), (cx + 1).min(cols - 1));
+        for y in cy.saturating_sub(1)..=(cy + 1).min(rows - 1) {
+            self.scan_cells(y, x0, x1, centre, &cost, &mut best);
+        }
+        let max_ring = cols.max(rows);
+        for ring in 2..=max_ring {
             // any point in this ring is at least (ring - 1) cells away
             if let Some((_, b)) = best {
-                let gap = (ring as f64 - 1.0).max(0.0) * self.frame.cell;
+                let gap = (ring - 1) as f64 * self.frame.cell;
                 if gap * gap > b {
                     break;
                 }
             }
-            let (lo_x, hi_x) = (cx as isize - ring as isize, cx as isize + ring as isize);
-            let (lo_y, hi_y) = (cy as isize - ring as isize, cy as isize + ring as isize);
-            let (cols, rows) = (self.frame.cols as isize, self.frame.rows as isize);
-            let mut visit = |x: isize, y: isize| {
-                let c = self.frame.index(x as usize, y as usize);
-                for &i in &self.items[self.start[c]..self.start[c + 1]] {
-                    let d = cost(i, (self.points[i] - centre).norm_squared());
-                    if best.is_none_or(|(bi, b)| d < b || (d == b && i < bi)) {
-                        best = Some((i, d));
-                    }
-                }
-            };
             // the ring's border cells only, clipped to the grid: O(ring)
             // cells per ring, so a search costs at most O(cells)
+            let (lo_x, hi_x) = (cx as isize - ring as isize, cx as isize + ring as isize);
+            let (lo_y, hi_y) = (cy as isize - ring as isize, cy as isize + ring as isize);
+            let (x0, x1) = (lo_x.max(0) as usize, hi_x.min(cols as isize - 1) as usize);
             for y in [lo_y, hi_y] {
-                if (0..rows).contains(&y) && (y == lo_y || lo_y != hi_y) {
-                    for x in lo_x.max(0)..=hi_x.min(cols - 1) {
-                        visit(x, y);
-                    }
+                if (0..rows as isize).contains(&y) {
+                    self.scan_cells(y as usize, x0, x1, centre, &cost, &mut best);
                 }
             }
             for x in [lo_x, hi_x] {
-                if (0..cols).contains(&x) && (x == lo_x || lo_x != hi_x) {
-                    for y in (lo_y + 1).max(0)..=(hi_y - 1).min(rows - 1) {
-                        visit(x, y);
+                if (0..cols as isize).contains(&x) {
+                    for y in (lo_y + 1).max(0) as usize..=(hi_y - 1).min(rows as isize - 1) as usize {
+                        self.scan_cells(y, x as usize, x as usize, centre, &cost, &mut best);
                     }
                 }
             }
         }
         best
+    }
+
+    /// Offers the points of cells `x0..=x1` of row `y` to `best` (lowest
+    /// cost, ties to the lower index).
+    #[inline(always)]
+    fn scan_cells(
+        &self,
+        y: usize,
+        x0: usize,
+        x1: usize,
+        centre: &Vec2,
+        cost: &impl Fn(usize, f64) -> f64,
+        best: &mut Option<(usize, f64)>,
+    ) {
+        let run = self.start[self.frame.index(x0, y)]..self.start[self.frame.index(x1, y) + 1];
+        for &i in &self.items[run] {
+            let d = cost(i, (self.points[i] - centre).norm_squared());
+            if best.is_none_or(|(bi, b)| d < b || (d == b && i < bi)) {
+                *best = Some((i, d));
+            }
+        }
     }
 }
 
@@ -237,10 +284,32 @@ mod tests {
                 assert_eq!(out, scan);
                 let h: Vec<f64> = (0..points.len()).map(|i| (i % 7) as f64).collect();
                 let (bi, bd) = g.nearest_by(&c, |i, d2| d2 + h[i] * h[i]).unwrap();
+                let hit = |i: usize| (points[i] - c).norm_squared() + h[i] * h[i] <= r * r;
+                assert_eq!(g.any_within(&c, r, hit), (0..points.len()).any(hit));
                 let (si, sd) = (0..points.len())
                     .map(|i| (i, (points[i] - c).norm_squared() + h[i] * h[i]))
                     .fold((usize::MAX, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
                 assert_eq!((bi, bd), (si, sd));
+            }
+        }
+    }
+
+    #[test]
+    fn the_nearest_point_is_a_scan_s_beyond_the_grid_and_on_ties() {
+        // points outside the area (clamped into border cells) and on an
+        // integer lattice, so that many distances tie exactly
+        let area = Area::default();
+        let mut rng = stream_rng(9, RngStream::Study);
+        let points: Vec<Vec2> =
+            (0..600).map(|_| Vec2::new(rng.random_range(-30..130) as f64, rng.random_range(-30..130) as f64)).collect();
+        for cell in [3.0, 10.0, 33.0] {
+            let g = PointGrid::build(&area, cell, &points);
+            for _ in 0..300 {
+                let c = Vec2::new(rng.random_range(-40..140) as f64, rng.random_range(-40..140) as f64);
+                let scan = (0..points.len())
+                    .map(|i| (i, (points[i] - c).norm_squared()))
+                    .fold((usize::MAX, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+                assert_eq!(g.nearest_by(&c, |_, d2| d2), Some(scan));
             }
         }
     }

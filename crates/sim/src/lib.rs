@@ -36,6 +36,7 @@ pub mod replay;
 pub mod runner;
 pub mod scenario;
 pub mod simulation;
+mod target_pass;
 pub mod trace_event;
 
 pub use baseline::CentralisedBaseline;

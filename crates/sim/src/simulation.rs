@@ -119,9 +119,9 @@ impl SensingWorld<'_> {
     }
 }
 
-/// From this many targets the step's metrics run their passes at once
-/// when the simulation has a thread pool (`threads` other than 1); below
-/// it the join costs more than it saves.
+/// From this many targets the step's metrics walk the targets in chunks
+/// on the simulation's thread pool (`threads` other than 1); below it the
+/// pool costs more than it saves.
 pub const PARALLEL_METRICS_FROM: usize = 4096;
 
 /// A closed-loop simulation of one scenario.
@@ -382,6 +382,29 @@ impl Simulation {
     /// the start ([`Simulation::builder`] does this at construction).
     pub fn set_assignment(&mut self, algorithm: Box<dyn AssignmentAlgorithm>) {
         self.controller = Box::new(crate::controller::TwoLayer::new(algorithm));
+    }
+
+    /// Replaces the controller in use with `wrap(controller)`: a
+    /// controller of the caller's that keeps the one the scenario (or the
+    /// builder) made inside it, for example to log, time or check what it
+    /// does at each phase. Call it before the first step for a run that is
+    /// the wrapper's from the start.
+    pub fn wrap_controller(
+        &mut self,
+        wrap: impl FnOnce(Box<dyn crate::controller::Controller>) -> Box<dyn crate::controller::Controller>,
+    ) {
+        // held for the length of the call only, never stepped
+        struct Unset;
+        impl crate::controller::Controller for Unset {
+            fn name(&self) -> &'static str {
+                "unset"
+            }
+            fn plan(&mut self, _: &mut crate::controller::Team<'_>) -> crate::controller::Planned {
+                crate::controller::Planned::default()
+            }
+        }
+        let inner = std::mem::replace(&mut self.controller, Box::new(Unset));
+        self.controller = wrap(inner);
     }
 
     /// The name of the controller in use: a two-layer team's is its
@@ -825,24 +848,35 @@ impl Simulation {
         let first_sq: f64 = members.iter().map(|a| a.plan.first_input().iter().map(|u| u * u).sum::<f64>()).sum();
         let member_positions: Vec<Vec3> = members.iter().map(|a| a.state.position()).collect();
         let with_range: Vec<(Vec3, f64)> = members.iter().map(|a| (a.state.position(), a.range)).collect();
-        // The passes over the targets: (2.8) over the horizon, (2.7),
-        // coverage (2.17), owners and overlap, each computed by the same
-        // code whether they run one after the other or at once on the
-        // pool's threads (the same numbers to the bit: each pass sums in
-        // its own order and nothing is summed across passes).
+        // The work over the targets: (2.8) over the horizon, (2.7),
+        // coverage (2.17), owners and overlap. With targets and a team, one
+        // pass per target (crate::target_pass), in chunks on the pool's
+        // threads when there are many; the numbers are those of the
+        // separate sums to the bit (each term the same arithmetic, the sums
+        // in target order), which the empty cases keep.
         let (area, partition) = (&s.area, &self.partition);
-        let horizon = || horizon_cost_indexed(&paths, truth, s.tracking.rho, s.tracking.phi, area);
-        let single = || closest_agent_sum_indexed(&member_positions, truth, area);
-        let covered = || covered_mask_indexed(&with_range, truth, area);
-        let owners = || truth.iter().map(|t| index.owner_of(partition, t)).collect::<Vec<Option<usize>>>();
-        let overlap = || truth.iter().filter(|t| index.containing_count(partition, t) > 1).count();
-        let ((cost, single), ((covered, owners), targets_in_overlap)) = match &self.pool {
-            // five tasks in a tree of joins: the pool's threads steal the
-            // branches, which balances passes of unequal length
-            Some(pool) if truth.len() >= PARALLEL_METRICS_FROM => pool.install(|| {
-                rayon::join(|| rayon::join(horizon, single), || rayon::join(|| rayon::join(covered, owners), overlap))
-            }),
-            _ => ((horizon(), single()), ((covered(), owners()), overlap())),
+        let pool = self.pool.as_ref().filter(|_| truth.len() >= PARALLEL_METRICS_FROM);
+        let (cost, single, covered, owners, targets_in_overlap) = if truth.is_empty() || members.is_empty() {
+            (
+                horizon_cost_indexed(&paths, truth, s.tracking.rho, s.tracking.phi, area),
+                closest_agent_sum_indexed(&member_positions, truth, area),
+                covered_mask_indexed(&with_range, truth, area),
+                truth.iter().map(|t| index.owner_of(partition, t)).collect::<Vec<Option<usize>>>(),
+                truth.iter().filter(|t| index.containing_count(partition, t) > 1).count(),
+            )
+        } else {
+            let team = crate::target_pass::TeamView {
+                paths: &paths,
+                positions: &member_positions,
+                with_range: &with_range,
+                rho: s.tracking.rho,
+                phi: s.tracking.phi,
+                area,
+                partition,
+                index,
+            };
+            let t = crate::target_pass::measure(&team, truth, pool);
+            (t.cost, t.single, t.covered, t.owners, t.in_overlap)
         };
         let cost_single_step = single + s.tracking.rho * first_sq;
         let violations = covered.iter().filter(|c| !**c).count();

@@ -1,0 +1,158 @@
+//! The metrics' work over the true targets, in one pass: per target its
+//! closest agent now (2.7) and at every horizon step of the plans (2.8),
+//! whether some agent covers it (2.17), its owner and whether it lies in
+//! two regions. Each per-target term is computed by the same arithmetic as
+//! the separate sums of `swarmtrack_core::cost` and `coverage`, written
+//! into a buffer, and the buffers are summed in target order afterwards;
+//! so the numbers are the same to the bit whether the targets are walked
+//! on one thread or in chunks on a pool's threads.
+//!
+//! The targets are walked in the order of their cells, so consecutive
+//! targets ask the same few cells of every index.
+
+use rayon::iter::{IndexedParallelIterator, ParallelIterator};
+use rayon::slice::{ParallelSlice, ParallelSliceMut};
+use swarmtrack_assign::{Partition, RegionIndex};
+use swarmtrack_core::cost::{ClosestIndex, PlannedPath};
+use swarmtrack_core::coverage::CoverIndex;
+use swarmtrack_core::{Area, GridFrame, Vec2, Vec3};
+
+/// Targets per task on the pool.
+const CHUNK: usize = 2048;
+
+/// What the pass found.
+#[derive(Debug, Clone)]
+pub(crate) struct TargetTerms {
+    /// The horizon criterion (2.8).
+    pub cost: f64,
+    /// `sum_q min_i ||x^i_k - t^q_k||^2`, the first term of (2.7).
+    pub single: f64,
+    /// Per target, whether some agent has it within range.
+    pub covered: Vec<bool>,
+    /// Per target, its region.
+    pub owners: Vec<Option<usize>>,
+    /// Targets in more than one region.
+    pub in_overlap: usize,
+}
+
+/// The team and the partition the pass measures the targets against.
+pub(crate) struct TeamView<'a> {
+    /// The team's planned paths (2.8).
+    pub paths: &'a [PlannedPath<'a>],
+    /// The team's positions now.
+    pub positions: &'a [Vec3],
+    /// The team's positions now with their ranges.
+    pub with_range: &'a [(Vec3, f64)],
+    /// `rho`, `phi` of (2.8).
+    pub rho: f64,
+    pub phi: f64,
+    pub area: &'a Area,
+    pub partition: &'a Partition,
+    pub index: &'a RegionIndex,
+}
+
+/// The pass over `truth` (non-empty, with a non-empty team; the callers
+/// keep the separate sums for the empty cases, whose conventions they
+/// define). With `pool`, chunks of targets run on its threads.
+pub(crate) fn measure(team: &TeamView<'_>, truth: &[Vec2], pool: Option<&rayon::ThreadPool>) -> TargetTerms {
+    let m = truth.len();
+    let horizon = team.paths.iter().map(|p| p.positions.len()).max().unwrap_or(0);
+    // the team at each horizon step, as (2.8) pads it: an empty path is left
+    // out, a short one repeats its last position
+    let at: Vec<Vec<Vec3>> = (0..horizon)
+        .map(|t| team.paths.iter().filter_map(|p| p.positions.get(t).or(p.positions.last()).copied()).collect())
+        .collect();
+    let now = ClosestIndex::new(team.positions, team.area);
+    let ahead: Vec<ClosestIndex<'_>> = at.iter().map(|x| ClosestIndex::new(x, team.area)).collect();
+    let cover = CoverIndex::new(team.with_range, team.area);
+    let stride = horizon.max(1);
+
+    // The targets are walked in the order of their cells (row by row over a
+    // grid of about one agent per cell), so that consecutive targets ask the
+    // same few cells of every index; what a target gets is written at its
+    // place in that order and put back at its own index afterwards.
+    let order = spatial_order(truth, team.area, team.positions.len());
+    let mut single_o = vec![0.0; m];
+    let mut terms_o = vec![0.0; m * stride];
+    let mut covered_o = vec![false; m];
+    let mut owners_o = vec![None; m];
+    // one chunk of the order into its slices of the buffers; returns how
+    // many of its targets lie in two regions
+    let chunk = |order: &[u32],
+                 single: &mut [f64],
+                 terms: &mut [f64],
+                 covered: &mut [bool],
+                 owners: &mut [Option<usize>]|
+     -> usize {
+        let mut overlap = 0;
+        for (q, &o) in order.iter().enumerate() {
+            let t = &truth[o as usize];
+            single[q] = now.closest(t).map_or(f64::INFINITY, |(_, d)| d);
+            for (h, index) in ahead.iter().enumerate() {
+                terms[q * stride + h] = index.closest(t).map_or(f64::INFINITY, |(_, d)| d);
+            }
+            covered[q] = cover.covers(t);
+            let (owner, count) = team.index.owner_and_count(team.partition, t);
+            owners[q] = owner;
+            overlap += usize::from(count > 1);
+        }
+        overlap
+    };
+    let in_overlap = match pool {
+        Some(pool) => pool.install(|| {
+            order
+                .par_chunks(CHUNK)
+                .zip(single_o.par_chunks_mut(CHUNK))
+                .zip(terms_o.par_chunks_mut(CHUNK * stride))
+                .zip(covered_o.par_chunks_mut(CHUNK))
+                .zip(owners_o.par_chunks_mut(CHUNK))
+                .map(|((((t, s), h), c), o)| chunk(t, s, h, c, o))
+                .sum()
+        }),
+        None => chunk(&order, &mut single_o, &mut terms_o, &mut covered_o, &mut owners_o),
+    };
+    let mut single = vec![0.0; m];
+    let mut terms = vec![0.0; m * stride];
+    let mut covered = vec![false; m];
+    let mut owners = vec![None; m];
+    for (p, &o) in order.iter().enumerate() {
+        let q = o as usize;
+        single[q] = single_o[p];
+        terms[q * stride..(q + 1) * stride].copy_from_slice(&terms_o[p * stride..(p + 1) * stride]);
+        covered[q] = covered_o[p];
+        owners[q] = owners_o[p];
+    }
+
+    // the sums, in target order as the separate passes sum
+    let mut cost = team.rho * team.paths.iter().map(|p| p.input_sq_sum).sum::<f64>();
+    for h in 0..horizon {
+        let s: f64 = (0..m).map(|q| terms[q * stride + h]).sum();
+        cost += if h + 1 == horizon { (1.0 + team.phi) * s } else { s };
+    }
+    TargetTerms { cost, single: single.iter().sum(), covered, owners, in_overlap }
+}
+
+/// The targets' indices grouped by cell of a grid over `area` with about
+/// one cell per agent, cells row by row, indices increasing within a cell
+/// (a counting sort).
+fn spatial_order(truth: &[Vec2], area: &Area, agents: usize) -> Vec<u32> {
+    let cell = (area.measure() / agents.max(1) as f64).sqrt();
+    let cols = ((area.width() / cell).ceil() as usize).clamp(1, 4096);
+    let rows = ((area.height() / cell).ceil() as usize).clamp(1, 4096);
+    let cell = (area.width() / cols as f64).max(area.height() / rows as f64);
+    let frame = GridFrame { origin: Vec2::new(area.e_min, area.n_min), cell, cols, rows };
+    let mut start = vec![0u32; frame.len() + 1];
+    let cells: Vec<u32> = truth.iter().map(|t| frame.cell_of(t) as u32).collect();
+    for &c in &cells {
+        start[c as usize + 1] += 1;
+    }
+    for c in 0..frame.len() {
+        start[c + 1] += start[c];
+    }
+    let mut order = vec![0u32; truth.len()];
+    for (q, &c) in cells.iter().enumerate() {
+        order[start[c as usize] as usize] = q as u32;
+        start[c as usize] += 1;
+    }
+    order
+}
