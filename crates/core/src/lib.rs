@@ -26,6 +26,7 @@
 #![deny(missing_docs)]
 
 pub mod agent;
+pub mod buffer;
 pub mod cost;
 pub mod coverage;
 pub mod error;

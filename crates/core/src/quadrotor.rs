@@ -46,14 +46,19 @@ impl QuadrotorModel {
     /// Rolls `inputs` out from `state`; returns the positions
     /// `x_{k+1}, ..., x_{k+len}`.
     pub fn rollout(&self, state: &QuadrotorState, inputs: &[Vec3]) -> Vec<Vec3> {
+        let mut out = Vec::with_capacity(inputs.len());
+        self.rollout_into(state, inputs, &mut out);
+        out
+    }
+
+    /// [`QuadrotorModel::rollout`] into `out` (its buffer reused).
+    pub fn rollout_into(&self, state: &QuadrotorState, inputs: &[Vec3], out: &mut Vec<Vec3>) {
         let mut s = *state;
-        inputs
-            .iter()
-            .map(|u| {
-                s = self.step(&s, u);
-                s.position
-            })
-            .collect()
+        out.clear();
+        out.extend(inputs.iter().map(|u| {
+            s = self.step(&s, u);
+            s.position
+        }));
     }
 
     /// An input that brakes the current velocity as hard as the limits allow

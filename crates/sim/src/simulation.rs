@@ -28,6 +28,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::iter::{IndexedParallelIterator, IntoParallelRefIterator, IntoParallelRefMutIterator, ParallelIterator};
 use std::time::Instant;
 use swarmtrack_assign::{AssignContext, AssignmentAlgorithm, ExchangeStats, Partition, RegionIndex, membership};
+use swarmtrack_core::buffer::keep_room;
 use swarmtrack_core::cost::{PlannedPath, closest_agent_sum_indexed, horizon_cost_indexed};
 use swarmtrack_core::coverage::covered_mask_indexed;
 use swarmtrack_core::error::ConfigError;
@@ -59,6 +60,8 @@ pub struct AgentRuntime {
     /// Identities of the targets this agent constrained last step (tracked
     /// or escorted), sorted.
     covered_ids: Vec<usize>,
+    /// Where this step's are gathered before they replace `covered_ids`.
+    covering: Vec<usize>,
     /// This step's collision-avoidance command.
     vertical: Vertical,
 }
@@ -322,6 +325,7 @@ impl Simulation {
                     observations: Vec::new(),
                     estimates: Vec::new(),
                     covered_ids: Vec::new(),
+                    covering: Vec::new(),
                     vertical: Vertical::default(),
                 })
             })
@@ -1118,7 +1122,8 @@ fn track_one(i: usize, a: &mut AgentRuntime, x: &TrackingInputs<'_>) {
     a.problem.velocities.clear();
     a.problem.velocity_decay = x.velocity_decay;
     a.problem.margins.clear();
-    let mut covered = Vec::with_capacity(a.covered_ids.len());
+    let mut covered = std::mem::take(&mut a.covering);
+    covered.clear();
     for (q, o) in a.observations.iter().enumerate() {
         if region.contains(&o.position, eps) {
             a.problem.targets.push(o.position);
@@ -1147,13 +1152,22 @@ fn track_one(i: usize, a: &mut AgentRuntime, x: &TrackingInputs<'_>) {
             }
         }
     }
+    // room for more than this step's, so the next steps' fills (whose
+    // sizes vary with the targets) do not allocate
+    keep_room(&mut a.problem.targets);
+    keep_room(&mut a.problem.escort);
+    keep_room(&mut covered);
+    if x.prediction.is_some() {
+        keep_room(&mut a.problem.velocities);
+        keep_room(&mut a.problem.margins);
+    }
     covered.sort_unstable();
-    a.covered_ids = covered;
+    // the old list's buffer gathers the next step's
+    a.covering = std::mem::replace(&mut a.covered_ids, covered);
     a.problem.home = Some(x.centroids[i]);
-    a.plan = match a.tracker.solve(&a.problem) {
-        Ok(plan) => plan,
-        Err(e) => braking_plan(&a.state, &a.model, x.params, e.to_string()),
-    };
+    if let Err(e) = a.tracker.solve_into(&a.problem, &mut a.plan) {
+        a.plan = braking_plan(&a.state, &a.model, x.params, e.to_string());
+    }
 }
 
 /// H (6.9) from the owner of every target: each charged to the centre of

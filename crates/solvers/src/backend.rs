@@ -255,6 +255,18 @@ pub trait ConicBackend: Send {
     /// before the solve. How the solve itself ended is the solution's status.
     fn solve(&mut self, problem: &ConicProblem) -> Result<Solution, SolverError>;
 
+    /// [`ConicBackend::solve`] into `out`: the same answer, written into a
+    /// solution whose buffers a back-end may reuse, so that solving the
+    /// same shape of problem again allocates nothing. The default solves
+    /// and moves the answer in; on an error `out` is left as it was.
+    ///
+    /// # Errors
+    /// As [`ConicBackend::solve`].
+    fn solve_into(&mut self, problem: &ConicProblem, out: &mut Solution) -> Result<(), SolverError> {
+        *out = self.solve(problem)?;
+        Ok(())
+    }
+
     /// Checks that every cone is supported.
     ///
     /// # Errors

@@ -43,6 +43,15 @@ pub struct DenseQpBackend {
     y: Vec<f64>,
     m: Vec<f64>,
     work: Vec<f64>,
+    /// Each constraint's normal's length.
+    row_norm: Vec<f64>,
+    /// Work vectors of the active-set steps (`L^-1 n_p`, the step, the
+    /// active multipliers' change).
+    yp: Vec<f64>,
+    z: Vec<f64>,
+    r: Vec<f64>,
+    /// Rows settled without entering the active set.
+    skipped: Vec<bool>,
 }
 
 impl DenseQpBackend {
@@ -140,6 +149,14 @@ impl ConicBackend for DenseQpBackend {
     }
 
     fn solve(&mut self, problem: &ConicProblem) -> Result<Solution, SolverError> {
+        let mut out = Solution::default();
+        self.solve_into(problem, &mut out)?;
+        Ok(out)
+    }
+
+    /// Solves into `out`'s buffers and its own workspace: no allocation
+    /// once both have held a problem of this size.
+    fn solve_into(&mut self, problem: &ConicProblem, out: &mut Solution) -> Result<(), SolverError> {
         problem.validate()?;
         self.check_cones(problem)?;
         let start = Instant::now();
@@ -167,10 +184,24 @@ impl ConicBackend for DenseQpBackend {
                         .into(),
                 ));
             }
-            Factor::Overflow => return Ok(Solution::numerical_failure(problem)),
+            Factor::Overflow => {
+                *out = Solution::numerical_failure(problem);
+                return Ok(());
+            }
         }
 
         // constraints as n_i . x >= c_i (Nonneg: -A_i x >= -b_i) or = b_i
+        // room for programs larger than this one, so that the next steps'
+        // (whose rows vary with the targets) allocate nothing
+        room(&mut self.normals, rows * n);
+        room(&mut self.rhs, rows);
+        room(&mut self.is_eq, rows);
+        // at most n independent constraints are active at once
+        room(&mut self.y, n * n);
+        room(&mut self.active, n);
+        room(&mut self.mult, n);
+        room(&mut out.z, rows);
+        room(&mut out.s, rows);
         self.normals.clear();
         self.normals.resize(rows * n, 0.0);
         self.rhs.clear();
@@ -191,12 +222,17 @@ impl ConicBackend for DenseQpBackend {
                 self.normals[i * n + j] = if self.is_eq[i] { v } else { -v };
             }
         }
-        let row_norm: Vec<f64> = (0..rows)
-            .map(|i| dot(&self.normals[i * n..(i + 1) * n], &self.normals[i * n..(i + 1) * n]).sqrt())
-            .collect();
+        let mut row_norm = std::mem::take(&mut self.row_norm);
+        room(&mut row_norm, rows);
+        row_norm.clear();
+        row_norm.extend(
+            (0..rows).map(|i| dot(&self.normals[i * n..(i + 1) * n], &self.normals[i * n..(i + 1) * n]).sqrt()),
+        );
 
         // unconstrained minimiser x = -P^-1 q
-        let mut x: Vec<f64> = problem.q.iter().map(|v| -v).collect();
+        let mut x = std::mem::take(&mut out.x);
+        x.clear();
+        x.extend(problem.q.iter().map(|v| -v));
         forward(&self.l, n, &mut x);
         backward(&self.l, n, &mut x);
 
@@ -206,12 +242,19 @@ impl ConicBackend for DenseQpBackend {
         let max_changes = (self.settings.max_iter as usize).max(1) * (rows + n).max(1);
         let mut changes = 0usize;
         let tol = self.settings.tol_feas.max(1e-14);
-        let mut yp = vec![0.0; n];
-        let mut z = vec![0.0; n];
-        let mut r: Vec<f64> = Vec::new();
+        let (mut yp, mut z, mut r) =
+            (std::mem::take(&mut self.yp), std::mem::take(&mut self.z), std::mem::take(&mut self.r));
+        yp.clear();
+        yp.resize(n, 0.0);
+        z.clear();
+        z.resize(n, 0.0);
+        r.clear();
         // rows settled without entering the active set (empty or redundant
         // equalities)
-        let mut skipped = vec![false; rows];
+        let mut skipped = std::mem::take(&mut self.skipped);
+        room(&mut skipped, rows);
+        skipped.clear();
+        skipped.resize(rows, false);
         let mut status = SolveStatus::Solved;
         'outer: loop {
             // the next constraint to add: any inactive equality, else the
@@ -257,6 +300,7 @@ impl ConicBackend for DenseQpBackend {
                 r.clear();
                 r.resize(k_act, 0.0);
                 if k_act > 0 {
+                    room(&mut self.m, k_act * k_act);
                     self.m.clear();
                     self.m.resize(k_act * k_act, 0.0);
                     for a in 0..k_act {
@@ -339,13 +383,29 @@ impl ConicBackend for DenseQpBackend {
         // duals in the cone convention P x + q + A' z = 0, z >= 0
         // stationarity: P x + q = sum_a u_a sign_a n_a; n = -A_i' for
         // inequalities (z = u), n = A_i' for equalities (z = -sign u)
-        let mut zdual = vec![0.0; rows];
+        out.z.clear();
+        out.z.resize(rows, 0.0);
         for (a, &(i, sign)) in self.active.iter().enumerate() {
-            zdual[i] = if self.is_eq[i] { -sign * self.mult[a] } else { self.mult[a] };
+            out.z[i] = if self.is_eq[i] { -sign * self.mult[a] } else { self.mult[a] };
         }
-        let iterations = changes as u32;
-        let objective = if status.is_solved() { problem.objective(&x) } else { f64::NAN };
-        let s = problem.slack(&x);
-        Ok(Solution { status, x, s, z: zdual, objective, iterations, solve_time_s: start.elapsed().as_secs_f64() })
+        out.status = status;
+        out.iterations = changes as u32;
+        out.objective = if status.is_solved() { problem.objective(&x) } else { f64::NAN };
+        problem.slack_into(&x, &mut out.s);
+        out.x = x;
+        // the workspace back for the next solve
+        (self.row_norm, self.yp, self.z, self.r, self.skipped) = (row_norm, yp, z, r, skipped);
+        out.solve_time_s = start.elapsed().as_secs_f64();
+        Ok(())
+    }
+}
+
+/// Room in `v` for twice `need` elements (at least 32) when it has less
+/// than `need`: a work buffer then grows only when a program is more than
+/// twice the size of the one that last grew it (and the back-ends of a
+/// fleet of 10,000 agents hold no more than that in reserve).
+fn room<T>(v: &mut Vec<T>, need: usize) {
+    if v.capacity() < need {
+        v.reserve_exact((2 * need).max(32) - v.len());
     }
 }

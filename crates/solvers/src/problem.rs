@@ -158,9 +158,15 @@ impl ConicProblem {
 
     /// The slack `s = b - A x`.
     pub fn slack(&self, x: &[f64]) -> Vec<f64> {
-        let mut s = self.b.clone();
-        self.a.mul_add(x, -1.0, &mut s);
+        let mut s = Vec::new();
+        self.slack_into(x, &mut s);
         s
+    }
+
+    /// [`ConicProblem::slack`] into `out` (its buffer reused).
+    pub fn slack_into(&self, x: &[f64], out: &mut Vec<f64>) {
+        out.clone_from(&self.b);
+        self.a.mul_add(x, -1.0, out);
     }
 
     /// Largest violation of `s = b - Ax in K` at `x` (0 when feasible). For a

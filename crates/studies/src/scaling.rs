@@ -1,5 +1,7 @@
 //! Scale and speed: time per closed-loop step and peak memory from 10 to
-//! 1000 quadrotors and from 100 to 10^5 targets.
+//! 1000 quadrotors and from 100 to 10^5 targets, and the largest case,
+//! 10,000 quadrotors and 10^6 targets (gossip); with the time per
+//! agent-step (the step's median over the number of agents) of each.
 //!
 //! Every case keeps the density of Table 9.1's fleet: `Q` is a square of
 //! side `100 sqrt(n / 10)` m (10 agents per 100 m x 100 m), so an agent's
@@ -27,6 +29,8 @@ use swarmtrack_sim::simulation::Simulation;
 const FLEETS: [usize; 3] = [10, 100, 1000];
 const TARGET_COUNTS: [usize; 3] = [100, 10_000, 100_000];
 const SEED: u64 = 10;
+/// The largest case: (n, m), gossip only.
+const LARGEST: (usize, usize) = (10_000, 1_000_000);
 
 /// One measured case.
 struct Case {
@@ -136,6 +140,10 @@ pub(super) fn run(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentR
             }
         }
     }
+    plan.push((LARGEST.0, LARGEST.1, AssignmentKind::Gossip, 1));
+    if threads_all > 1 {
+        plan.push((LARGEST.0, LARGEST.1, AssignmentKind::Gossip, 0));
+    }
     let progress = Progress::in_multi(options.multi.as_ref(), "scaling", plan.len() as u64);
     let mut cases = Vec::new();
     let mut tp_points: Vec<(usize, f64)> = Vec::new();
@@ -174,16 +182,17 @@ pub(super) fn run(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentR
          per core ({threads_all} here). Peak memory: the process's peak resident set during the case. TP per agent: \
          median over agents and steps of one agent's solve; TP total: median over steps of the sum over agents.\n\n"
     ));
-    md.push_str("| n | m | algorithm | threads | step median | step max | TP total (median) | TP per agent (median) | peak memory (MiB) | coverage violations | softened | failed |\n");
-    md.push_str("|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    md.push_str("| n | m | algorithm | threads | step median | per agent-step | step max | TP total (median) | TP per agent (median) | peak memory (MiB) | coverage violations | softened | failed |\n");
+    md.push_str("|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     for c in &cases {
         md.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             c.n,
             c.m,
             c.algorithm.as_str(),
             c.threads,
             fmt_s(c.step_median_s),
+            fmt_s(c.step_median_s / c.n as f64),
             fmt_s(c.step_max_s),
             fmt_s(c.tp_total_median_s),
             fmt_s(c.tp_agent_median_s),
@@ -234,6 +243,21 @@ pub(super) fn run(dir: &Path, options: &ExperimentOptions) -> Result<ExperimentR
                 if mem_ok { "within" } else { "OVER or unmeasured" }
             ));
         }
+    }
+    let largest = [1, 0]
+        .iter()
+        .filter_map(|&t| find(LARGEST.0, LARGEST.1, AssignmentKind::Gossip, t))
+        .min_by(|a, b| a.step_median_s.total_cmp(&b.step_median_s));
+    if let Some(c) = largest {
+        checks.push(format!(
+            "n = 10,000, m = 10^6, gossip (threads = {}): median step {}, {} per agent-step, peak memory {} MiB, {} \
+             coverage violations",
+            c.threads,
+            fmt_s(c.step_median_s),
+            fmt_s(c.step_median_s / c.n as f64),
+            mib(c.peak_rss),
+            c.violations
+        ));
     }
     push_checks(&mut md, "Against the goals", &checks);
     let md_path = dir.join("scaling.md");

@@ -27,6 +27,19 @@ pub trait TrackingSolver: Send {
     /// a model the formulation does not handle). Infeasibility and solver
     /// failures end in the plan's status.
     fn solve(&mut self, problem: &LocalProblem) -> Result<Plan, TrackError>;
+
+    /// [`TrackingSolver::solve`] into `plan`: the same plan, written into
+    /// one whose buffers a solver may reuse, so that planning step after
+    /// step allocates nothing (the simulator's tracking path calls this).
+    /// The default solves and moves the plan in; on an error `plan` is
+    /// left as it was.
+    ///
+    /// # Errors
+    /// As [`TrackingSolver::solve`].
+    fn solve_into(&mut self, problem: &LocalProblem, plan: &mut Plan) -> Result<(), TrackError> {
+        *plan = self.solve(problem)?;
+        Ok(())
+    }
 }
 
 /// The tracking formulations, as named in scenarios and requests.

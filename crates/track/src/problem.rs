@@ -130,6 +130,7 @@ impl LocalProblem {
     pub fn worst_cases(&self, agent: &swarmtrack_core::Vec3, out: &mut Vec<Vec2>) {
         // the time the targets may move for (`params.worst_case`)
         let span = self.params.dt * self.params.worst_case.steps();
+        swarmtrack_core::buffer::reserve_headroom(out, self.targets.len() + self.escort.len());
         if self.margins.is_empty() {
             swarmtrack_core::worst_case_targets(agent, &self.targets, self.w_max, span, out);
         } else {

@@ -34,7 +34,7 @@ use crate::plan::{Plan, PlanStatus};
 use crate::problem::{LocalProblem, TrackError};
 use std::time::Instant;
 use swarmtrack_core::{AgentModel, AgentState, QuadrotorModel, QuadrotorParams, Vec2, Vec3};
-use swarmtrack_solvers::{Cone, ConeKind, ConicBackend, ConicProblem, SolveStatus};
+use swarmtrack_solvers::{Cone, ConeKind, ConicBackend, ConicProblem, Solution, SolveStatus};
 
 /// Everything the formulations need about one quadrotor problem, computed
 /// once per time step (buffers kept between steps).
@@ -219,7 +219,11 @@ pub struct ConicTracker<F: ConicFormulation> {
     soft_penalty: f64,
     tp: QuadrotorTp,
     program: ConicProblem,
+    /// The last solve's answer (buffers reused).
+    solution: Solution,
     u: Vec<f64>,
+    /// The plan's inputs, clipped to the limits.
+    us: Vec<Vec3>,
     solved_by: &'static str,
 }
 
@@ -235,7 +239,9 @@ impl<F: ConicFormulation> ConicTracker<F> {
             soft_penalty,
             tp: QuadrotorTp::default(),
             program: ConicProblem::default(),
+            solution: Solution::default(),
             u: Vec::new(),
+            us: Vec::new(),
             solved_by: "",
         }
     }
@@ -272,23 +278,28 @@ impl<F: ConicFormulation> ConicTracker<F> {
     /// inputs are clipped and rolled out like any other).
     fn attempt(&mut self, soft: bool, iterations: &mut u32, status: &mut SolveStatus) -> Result<bool, TrackError> {
         self.formulation.build(&self.tp, soft, self.soft_penalty, &mut self.program);
+        keep_program_room(&mut self.program);
         let is_qp = self.program.cones.iter().all(|c| matches!(c, Cone::Zero(_) | Cone::Nonneg(_)));
+        // A hard program with only zero and non-negative cones goes to the
+        // QP back-end first; its answer is kept when it ends with one (an
+        // optimum or a certificate of infeasibility); a refusal or a
+        // breakdown goes to the main back-end.
         let fast = match &mut self.qp_backend {
-            // kept when it ends with an answer (an optimum or a certificate
-            // of infeasibility); a refusal or a breakdown goes to the main
-            // back-end
-            Some(b) if !soft && is_qp => b
-                .solve(&self.program)
-                .ok()
-                .filter(|sol| sol.status.is_solved() || sol.status.is_infeasible())
-                .map(|sol| (sol, b.name())),
-            _ => None,
+            Some(b) if !soft && is_qp => {
+                b.solve_into(&self.program, &mut self.solution).is_ok()
+                    && (self.solution.status.is_solved() || self.solution.status.is_infeasible())
+                    && {
+                        self.solved_by = b.name();
+                        true
+                    }
+            }
+            _ => false,
         };
-        let (sol, by) = match fast {
-            Some(found) => found,
-            None => (self.backend.solve(&self.program)?, self.backend.name()),
-        };
-        self.solved_by = by;
+        if !fast {
+            self.backend.solve_into(&self.program, &mut self.solution)?;
+            self.solved_by = self.backend.name();
+        }
+        let sol = &self.solution;
         *iterations += sol.iterations;
         *status = sol.status;
         let usable =
@@ -308,6 +319,16 @@ impl<F: ConicFormulation> TrackingSolver for ConicTracker<F> {
     }
 
     fn solve(&mut self, problem: &LocalProblem) -> Result<Plan, TrackError> {
+        let mut plan = Plan::default();
+        self.solve_into(problem, &mut plan)?;
+        Ok(plan)
+    }
+
+    /// Writes into `plan`'s buffers and its own workspace: no allocation
+    /// from one step to the next once they have held a problem of the size
+    /// (with the `dense_qp` back-end on the hard program; a softened
+    /// re-solve on Clarabel allocates inside Clarabel).
+    fn solve_into(&mut self, problem: &LocalProblem, plan: &mut Plan) -> Result<(), TrackError> {
         let start = Instant::now();
         problem.validate()?;
         let (params, state) = match (&problem.model, &problem.state) {
@@ -334,37 +355,51 @@ impl<F: ConicFormulation> TrackingSolver for ConicTracker<F> {
 
         let n = self.tp.n;
         let model = QuadrotorModel { params, dt: problem.params.dt };
-        let us: Vec<Vec3> = if solved {
-            self.u.chunks(3).take(n).map(|c| model.clamp_input(&Vec3::new(c[0], c[1], c[2]))).collect()
+        self.us.clear();
+        if solved {
+            self.us.extend(self.u.chunks(3).take(n).map(|c| model.clamp_input(&Vec3::new(c[0], c[1], c[2]))));
         } else {
             status = PlanStatus::Failed;
             let mut s = state;
-            (0..n)
-                .map(|_| {
-                    let u = model.braking_input(&s);
-                    s = model.step(&s, &u);
-                    u
-                })
-                .collect()
-        };
-        let positions = model.rollout(&state, &us);
-        let input_sq_sum: f64 = us.iter().map(|u| u.norm_squared()).sum();
-        let (objective, coverage_ok) = problem.score_rollout(&positions, input_sq_sum, &self.tp.worst);
-        Ok(Plan {
-            status,
-            solver_status,
-            inputs: us.iter().flat_map(|u| [u.x, u.y, u.z]).collect(),
-            input_dim: 3,
-            positions,
-            objective,
-            coverage_ok,
-            solve_time_s: start.elapsed().as_secs_f64(),
-            iterations,
-            coverage_constraints: self.formulation.selected(),
-            solved_by: self.solved_by,
-            failure: None,
-        })
+            self.us.extend((0..n).map(|_| {
+                let u = model.braking_input(&s);
+                s = model.step(&s, &u);
+                u
+            }));
+        }
+        model.rollout_into(&state, &self.us, &mut plan.positions);
+        let input_sq_sum: f64 = self.us.iter().map(|u| u.norm_squared()).sum();
+        let (objective, coverage_ok) = problem.score_rollout(&plan.positions, input_sq_sum, &self.tp.worst);
+        plan.status = status;
+        plan.solver_status = solver_status;
+        plan.inputs.clear();
+        plan.inputs.extend(self.us.iter().flat_map(|u| [u.x, u.y, u.z]));
+        plan.input_dim = 3;
+        plan.objective = objective;
+        plan.coverage_ok = coverage_ok;
+        plan.iterations = iterations;
+        plan.coverage_constraints = self.formulation.selected();
+        plan.solved_by = self.solved_by;
+        plan.failure = None;
+        plan.solve_time_s = start.elapsed().as_secs_f64();
+        Ok(())
     }
+}
+
+/// Room in every buffer of `pr` for a larger program than this one
+/// ([`swarmtrack_core::buffer::keep_room`]), so that the programs of the
+/// following steps, whose sizes vary with the targets, are built without
+/// allocating.
+fn keep_program_room(pr: &mut ConicProblem) {
+    use swarmtrack_core::buffer::keep_room;
+    for m in [&mut pr.p, &mut pr.a] {
+        keep_room(&mut m.colptr);
+        keep_room(&mut m.rowval);
+        keep_room(&mut m.nzval);
+    }
+    keep_room(&mut pr.q);
+    keep_room(&mut pr.b);
+    keep_room(&mut pr.cones);
 }
 
 /// The ball constraints `||p_{k+2} - w|| <= R` a conic formulation emits,
