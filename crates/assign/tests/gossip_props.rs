@@ -65,6 +65,25 @@ impl Network for Switchable {
     }
 }
 
+/// What the runs below start from: the Voronoi partition of `agents` over
+/// the default area, every agent observing every target, zero weights
+/// (Voronoi) and the assignment's random stream from `seed`.
+struct Start {
+    partition: Partition,
+    targets: Vec<Vec2>,
+    observations: Vec<Vec<Vec2>>,
+    weights: Vec<f64>,
+    rng: ChaCha8Rng,
+}
+
+fn start(agents: &[(f64, f64)], targets: &[(f64, f64)], seed: u64) -> Start {
+    let (agents, targets) = (to_vec2(agents), to_vec2(targets));
+    let partition = Partition::voronoi(&Area::default(), &agents);
+    let observations = vec![targets.clone(); agents.len()];
+    let weights = vec![0.0; agents.len()];
+    Start { partition, targets, observations, weights, rng: ChaCha8Rng::seed_from_u64(seed) }
+}
+
 fn gossip(variant: GossipVariant, network: Box<dyn Network>, rounds: usize) -> GossipAssignment {
     let settings = GossipSettings { variant, p_gossip: Some(0.3), protocol: ProtocolSettings::default() };
     GossipAssignment::new(settings, network, rounds)
@@ -77,12 +96,7 @@ proptest! {
     fn perfect_network_keeps_partition_and_lowers_energy(
         agents in points(2..10), targets in points(5..80), alg in 0usize..3, seed in 0u64..1000,
     ) {
-        let (agents, targets) = (to_vec2(&agents), to_vec2(&targets));
-        let area = Area::default();
-        let mut partition = Partition::voronoi(&area, &agents);
-        let observations = vec![targets.clone(); agents.len()];
-        let weights = vec![0.0; agents.len()];
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let Start { mut partition, targets, observations, weights, mut rng } = start(&agents, &targets, seed);
         let net = || Box::new(SimulatedNetwork::perfect(ChaCha8Rng::seed_from_u64(seed))) as Box<dyn Network>;
         let mut algo: Box<dyn AssignmentAlgorithm> = match alg {
             0 => AssignmentKind::Sync.create(GossipSettings::default(), net(), 3).expect("sync is an algorithm"),
@@ -110,12 +124,7 @@ proptest! {
     ) {
         // gossip over a lossy network: a few regions change at each step
         // (overlapping ones too), sometimes none, sometimes many
-        let (agents, targets) = (to_vec2(&agents), to_vec2(&targets));
-        let area = Area::default();
-        let mut partition = Partition::voronoi(&area, &agents);
-        let observations = vec![targets.clone(); agents.len()];
-        let weights = vec![0.0; agents.len()];
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let Start { mut partition, targets: _, observations, weights, mut rng } = start(&agents, &targets, seed);
         let lossy = NetworkSettings { kind: NetworkKind::LossyDelayed, p_loss: 0.3, delay: 1, rounds_per_step: 2 };
         let network = Box::new(SimulatedNetwork::new(&lossy, ChaCha8Rng::seed_from_u64(seed ^ 3)));
         let variant = if pairwise { GossipVariant::Pairwise } else { GossipVariant::PerAgent };
@@ -134,12 +143,7 @@ proptest! {
         agents in points(3..9), targets in points(10..60), pairwise in any::<bool>(),
         p_loss in 0.1f64..0.6, delay in 0usize..3, seed in 0u64..1000,
     ) {
-        let (agents, targets) = (to_vec2(&agents), to_vec2(&targets));
-        let area = Area::default();
-        let mut partition = Partition::voronoi(&area, &agents);
-        let observations = vec![targets.clone(); agents.len()];
-        let weights = vec![0.0; agents.len()];
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let Start { mut partition, targets, observations, weights, mut rng } = start(&agents, &targets, seed);
         let bad = NetworkSettings { kind: NetworkKind::LossyDelayed, p_loss, delay, rounds_per_step: 3 };
         let healed = Arc::new(AtomicBool::new(false));
         let network = Switchable {

@@ -134,21 +134,7 @@ impl PointGrid {
     /// increasing, appended to `out` after clearing it.
     pub fn within(&self, centre: &Vec2, radius: f64, out: &mut Vec<usize>) {
         out.clear();
-        if self.points.is_empty() || radius.is_nan() || radius < 0.0 {
-            return;
-        }
-        let r2 = radius * radius;
-        let (x0, y0) = self.frame.coords(&Vec2::new(centre.x - radius, centre.y - radius));
-        let (x1, y1) = self.frame.coords(&Vec2::new(centre.x + radius, centre.y + radius));
-        // a row's cells are consecutive in `items`: one run of points each
-        for cy in y0..=y1 {
-            let run = self.start[self.frame.index(x0, cy)]..self.start[self.frame.index(x1, cy) + 1];
-            for &i in &self.items[run] {
-                if (self.points[i] - centre).norm_squared() <= r2 {
-                    out.push(i);
-                }
-            }
-        }
+        out.extend(self.in_disc(centre, radius));
         out.sort_unstable();
     }
 
@@ -157,22 +143,33 @@ impl PointGrid {
     /// does. For a predicate that implies the disc (for example a 3-D
     /// range test whose ground part is within `radius`), the answer is the
     /// predicate's `any` over all points.
-    pub fn any_within(&self, centre: &Vec2, radius: f64, mut pred: impl FnMut(usize) -> bool) -> bool {
-        if self.points.is_empty() || radius.is_nan() || radius < 0.0 {
-            return false;
-        }
+    pub fn any_within(&self, centre: &Vec2, radius: f64, pred: impl FnMut(usize) -> bool) -> bool {
+        self.in_disc(centre, radius).any(pred)
+    }
+
+    /// The points within `radius` of `centre` (closed disc), in the order
+    /// of the cells' rows (increasing within a cell); none for an empty
+    /// grid or a radius that is NaN or negative. A row's cells are
+    /// consecutive in `items`, so each row of the disc's box is one run of
+    /// points.
+    fn in_disc<'a>(&'a self, centre: &'a Vec2, radius: f64) -> impl Iterator<Item = usize> + 'a {
         let r2 = radius * radius;
-        let (x0, y0) = self.frame.coords(&Vec2::new(centre.x - radius, centre.y - radius));
-        let (x1, y1) = self.frame.coords(&Vec2::new(centre.x + radius, centre.y + radius));
-        for cy in y0..=y1 {
-            let run = self.start[self.frame.index(x0, cy)]..self.start[self.frame.index(x1, cy) + 1];
-            for &i in &self.items[run] {
-                if (self.points[i] - centre).norm_squared() <= r2 && pred(i) {
-                    return true;
-                }
-            }
-        }
-        false
+        // no rows to visit (1..1) for an empty grid, which may have no
+        // cell to take coordinates in, or a NaN or negative radius
+        let ((x0, y0), (x1, y1)) = if !self.points.is_empty() && radius >= 0.0 {
+            (
+                self.frame.coords(&Vec2::new(centre.x - radius, centre.y - radius)),
+                self.frame.coords(&Vec2::new(centre.x + radius, centre.y + radius)),
+            )
+        } else {
+            ((0, 1), (0, 0))
+        };
+        let rows = y0..y1 + 1;
+        rows.flat_map(move |cy| {
+            &self.items[self.start[self.frame.index(x0, cy)]..self.start[self.frame.index(x1, cy) + 1]]
+        })
+        .copied()
+        .filter(move |&i| (self.points[i] - centre).norm_squared() <= r2)
     }
 
     /// The point minimising `cost(i, ground distance^2)` where `cost` is at
