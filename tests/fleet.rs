@@ -151,10 +151,14 @@ fn gossip_algorithm_2_runs_in_a_fleet_as_in_process() {
 fn sync_runs_in_a_fleet_as_in_process() {
     let text = five(100, "").replace("algorithm = \"gossip\"", "algorithm = \"sync\"");
     let (fleet, sim) = parity(&text, "sync", &[]);
-    // every neighbour pair exchanged every step, in process and in the fleet
-    // (a pair counts once: its initiator's completed exchange)
-    for (f, s) in fleet.iter().zip(&sim).take(5) {
-        assert!(f.exchanges >= 4 && s.exchanges >= 4, "k = {}: {} and {}", f.k, f.exchanges, s.exchanges);
+    // every neighbour pair exchanged at every step, in process and in the
+    // fleet alike (a pair counts once: its initiator's completed exchange);
+    // an agent that answered an early offer of a later round out of turn
+    // used to skip its own round, and its peer waited out the deadline
+    assert_eq!(fleet.len(), sim.len());
+    for (f, s) in fleet.iter().zip(&sim) {
+        assert!(s.exchanges >= 4, "k = {}: {} in process", s.k, s.exchanges);
+        assert_eq!(f.exchanges, s.exchanges, "k = {}: the fleet's exchanges and the in-process run's", f.k);
     }
 }
 

@@ -394,8 +394,12 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         // its own wait for that round
         let per_agent =
             scenario.algorithm == AssignmentKind::Gossip && scenario.gossip.variant == GossipVariant::PerAgent;
+        let sync = scenario.algorithm == AssignmentKind::Sync;
+        // offers that came before this agent's own rounds are kept for them
+        // (sync: served now, an early offer of a later round would take the
+        // agent out of its first)
         let mut offers: Vec<Envelope> = Vec::new();
-        first_round(&mut exchange, &mut net, &mut inbox, &observed, k, per_agent.then_some(&mut offers));
+        first_round(&mut exchange, &mut net, &mut inbox, &observed, k, (per_agent || sync).then_some(&mut offers));
         exchange.on_step(k, &mut net);
         team.regions[id] = exchange.held().clone();
         // each arm starts this agent's exchanges and says which offers it
@@ -414,7 +418,8 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
                     .filter_map(|r| r.iter().find(|p| p.0 == id || p.1 == id).map(|p| p.0 + p.1 - id))
                     .collect();
                 let deadline = Instant::now() + settings.tick_timeout / 4;
-                sync_rounds(&mut exchange, &mut net, &mut inbox, &observed, k, &peers, deadline);
+                let early = std::mem::take(&mut offers);
+                sync_rounds(&mut exchange, &mut net, &mut inbox, &observed, k, &peers, early, deadline);
                 // no one offers outside the rounds
                 Vec::new()
             }
@@ -708,8 +713,13 @@ fn admit(
 /// `peers` (its pairs of [`sync::rounds`], in round order) one exchange,
 /// the lower identity offering; the next starts when this one is over (as
 /// initiator: answered or declined; as responder: served and confirmed),
-/// or at `deadline`. An offer from a peer of a later round waits until that
-/// round (answered now, the agent would be in two exchanges at once).
+/// or at `deadline`. `early`: the offers that arrived before the rounds.
+/// An offer from a peer of a later round waits until that round, and one
+/// from an agent with no round left with this one until its rounds are
+/// over: answered at once, the agent would be busy when its own round
+/// comes, and its exchange of that round would not happen (its peer would
+/// wait for it until `deadline`).
+#[allow(clippy::too_many_arguments)]
 fn sync_rounds(
     exchange: &mut ExchangeAgent,
     net: &mut ZenohNetwork,
@@ -717,10 +727,12 @@ fn sync_rounds(
     observed: &[Vec2],
     k: u64,
     peers: &[usize],
+    early: Vec<Envelope>,
     deadline: Instant,
 ) {
     let me = exchange.id;
-    let mut later: Vec<Envelope> = Vec::new();
+    let mut later: Vec<Envelope> = early;
+    let mut after: Vec<Envelope> = Vec::new();
     for (r, &peer) in peers.iter().enumerate() {
         let served = exchange.last_served(peer);
         if me < peer {
@@ -729,11 +741,12 @@ fn sync_rounds(
         let mut waiting = std::mem::take(&mut later);
         loop {
             for env in waiting.drain(..) {
-                let offer = is_offer(&env);
-                if offer && env.from != peer && peers[r + 1..].contains(&env.from) {
+                if !is_offer(&env) || env.from == peer {
+                    exchange.handle(&env, observed, k, net);
+                } else if peers[r + 1..].contains(&env.from) {
                     later.push(env);
                 } else {
-                    exchange.handle(&env, observed, k, net);
+                    after.push(env);
                 }
             }
             let done = !exchange.busy() && (me < peer || exchange.last_served(peer) != served);
@@ -747,7 +760,7 @@ fn sync_rounds(
             waiting.append(inbox);
         }
     }
-    for env in later {
+    for env in later.into_iter().chain(after) {
         exchange.handle(&env, observed, k, net);
     }
 }
