@@ -11,7 +11,7 @@
 //! every neighbour is unchanged; the result is accepted only if its area
 //! matches the old one to rounding.
 
-use crate::region::{ring_is_convex, ring_signed_area, try_merge};
+use crate::region::{merge_greedily, ring_is_convex, ring_signed_area};
 use geo::{Coord, LineString, Polygon, TriangulateEarcut};
 use std::collections::HashMap;
 
@@ -60,8 +60,16 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
         v
     };
 
-    // 2. split edges at T-junctions, 3. cancel shared edges
-    let mut count: HashMap<(usize, usize), i32> = HashMap::new();
+    // 2. split edges at T-junctions, 3. cancel shared edges. An edge looks
+    // at the vertices in its box (by x, then y; 2 eps and rounding around
+    // it: one farther out cannot lie on the edge within eps), in the order
+    // of `vertices` as before, so `on` is filled alike
+    let mut by_x: Vec<(f64, usize)> =
+        vertices.iter().map(|&c| (pts[c].x, c)).filter(|(x, c)| x.is_finite() && pts[*c].y.is_finite()).collect();
+    by_x.sort_unstable_by(|p, q| p.0.total_cmp(&q.0));
+    let mut near: Vec<usize> = Vec::new();
+    // the directed boundary edges, counted: an edge and its reverse cancel
+    let mut directed: Vec<(usize, usize)> = Vec::new();
     let mut on: Vec<(f64, usize)> = Vec::new();
     for ir in &idx_rings {
         let n = ir.len();
@@ -73,7 +81,20 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
             let len = l2.sqrt();
             on.clear();
             if len > 2.0 * eps {
-                for &c in &vertices {
+                let margin = 2.0 * eps + 1e-12 * (pa.x.abs() + pa.y.abs() + pb.x.abs() + pb.y.abs());
+                let (x_lo, x_hi) = (pa.x.min(pb.x) - margin, pa.x.max(pb.x) + margin);
+                let (y_lo, y_hi) = (pa.y.min(pb.y) - margin, pa.y.max(pb.y) + margin);
+                near.clear();
+                let from = by_x.partition_point(|p| p.0 < x_lo);
+                near.extend(
+                    by_x[from..]
+                        .iter()
+                        .take_while(|p| p.0 <= x_hi)
+                        .filter(|p| pts[p.1].y >= y_lo && pts[p.1].y <= y_hi)
+                        .map(|p| p.1),
+                );
+                near.sort_unstable();
+                for &c in &near {
                     if c == a || c == b {
                         continue;
                     }
@@ -92,22 +113,32 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
             let mut prev = a;
             for &(_, c) in on.iter().chain(std::iter::once(&(1.0, b))) {
                 if c != prev {
-                    // an edge and its reverse cancel
-                    let rev = (c, prev);
-                    match count.get_mut(&rev) {
-                        Some(k) if *k > 0 => *k -= 1,
-                        _ => *count.entry((prev, c)).or_insert(0) += 1,
-                    }
+                    directed.push((prev, c));
                 }
                 prev = c;
             }
         }
     }
+    // per pair of vertices, the edges one way less those the other way:
+    // what is left over is boundary, that many times in the direction of
+    // the surplus. Summed in the order of the pairs, so the boundary (and
+    // the loops chained from it) does not depend on a hash's order
+    let mut signed: Vec<((usize, usize), i32)> =
+        directed.iter().map(|&(u, w)| if u < w { ((u, w), 1) } else { ((w, u), -1) }).collect();
+    signed.sort_unstable_by_key(|e| e.0);
     let mut out_edges: HashMap<usize, Vec<usize>> = HashMap::new();
     let mut n_edges = 0;
-    for (&(u, w), &k) in &count {
-        for _ in 0..k {
-            out_edges.entry(u).or_default().push(w);
+    let mut k = 0;
+    while k < signed.len() {
+        let (u, w) = signed[k].0;
+        let mut net = 0;
+        while k < signed.len() && signed[k].0 == (u, w) {
+            net += signed[k].1;
+            k += 1;
+        }
+        let (from, to) = if net > 0 { (u, w) } else { (w, u) };
+        for _ in 0..net.unsigned_abs() {
+            out_edges.entry(from).or_default().push(to);
             n_edges += 1;
         }
     }
@@ -207,22 +238,7 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
     if (before - after).abs() > 1e-9 * before.abs().max(eps) {
         return None;
     }
-    loop {
-        let mut merged = false;
-        'scan: for i in 0..pieces.len() {
-            for j in (i + 1)..pieces.len() {
-                if let Some(m) = try_merge(&pieces[i], &pieces[j], eps) {
-                    pieces[i] = m;
-                    pieces.swap_remove(j);
-                    merged = true;
-                    break 'scan;
-                }
-            }
-        }
-        if !merged {
-            break;
-        }
-    }
+    merge_greedily(&mut pieces, eps);
     pieces.iter().all(|p| ring_is_convex(p, 1000.0 * eps)).then_some(pieces)
 }
 

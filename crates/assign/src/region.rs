@@ -112,9 +112,18 @@ fn make_piece(mut pts: Vec<Coord<f64>>, eps: f64) -> Option<Polygon<f64>> {
     // carry no area worth counting and their near-reversing turns would
     // break convexity; points in them are within eps of the neighbours
     let n = pts.len();
-    let perimeter: f64 = (0..n).map(|i| (pts[(i + 1) % n].x - pts[i].x).hypot(pts[(i + 1) % n].y - pts[i].y)).sum();
-    if ring_signed_area(&pts) <= 0.5 * eps * perimeter {
-        return None;
+    let area = ring_signed_area(&pts);
+    // the perimeter's square roots only when an upper bound (|dx| + |dy|
+    // per edge, with room for rounding) does not already decide: the test
+    // is the same, only cheaper
+    let bound: f64 =
+        (0..n).map(|i| (pts[(i + 1) % n].x - pts[i].x).abs() + (pts[(i + 1) % n].y - pts[i].y).abs()).sum();
+    let surely_wide = area > 0.5 * eps * (bound * (1.0 + 1e-9));
+    if !surely_wide {
+        let perimeter: f64 = (0..n).map(|i| (pts[(i + 1) % n].x - pts[i].x).hypot(pts[(i + 1) % n].y - pts[i].y)).sum();
+        if area <= 0.5 * eps * perimeter {
+            return None;
+        }
     }
     Some(Polygon::new(LineString(pts), vec![]))
 }
@@ -222,6 +231,11 @@ pub(crate) fn ring_is_convex(r: &[Coord<f64>], tol: f64) -> bool {
     }
     for i in 0..n {
         let (p, q) = (&r[i], &r[(i + 1) % n]);
+        // every vertex on or left of the edge's line passes whatever the
+        // edge's length: its square root only when one is right of it
+        if tol >= 0.0 && r.iter().all(|v| cross(p, q, v) >= 0.0) {
+            continue;
+        }
         let len = (q.x - p.x).hypot(q.y - p.y);
         if len <= tol {
             continue;
@@ -286,6 +300,85 @@ pub(crate) fn try_merge(a: &[Coord<f64>], b: &[Coord<f64>], eps: f64) -> Option<
     None
 }
 
+/// Merges rings pairwise while some pair merges ([`try_merge`]): the first
+/// pair in the order `(0, 1), (0, 2), ..., (1, 2), ...` that merges becomes
+/// one ring at the first's place, the last ring moves to the second's, and
+/// the scan starts again from the first pair. A pair of rings that did not
+/// merge is not tried again while both are unchanged (the result would be
+/// the same: `try_merge` depends on the two rings alone), so the merges and
+/// their order are those of trying every pair on every scan, at the cost of
+/// trying each new pair once. Returns whether any pair merged.
+pub(crate) fn merge_greedily(rings: &mut Vec<Vec<Coord<f64>>>, eps: f64) -> bool {
+    // each ring's identity; a merged ring gets a new one. Identities stay
+    // below twice the starting count (one per merge, fewer merges than rings)
+    let mut ids: Vec<usize> = (0..rings.len()).collect();
+    let mut next = rings.len();
+    let mut failed = FailedPairs::new(2 * rings.len());
+    let mut merged_any = false;
+    'scan: loop {
+        for i in 0..rings.len() {
+            for j in (i + 1)..rings.len() {
+                if failed.contains(ids[i], ids[j]) {
+                    continue;
+                }
+                match try_merge(&rings[i], &rings[j], eps) {
+                    Some(m) => {
+                        rings[i] = m;
+                        rings.swap_remove(j);
+                        ids[i] = next;
+                        ids.swap_remove(j);
+                        next += 1;
+                        merged_any = true;
+                        continue 'scan;
+                    }
+                    None => failed.insert(ids[i], ids[j]),
+                }
+            }
+        }
+        return merged_any;
+    }
+}
+
+/// The ordered pairs of ring identities (below `width`) that did not merge:
+/// a bit matrix, or a set when the matrix would be large.
+enum FailedPairs {
+    Bits { width: usize, words: Vec<u64> },
+    Set(std::collections::HashSet<(usize, usize)>),
+}
+
+impl FailedPairs {
+    /// Up to 2,048 identities as bits (at most 512 KiB).
+    fn new(width: usize) -> Self {
+        if width <= 2048 {
+            Self::Bits { width, words: vec![0; (width * width).div_ceil(64)] }
+        } else {
+            Self::Set(Default::default())
+        }
+    }
+
+    fn contains(&self, a: usize, b: usize) -> bool {
+        match self {
+            Self::Bits { width, words } => {
+                let k = a * width + b;
+                words[k / 64] >> (k % 64) & 1 == 1
+            }
+            Self::Set(set) => set.contains(&(a, b)),
+        }
+    }
+
+    fn insert(&mut self, a: usize, b: usize) {
+        match self {
+            Self::Bits { width, words } => {
+                let k = a * *width + b;
+                words[k / 64] |= 1 << (k % 64);
+            }
+            Self::Set(set) => {
+                set.insert((a, b));
+            }
+        }
+    }
+}
+
 /// Splits every edge of every ring at the vertices of the other rings that
 /// lie on it (within `eps`), inserting their projections, so that pieces
 /// meeting along part of an edge (a T-junction) share whole edges and can be
@@ -294,7 +387,13 @@ fn insert_t_junctions(rings: &mut [Vec<Coord<f64>>], eps: f64) {
     if rings.len() < 2 {
         return;
     }
-    let all: Vec<Coord<f64>> = rings.iter().flatten().copied().collect();
+    // every vertex, by x: an edge looks only at those in its box's x range
+    // (which ones lie on it does not depend on the order they are looked
+    // at: equal t give equal points, and `on` is sorted by t)
+    // (a point that is not finite is never on an edge)
+    let mut all: Vec<Coord<f64>> =
+        rings.iter().flatten().filter(|p| p.x.is_finite() && p.y.is_finite()).copied().collect();
+    all.sort_unstable_by(|p, q| p.x.total_cmp(&q.x));
     let mut on: Vec<(f64, Coord<f64>)> = Vec::new();
     for r in rings.iter_mut() {
         let n = r.len();
@@ -308,8 +407,17 @@ fn insert_t_junctions(rings: &mut [Vec<Coord<f64>>], eps: f64) {
                 continue;
             }
             let len = l2.sqrt();
+            // a point farther than 2 eps (and rounding) outside the edge's
+            // box cannot project onto the edge within eps of itself
+            let margin = 2.0 * eps + 1e-12 * (a.x.abs() + a.y.abs() + b.x.abs() + b.y.abs());
+            let (x_lo, x_hi) = (a.x.min(b.x) - margin, a.x.max(b.x) + margin);
+            let (y_lo, y_hi) = (a.y.min(b.y) - margin, a.y.max(b.y) + margin);
             on.clear();
-            for p in &all {
+            let from = all.partition_point(|p| p.x < x_lo);
+            for p in all[from..].iter().take_while(|p| p.x <= x_hi) {
+                if p.y < y_lo || p.y > y_hi {
+                    continue;
+                }
                 let t = ((p.x - a.x) * dx + (p.y - a.y) * dy) / l2;
                 if t * len <= eps || (1.0 - t) * len <= eps {
                     continue;
@@ -334,9 +442,14 @@ fn drop_collinear(mut r: Vec<Coord<f64>>, eps: f64) -> Vec<Coord<f64>> {
         let n = r.len();
         let prev = r[(k + n - 1) % n];
         let next = r[(k + 1) % n];
-        let len = (next.x - prev.x).hypot(next.y - prev.y);
-        let straight = cross(&prev, &r[k], &next).abs() <= eps * len.max(eps)
-            && ((r[k].x - prev.x) * (next.x - r[k].x) + (r[k].y - prev.y) * (next.y - r[k].y)) >= 0.0;
+        // the same test as `|cross| <= eps max(|next - prev|, eps)` and
+        // going on (not back): the square root only when an upper bound of
+        // the length (|dx| + |dy|, with room for rounding) does not decide
+        let ahead = ((r[k].x - prev.x) * (next.x - r[k].x) + (r[k].y - prev.y) * (next.y - r[k].y)) >= 0.0;
+        let c = cross(&prev, &r[k], &next).abs();
+        let (dx, dy) = (next.x - prev.x, next.y - prev.y);
+        let surely_bent = c > eps * ((dx.abs() + dy.abs()) * (1.0 + 1e-9)).max(eps);
+        let straight = ahead && !surely_bent && c <= eps * dx.hypot(dy).max(eps);
         if straight {
             r.remove(k);
         } else {
@@ -374,6 +487,9 @@ pub struct Region {
     /// Each piece's bounding box `[e_lo, n_lo, e_hi, n_hi]`, so containment
     /// tests skip far pieces without touching their edges.
     boxes: Vec<[f64; 4]>,
+    /// The box around all of them (a point outside it, with the same
+    /// slack, is in no piece).
+    bounds: [f64; 4],
 }
 
 /// How far beyond a piece's bounding box (in units of `eps`) a point is
@@ -430,8 +546,11 @@ impl Region {
                     [b[0].min(c.x), b[1].min(c.y), b[2].max(c.x), b[3].max(c.y)]
                 })
             })
-            .collect();
-        Self { shape, boxes }
+            .collect::<Vec<_>>();
+        let bounds = boxes.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |b, c| {
+            [b[0].min(c[0]), b[1].min(c[1]), b[2].max(c[2]), b[3].max(c[3])]
+        });
+        Self { shape, boxes, bounds }
     }
 
     /// The multipolygon of convex pieces.
@@ -483,6 +602,10 @@ impl Region {
 
     /// Whether `p` lies in the closed region (within `eps` of a piece).
     pub fn contains(&self, p: &Vec2, eps: f64) -> bool {
+        let (b, slack) = (&self.bounds, BOX_SLACK * eps);
+        if p.x < b[0] - slack || p.y < b[1] - slack || p.x > b[2] + slack || p.y > b[3] + slack {
+            return false;
+        }
         (0..self.shape.0.len()).any(|j| self.piece_contains(j, p, eps))
     }
 
@@ -558,24 +681,7 @@ impl Region {
         }
         let mut rings: Vec<Vec<Coord<f64>>> = self.shape.0.iter().map(|p| ring(p).to_vec()).collect();
         insert_t_junctions(&mut rings, eps);
-        let mut merged_any = false;
-        loop {
-            let mut merged = false;
-            'outer: for i in 0..rings.len() {
-                for j in (i + 1)..rings.len() {
-                    if let Some(m) = try_merge(&rings[i], &rings[j], eps) {
-                        rings[i] = m;
-                        rings.swap_remove(j);
-                        merged = true;
-                        break 'outer;
-                    }
-                }
-            }
-            if !merged {
-                break;
-            }
-            merged_any = true;
-        }
+        let mut merged_any = merge_greedily(&mut rings, eps);
         if rings.len() > RECOMPOSE_ABOVE
             && let Some(fewer) = crate::recompose::recompose(&rings, eps)
             && fewer.len() < rings.len()
@@ -758,6 +864,61 @@ impl Region {
 mod tests {
     use super::*;
     use geo::Area as _;
+
+    /// Every pair tried on every scan, the first that merges merged: what
+    /// [`merge_greedily`] must give without trying a pair twice.
+    fn merge_naively(rings: &mut Vec<Vec<Coord<f64>>>, eps: f64) -> bool {
+        let mut any = false;
+        'scan: loop {
+            for i in 0..rings.len() {
+                for j in (i + 1)..rings.len() {
+                    if let Some(m) = try_merge(&rings[i], &rings[j], eps) {
+                        rings[i] = m;
+                        rings.swap_remove(j);
+                        any = true;
+                        continue 'scan;
+                    }
+                }
+            }
+            return any;
+        }
+    }
+
+    #[test]
+    fn greedy_merging_skips_only_pairs_that_cannot_merge() {
+        // grids of unit squares and of squares cut into triangles, and a
+        // strip sliced by slanted lines: many merges in a chain, many pairs
+        // that never merge
+        let c = |x: f64, y: f64| Coord { x, y };
+        let mut cases: Vec<Vec<Vec<Coord<f64>>>> = Vec::new();
+        for n in [2usize, 3, 5] {
+            let mut squares = Vec::new();
+            let mut triangles = Vec::new();
+            for i in 0..n {
+                for j in 0..n {
+                    let (x, y) = (i as f64, j as f64);
+                    squares.push(vec![c(x, y), c(x + 1.0, y), c(x + 1.0, y + 1.0), c(x, y + 1.0)]);
+                    triangles.push(vec![c(x, y), c(x + 1.0, y), c(x + 1.0, y + 1.0)]);
+                    triangles.push(vec![c(x, y), c(x + 1.0, y + 1.0), c(x, y + 1.0)]);
+                }
+            }
+            cases.push(squares);
+            cases.push(triangles);
+        }
+        let mut strip = Region::from_convex_pieces([vec![c(0.0, 0.0), c(4.0, 0.0), c(4.0, 1.0), c(0.0, 1.0)]]);
+        for k in 1..12 {
+            let h = HalfPlane::new(Vec2::new(1.0, 0.05 * k as f64), 0.3 * k as f64).unwrap();
+            let (a, b) = strip.split(&h, 1e-12, 1e-12);
+            strip = a.union_disjoint(&b);
+        }
+        cases.push(strip.pieces().iter().map(|p| ring(p).to_vec()).collect());
+        for rings in cases {
+            let (mut fast, mut slow) = (rings.clone(), rings.clone());
+            let (a, b) = (merge_greedily(&mut fast, 1e-12), merge_naively(&mut slow, 1e-12));
+            assert_eq!((a, &fast), (b, &slow), "{} rings", rings.len());
+            assert!(fast.len() < rings.len(), "something merged");
+        }
+    }
 
     #[test]
     fn split_preserves_area_and_shares_the_border() {
