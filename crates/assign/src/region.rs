@@ -777,7 +777,16 @@ impl Region {
         if alo.x > bhi.x + tol || blo.x > ahi.x + tol || alo.y > bhi.y + tol || blo.y > ahi.y + tol {
             return false;
         }
-        self.shape.0.iter().any(|p| other.shape.0.iter().any(|q| rings_touch(ring(p), ring(q), tol)))
+        // pieces whose boxes lie more than 2 tol (and rounding) apart cannot
+        // touch within tol: no vertex is that near an edge, and neither
+        // contains or crosses the other
+        let margin = 2.0 * tol + 1e-12 * (alo.abs().max() + ahi.abs().max() + blo.abs().max() + bhi.abs().max());
+        let apart = |a: &[f64; 4], b: &[f64; 4]| {
+            a[0] > b[2] + margin || b[0] > a[2] + margin || a[1] > b[3] + margin || b[1] > a[3] + margin
+        };
+        self.shape.0.iter().zip(&self.boxes).any(|(p, pb)| {
+            other.shape.0.iter().zip(&other.boxes).any(|(q, qb)| !apart(pb, qb) && rings_touch(ring(p), ring(q), tol))
+        })
     }
 
     /// The intersection with another region, as convex pieces.
