@@ -33,7 +33,7 @@ pub fn closest_agent_sum(agents: &[Vec3], targets: &[Vec2]) -> f64 {
 #[derive(Debug, Clone)]
 pub struct ClosestIndex<'a> {
     agents: &'a [Vec3],
-    grid: Option<crate::PointGrid>,
+    grid: Option<(crate::PointGrid, crate::spatial::Blocks)>,
 }
 
 impl<'a> ClosestIndex<'a> {
@@ -42,7 +42,9 @@ impl<'a> ClosestIndex<'a> {
         let grid = (agents.len() > SMALL_TEAM).then(|| {
             let ground: Vec<Vec2> = agents.iter().map(|x| Vec2::new(x.x, x.y)).collect();
             let cell = (area.measure() / agents.len() as f64).sqrt();
-            crate::PointGrid::build(area, cell, &ground)
+            let grid = crate::PointGrid::build(area, cell, &ground);
+            let blocks = grid.blocks(|i| agents[i].z * agents[i].z);
+            (grid, blocks)
         });
         ClosestIndex { agents, grid }
     }
@@ -53,7 +55,7 @@ impl<'a> ClosestIndex<'a> {
     pub fn closest(&self, t: &Vec2) -> Option<(usize, f64)> {
         let agents = self.agents;
         match &self.grid {
-            Some(grid) => grid.nearest_by(t, |i, d2| d2 + agents[i].z * agents[i].z),
+            Some((grid, blocks)) => grid.nearest_plus(blocks, t, |i| agents[i].z * agents[i].z),
             // ties to the lower index, as the grid's search
             None => agents.iter().enumerate().fold(None, |best: Option<(usize, f64)>, (i, x)| {
                 let d = dist2(x, t);

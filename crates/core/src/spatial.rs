@@ -61,6 +61,23 @@ impl GridFrame {
     }
 }
 
+/// A point of a [`Blocks`] run.
+#[derive(Debug, Clone, Copy)]
+struct BlockEntry {
+    point: Vec2,
+    extra: f64,
+    index: usize,
+}
+
+/// Per cell of a [`PointGrid`], the points of the 3 x 3 block around it
+/// with an additive cost each, in one packed run
+/// ([`PointGrid::blocks`]).
+#[derive(Debug, Clone, Default)]
+pub struct Blocks {
+    start: Vec<usize>,
+    entries: Vec<BlockEntry>,
+}
+
 /// Points of the ground plane bucketed by grid cell.
 #[derive(Debug, Clone, Default)]
 pub struct PointGrid {
@@ -222,6 +239,60 @@ impl PointGrid {
         best
     }
 
+    /// Per cell, the points of the 3 x 3 block of cells around it (the
+    /// first two rings of [`PointGrid::nearest_by`], clipped to the grid)
+    /// packed with `extra(i)`, for [`PointGrid::nearest_plus`].
+    pub fn blocks(&self, extra: impl Fn(usize) -> f64) -> Blocks {
+        let (cols, rows) = (self.frame.cols, self.frame.rows);
+        let mut start = Vec::with_capacity(self.frame.len() + 1);
+        let mut entries = Vec::new();
+        start.push(0);
+        if !self.points.is_empty() {
+            for cy in 0..rows {
+                for cx in 0..cols {
+                    let (x0, x1) = (cx.saturating_sub(1), (cx + 1).min(cols - 1));
+                    for y in cy.saturating_sub(1)..=(cy + 1).min(rows - 1) {
+                        let run = self.start[self.frame.index(x0, y)]..self.start[self.frame.index(x1, y) + 1];
+                        entries.extend(self.items[run].iter().map(|&i| BlockEntry {
+                            point: self.points[i],
+                            extra: extra(i),
+                            index: i,
+                        }));
+                    }
+                    start.push(entries.len());
+                }
+            }
+        }
+        Blocks { start, entries }
+    }
+
+    /// [`PointGrid::nearest_by`] for the cost `ground distance^2 +
+    /// extra(i)` with `extra` non-negative, `blocks` this grid's
+    /// [`PointGrid::blocks`] of the same `extra`: the centre's block is
+    /// scanned as one packed run, and when a point of it is nearer than a
+    /// cell (so the search would stop there) that is the answer; otherwise
+    /// the ring-by-ring search gives it. Either way the same point and cost
+    /// as `nearest_by`.
+    pub fn nearest_plus(&self, blocks: &Blocks, centre: &Vec2, extra: impl Fn(usize) -> f64) -> Option<(usize, f64)> {
+        if self.points.is_empty() {
+            return None;
+        }
+        let c = self.frame.cell_of(centre);
+        let mut best: Option<(usize, f64)> = None;
+        for e in &blocks.entries[blocks.start[c]..blocks.start[c + 1]] {
+            let d = (e.point - centre).norm_squared() + e.extra;
+            if best.is_none_or(|(bi, b)| d < b || (d == b && e.index < bi)) {
+                best = Some((e.index, d));
+            }
+        }
+        // what nearest_by would do at ring 2 with this best
+        let cell = self.frame.cell;
+        if self.frame.cols.max(self.frame.rows) < 2 || best.is_some_and(|(_, b)| cell * cell > b) {
+            return best;
+        }
+        self.nearest_by(centre, |i, d2| d2 + extra(i))
+    }
+
     /// Offers the points of cells `x0..=x1` of row `y` to `best` (lowest
     /// cost, ties to the lower index).
     #[inline(always)]
@@ -270,8 +341,10 @@ mod tests {
         let mut rng = stream_rng(4, RngStream::Study);
         let points: Vec<Vec2> =
             (0..2000).map(|_| Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0))).collect();
+        let h: Vec<f64> = (0..points.len()).map(|i| (i % 7) as f64).collect();
         for cell in [1.0, 7.5, 40.0, 500.0] {
             let g = PointGrid::build(&area, cell, &points);
+            let blocks = g.blocks(|i| h[i] * h[i]);
             let mut out = Vec::new();
             for _ in 0..50 {
                 let c = Vec2::new(rng.random_range(-10.0..110.0), rng.random_range(-10.0..110.0));
@@ -279,8 +352,9 @@ mod tests {
                 g.within(&c, r, &mut out);
                 let scan: Vec<usize> = (0..points.len()).filter(|&i| (points[i] - c).norm() <= r).collect();
                 assert_eq!(out, scan);
-                let h: Vec<f64> = (0..points.len()).map(|i| (i % 7) as f64).collect();
                 let (bi, bd) = g.nearest_by(&c, |i, d2| d2 + h[i] * h[i]).unwrap();
+                // the packed block gives the same, whether it decides or not
+                assert_eq!(g.nearest_plus(&blocks, &c, |i| h[i] * h[i]), Some((bi, bd)));
                 let hit = |i: usize| (points[i] - c).norm_squared() + h[i] * h[i] <= r * r;
                 assert_eq!(g.any_within(&c, r, hit), (0..points.len()).any(hit));
                 let (si, sd) = (0..points.len())
@@ -301,12 +375,14 @@ mod tests {
             (0..600).map(|_| Vec2::new(rng.random_range(-30..130) as f64, rng.random_range(-30..130) as f64)).collect();
         for cell in [3.0, 10.0, 33.0] {
             let g = PointGrid::build(&area, cell, &points);
+            let blocks = g.blocks(|_| 0.0);
             for _ in 0..300 {
                 let c = Vec2::new(rng.random_range(-40..140) as f64, rng.random_range(-40..140) as f64);
                 let scan = (0..points.len())
                     .map(|i| (i, (points[i] - c).norm_squared()))
                     .fold((usize::MAX, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
                 assert_eq!(g.nearest_by(&c, |_, d2| d2), Some(scan));
+                assert_eq!(g.nearest_plus(&blocks, &c, |_| 0.0), Some(scan));
             }
         }
     }
