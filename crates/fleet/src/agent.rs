@@ -13,7 +13,7 @@ use swarmtrack_assign::{
     AssignmentKind, ExchangeAgent, ExchangeMessage, GossipVariant, Partition, Region, membership, sync,
 };
 use swarmtrack_core::rng::{RngStream, stream_rng};
-use swarmtrack_core::{AgentModel, AgentState, Envelope, Observation, Vec2, Vec3};
+use swarmtrack_core::{AgentModel, AgentState, Envelope, NetworkKind, Observation, Vec2, Vec3};
 use swarmtrack_sim::estimation::{AgentTracks, EstimationMode, EstimationStep, TrackFilter};
 use swarmtrack_sim::manoeuvre::{self, Manoeuvre, Vertical};
 use swarmtrack_sim::{Scenario, Simulation, TrackingInputs};
@@ -447,12 +447,21 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             }
         };
         let mut offered: Vec<usize> = Vec::new();
+        // Over a network that loses nothing and delays nothing, an offer
+        // this agent's view expects comes unless its sender is still in an
+        // exchange of an earlier step (whose windows are bounded): the
+        // waits for them may be long, a late offer on a loaded machine
+        // would be answered out of turn (the run would part from the
+        // in-process one). Over a faulty one an expected offer may never
+        // come, and the windows stay short.
+        let reliable = scenario.network.kind == NetworkKind::Perfect;
+        let patience = if reliable { settings.tick_timeout / 4 } else { FIRST_ROUND };
         if per_agent {
             // the offers first, in initiator order; then what else came
             // (an answer to its own offer is the second round's). The
             // round lasts until the offers expected are in, at most
-            // FIRST_ROUND.
-            let until = Instant::now() + FIRST_ROUND;
+            // `patience`.
+            let until = Instant::now() + patience;
             let mut rest: Vec<Envelope> = Vec::new();
             loop {
                 inbox.clear();
@@ -482,8 +491,8 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         // and every offer its view expects has come (what else may come is
         // a retry or a stray offer, which the protocol takes at the next
         // step as it would a late one).
-        let until = Instant::now() + settings.exchange_window;
-        let settle = until + settings.tick_timeout / 4;
+        let until = Instant::now() + if reliable { patience } else { settings.exchange_window };
+        let settle = Instant::now() + settings.exchange_window + settings.tick_timeout / 4;
         loop {
             handle(&mut exchange, &mut net, &mut inbox, &observed, k, &mut offered);
             let busy = exchange.busy();

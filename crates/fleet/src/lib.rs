@@ -34,9 +34,12 @@
 //! round), handles messages until its exchange is over, hands over tracks
 //! (estimation on), then plans and replies. Every process draws every
 //! member's choice alike, so an agent knows which offers its view expects
-//! at the step: the first round ends when those are in (at most 5 ms), and
-//! the exchange window when its own exchange is over and those offers are
-//! handled (at most `exchange_window`, and on past it while its own
+//! at the step: the first round ends when those are in, and the exchange
+//! window when its own exchange is over and those offers are handled. Over
+//! a perfect network either waits for an expected offer up to a quarter of
+//! `tick_timeout` (it comes unless its sender is still in an older
+//! exchange); over a lossy or delayed one the first round lasts at most
+//! 5 ms and the window at most `exchange_window`, and on past it while its own
 //! exchange is in progress, up to a quarter of `tick_timeout`: an offer
 //! that reached a peer which had already replied waits out that bound).
 //! The waits block on the inbox (no polling), so a tick takes about the
