@@ -55,9 +55,16 @@ fn sensing_and_metrics_on_the_pool_give_identical_traces() {
     ))
     .expect("valid scenario");
     assert_eq!(base.sensing.noise, 0.0);
-    let sequential = trace(&Scenario { threads: 1, ..base.clone() });
-    assert_eq!(sequential.len(), 4);
-    for threads in [2, 0] {
-        assert_eq!(trace(&Scenario { threads, ..base.clone() }), sequential, "threads = {threads}");
+    // gossip, and sync, whose exchanges run in levels of pairs on the pool
+    // from PARALLEL_SYNC_FROM pairs (a grid of 100 has about 260)
+    assert!(2 * n >= swarmtrack::assign::sync::PARALLEL_SYNC_FROM, "sync's levels on the pool");
+    for algorithm in [AssignmentKind::Gossip, AssignmentKind::Sync] {
+        let s = Scenario { algorithm, ..base.clone() };
+        let sequential = trace(&Scenario { threads: 1, ..s.clone() });
+        assert_eq!(sequential.len(), 4);
+        for threads in [2, 0] {
+            let parallel = trace(&Scenario { threads, ..s.clone() });
+            assert_eq!(parallel, sequential, "{} with threads = {threads}", algorithm.as_str());
+        }
     }
 }

@@ -17,22 +17,96 @@ impl AssignmentAlgorithm for SyncAssignment {
     }
 
     fn step(&mut self, partition: &mut Partition, ctx: &mut AssignContext<'_>) -> ExchangeStats {
+        let pairs = partition.neighbours();
+        // inside a pool of more than one thread (the simulator installs its
+        // own when `threads` is not 1) and with enough pairs, the pairs run
+        // level by level: the same updates from the same inputs
+        if pairs.len() >= PARALLEL_SYNC_FROM
+            && rayon::current_thread_index().is_some()
+            && rayon::current_num_threads() > 1
+        {
+            return step_in_levels(partition, ctx, &pairs);
+        }
         let mut stats = ExchangeStats::default();
-        for (i, j) in partition.neighbours() {
-            if !partition.are_neighbours(i, j) {
-                continue;
-            }
-            let centre =
-                |k: usize| partition.centroid(k, &ctx.observations[k]).unwrap_or_else(|| partition.area.centre());
-            let (ci, cj) = (centre(i), centre(j));
-            stats.exchanges += 1;
-            stats.messages += 2;
-            stats.bytes += RegionMessage::new(i, j, &ci, &partition.regions[i]).encoded_len();
-            stats.bytes += RegionMessage::new(j, i, &cj, &partition.regions[j]).encoded_len();
-            partition.pairwise_update(i, j, &ci, ctx.weights[i], &cj, ctx.weights[j]);
+        for (i, j) in pairs {
+            let split = exchange(partition, ctx, i, j, &mut stats);
+            apply(partition, i, j, split);
         }
         stats
     }
+}
+
+/// From this many neighbour pairs a step's exchanges run in parallel
+/// levels (when called inside a pool); below it the levels cost more than
+/// they save.
+pub const PARALLEL_SYNC_FROM: usize = 64;
+
+/// What a pair's exchange gives: `None` when the two are no longer
+/// neighbours, else the split (6.14) or `None` when it does not apply.
+type Split = Option<Option<(crate::Region, crate::Region)>>;
+
+/// Pair `(i, j)`'s exchange on the current regions, when they are still
+/// neighbours: its messages counted into `stats`, and the split (6.14) it
+/// computes (`None` when it does not apply).
+fn exchange(partition: &Partition, ctx: &AssignContext<'_>, i: usize, j: usize, stats: &mut ExchangeStats) -> Split {
+    if !partition.are_neighbours(i, j) {
+        return None;
+    }
+    let centre = |k: usize| partition.centroid(k, &ctx.observations[k]).unwrap_or_else(|| partition.area.centre());
+    let (ci, cj) = (centre(i), centre(j));
+    stats.exchanges += 1;
+    stats.messages += 2;
+    stats.bytes += RegionMessage::new(i, j, &ci, &partition.regions[i]).encoded_len();
+    stats.bytes += RegionMessage::new(j, i, &cj, &partition.regions[j]).encoded_len();
+    Some(partition.pairwise_split(i, j, &ci, ctx.weights[i], &cj, ctx.weights[j]))
+}
+
+/// Applies an exchange's split as [`Partition::pairwise_update`] does.
+fn apply(partition: &mut Partition, i: usize, j: usize, split: Split) {
+    if let Some(Some((a, b))) = split {
+        partition.regions[i] = a;
+        partition.regions[j] = b;
+    }
+}
+
+/// The step of [`SyncAssignment`] with the pairs in levels: a pair's level
+/// is one more than that of the last earlier pair sharing an agent with it,
+/// so the pairs of a level share no agent, and each pair finds the two
+/// regions it reads as the lexicographic order leaves them (the earlier
+/// pairs touching them are in lower levels, the later ones in higher).
+/// The pairs of a level run at once; their splits are applied before the
+/// next level. The regions, and the counts (sums of integers), are those
+/// of the sequential loop.
+fn step_in_levels(partition: &mut Partition, ctx: &mut AssignContext<'_>, pairs: &[(usize, usize)]) -> ExchangeStats {
+    use rayon::prelude::*;
+    let mut next = vec![0usize; partition.len()];
+    let mut levels: Vec<Vec<(usize, usize)>> = Vec::new();
+    for &(i, j) in pairs {
+        let level = next[i].max(next[j]);
+        if levels.len() <= level {
+            levels.resize(level + 1, Vec::new());
+        }
+        levels[level].push((i, j));
+        (next[i], next[j]) = (level + 1, level + 1);
+    }
+    let mut stats = ExchangeStats::default();
+    let ctx: &AssignContext<'_> = ctx;
+    for level in &levels {
+        let view: &Partition = partition;
+        let done: Vec<(ExchangeStats, Split)> = level
+            .par_iter()
+            .map(|&(i, j)| {
+                let mut s = ExchangeStats::default();
+                let split = exchange(view, ctx, i, j, &mut s);
+                (s, split)
+            })
+            .collect();
+        for (&(i, j), (s, split)) in level.iter().zip(done) {
+            stats += s;
+            apply(partition, i, j, split);
+        }
+    }
+    stats
 }
 
 /// The network rounds in which a fleet runs Algorithm 1 for one step,
@@ -66,7 +140,40 @@ pub fn rounds(pairs: &[(usize, usize)]) -> Vec<Vec<(usize, usize)>> {
 
 #[cfg(test)]
 mod tests {
-    use super::rounds;
+    use super::{PARALLEL_SYNC_FROM, SyncAssignment, rounds};
+    use crate::partition::Partition;
+    use crate::{AssignContext, AssignmentAlgorithm};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use swarmtrack_core::{Area, Vec2};
+
+    #[test]
+    fn the_levels_on_a_pool_give_the_sequential_step() {
+        // 64 agents at random (more than PARALLEL_SYNC_FROM pairs), targets
+        // seen by everyone, five steps each way
+        let area = Area::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut point = || Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0));
+        let generators: Vec<Vec2> = (0..64).map(|_| point()).collect();
+        let targets: Vec<Vec2> = (0..600).map(|_| point()).collect();
+        let observations = vec![targets; generators.len()];
+        let weights = vec![0.0; generators.len()];
+        let start = Partition::voronoi(&area, &generators);
+        assert!(start.neighbours().len() >= PARALLEL_SYNC_FROM);
+        let run = |partition: &mut Partition| {
+            let mut rng = ChaCha8Rng::seed_from_u64(1);
+            let mut ctx = AssignContext { observations: &observations, weights: &weights, rng: &mut rng };
+            (0..5).map(|_| SyncAssignment.step(partition, &mut ctx)).collect::<Vec<_>>()
+        };
+        let mut sequential = start.clone();
+        let stats = run(&mut sequential);
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("pool");
+        let mut levels = start.clone();
+        let stats_levels = pool.install(|| run(&mut levels));
+        assert_eq!(stats, stats_levels);
+        assert_eq!(sequential.regions, levels.regions);
+        assert!(stats.iter().all(|s| s.exchanges > 0) && sequential.regions != start.regions);
+    }
 
     #[test]
     fn rounds_hold_every_pair_once_and_each_agent_once_a_round() {

@@ -641,7 +641,16 @@ impl Simulation {
         let (stats, centroids) = {
             let mut ctx =
                 AssignContext { observations: &self.observed, weights: &self.weights, rng: &mut self.rng_assign };
-            let stats: ExchangeStats = self.controller.assign(&mut self.partition, &mut ctx);
+            // on the pool when there is one: an algorithm that works in
+            // parallel (sync's levels of pairs) finds it there, any other
+            // runs as it would on this thread
+            let (controller, partition) = (&mut self.controller, &mut self.partition);
+            let stats: ExchangeStats = match &self.pool {
+                Some(pool) if partition.len() >= PARALLEL_SENSING_FROM => {
+                    pool.install(|| controller.assign(partition, &mut ctx))
+                }
+                _ => controller.assign(partition, &mut ctx),
+            };
             (stats, ctx.centroids(&self.partition))
         };
         let index = self.partition.index();
