@@ -42,7 +42,7 @@ fn parallel_and_sequential_runs_give_identical_traces() {
 
 #[test]
 fn sensing_and_metrics_on_the_pool_give_identical_traces() {
-    use swarmtrack::sim::simulation::{PARALLEL_METRICS_FROM, PARALLEL_SENSING_FROM};
+    use swarmtrack::sim::simulation::{PARALLEL_ASSIGNMENT_FROM, PARALLEL_METRICS_FROM, PARALLEL_SENSING_FROM};
     // enough agents and targets that sensing (noise-free) and the metrics'
     // passes run on the pool, and agents past the small-team scan (grids)
     let (n, m) = (100, 5000);
@@ -57,6 +57,7 @@ fn sensing_and_metrics_on_the_pool_give_identical_traces() {
     assert_eq!(base.sensing.noise, 0.0);
     // gossip, and sync, whose exchanges run in levels of pairs on the pool
     // from PARALLEL_SYNC_FROM pairs (a grid of 100 has about 260)
+    assert!(n >= PARALLEL_ASSIGNMENT_FROM, "the assignment on the pool");
     assert!(2 * n >= swarmtrack::assign::sync::PARALLEL_SYNC_FROM, "sync's levels on the pool");
     for algorithm in [AssignmentKind::Gossip, AssignmentKind::Sync] {
         let s = Scenario { algorithm, ..base.clone() };

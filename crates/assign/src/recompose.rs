@@ -11,7 +11,7 @@
 //! every neighbour is unchanged; the result is accepted only if its area
 //! matches the old one to rounding.
 
-use crate::region::{merge_greedily, ring_is_convex, ring_signed_area};
+use crate::region::{edge_box, merge_greedily, ring_is_convex, ring_signed_area};
 use geo::{Coord, LineString, Polygon, TriangulateEarcut};
 use std::collections::HashMap;
 
@@ -81,9 +81,7 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
             let len = l2.sqrt();
             on.clear();
             if len > 2.0 * eps {
-                let margin = 2.0 * eps + 1e-12 * (pa.x.abs() + pa.y.abs() + pb.x.abs() + pb.y.abs());
-                let (x_lo, x_hi) = (pa.x.min(pb.x) - margin, pa.x.max(pb.x) + margin);
-                let (y_lo, y_hi) = (pa.y.min(pb.y) - margin, pa.y.max(pb.y) + margin);
+                let (x_lo, x_hi, y_lo, y_hi) = edge_box(&pa, &pb, eps);
                 near.clear();
                 let from = by_x.partition_point(|p| p.0 < x_lo);
                 near.extend(

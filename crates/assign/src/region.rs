@@ -379,6 +379,14 @@ impl FailedPairs {
     }
 }
 
+/// The box `(x_lo, x_hi, y_lo, y_hi)` around edge `a`-`b`, widened by
+/// 2 `eps` and rounding: a point outside it cannot lie on the edge within
+/// `eps` (the T-junction searches skip it without computing its distance).
+pub(crate) fn edge_box(a: &Coord<f64>, b: &Coord<f64>, eps: f64) -> (f64, f64, f64, f64) {
+    let margin = 2.0 * eps + 1e-12 * (a.x.abs() + a.y.abs() + b.x.abs() + b.y.abs());
+    (a.x.min(b.x) - margin, a.x.max(b.x) + margin, a.y.min(b.y) - margin, a.y.max(b.y) + margin)
+}
+
 /// Splits every edge of every ring at the vertices of the other rings that
 /// lie on it (within `eps`), inserting their projections, so that pieces
 /// meeting along part of an edge (a T-junction) share whole edges and can be
@@ -407,11 +415,7 @@ fn insert_t_junctions(rings: &mut [Vec<Coord<f64>>], eps: f64) {
                 continue;
             }
             let len = l2.sqrt();
-            // a point farther than 2 eps (and rounding) outside the edge's
-            // box cannot project onto the edge within eps of itself
-            let margin = 2.0 * eps + 1e-12 * (a.x.abs() + a.y.abs() + b.x.abs() + b.y.abs());
-            let (x_lo, x_hi) = (a.x.min(b.x) - margin, a.x.max(b.x) + margin);
-            let (y_lo, y_hi) = (a.y.min(b.y) - margin, a.y.max(b.y) + margin);
+            let (x_lo, x_hi, y_lo, y_hi) = edge_box(&a, &b, eps);
             on.clear();
             let from = all.partition_point(|p| p.x < x_lo);
             for p in all[from..].iter().take_while(|p| p.x <= x_hi) {

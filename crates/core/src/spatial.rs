@@ -280,10 +280,7 @@ impl PointGrid {
         let c = self.frame.cell_of(centre);
         let mut best: Option<(usize, f64)> = None;
         for e in &blocks.entries[blocks.start[c]..blocks.start[c + 1]] {
-            let d = (e.point - centre).norm_squared() + e.extra;
-            if best.is_none_or(|(bi, b)| d < b || (d == b && e.index < bi)) {
-                best = Some((e.index, d));
-            }
+            offer(&mut best, e.index, (e.point - centre).norm_squared() + e.extra);
         }
         // what nearest_by would do at ring 2 with this best
         let cell = self.frame.cell;
@@ -307,11 +304,17 @@ impl PointGrid {
     ) {
         let run = self.start[self.frame.index(x0, y)]..self.start[self.frame.index(x1, y) + 1];
         for &i in &self.items[run] {
-            let d = cost(i, (self.points[i] - centre).norm_squared());
-            if best.is_none_or(|(bi, b)| d < b || (d == b && i < bi)) {
-                *best = Some((i, d));
-            }
+            offer(best, i, cost(i, (self.points[i] - centre).norm_squared()));
         }
+    }
+}
+
+/// Point `i` at cost `d` into `best`: the lower cost, ties to the lower
+/// index (so the answer does not depend on the order points are offered).
+#[inline(always)]
+fn offer(best: &mut Option<(usize, f64)>, i: usize, d: f64) {
+    if best.is_none_or(|(bi, b)| d < b || (d == b && i < bi)) {
+        *best = Some((i, d));
     }
 }
 

@@ -83,6 +83,12 @@ impl AgentRuntime {
 /// (when there is one and there is no noise to draw).
 pub const PARALLEL_SENSING_FROM: usize = 64;
 
+/// From this many agents the assignment step runs inside the simulation's
+/// thread pool (when there is one), where an algorithm that works in
+/// parallel finds it; below it moving onto the pool costs more than the
+/// step could save.
+pub const PARALLEL_ASSIGNMENT_FROM: usize = 64;
+
 /// What sensing (2.15) needs of the world, for one agent at a time.
 struct SensingWorld<'a> {
     scenario: &'a Scenario,
@@ -646,7 +652,7 @@ impl Simulation {
             // runs as it would on this thread
             let (controller, partition) = (&mut self.controller, &mut self.partition);
             let stats: ExchangeStats = match &self.pool {
-                Some(pool) if partition.len() >= PARALLEL_SENSING_FROM => {
+                Some(pool) if partition.len() >= PARALLEL_ASSIGNMENT_FROM => {
                     pool.install(|| controller.assign(partition, &mut ctx))
                 }
                 _ => controller.assign(partition, &mut ctx),
