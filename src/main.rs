@@ -113,6 +113,11 @@ struct FleetArgs {
     /// Agents out of the team at the start (they may join later), e.g. 3,4.
     #[arg(long, value_delimiter = ',')]
     absent: Vec<usize>,
+    /// The run's certificates (`fleet certs`): TLS with mutual
+    /// authentication and access control [default for launch, with the
+    /// scenario's `[fleet] tls`: made afresh in <out>/certs].
+    #[arg(long)]
+    certs: Option<PathBuf>,
 }
 
 #[cfg(feature = "fleet")]
@@ -122,6 +127,7 @@ impl FleetArgs {
             run: self.run.clone(),
             tick_timeout: std::time::Duration::from_millis(self.tick_timeout_ms),
             absent: self.absent.clone(),
+            certs: self.certs.clone().map(swarmtrack::fleet::certs::CertDir),
             ..Default::default()
         };
         if let Some(e) = &self.endpoint {
@@ -154,6 +160,19 @@ enum FleetRole {
         scenario: PathBuf,
         #[command(flatten)]
         net: FleetArgs,
+    },
+    /// A run's certificate authority and one certificate per agent and for
+    /// the world (private keys owner-only), for `--certs`.
+    Certs {
+        /// Directory to write them into (made if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Agents in the team: agent-0 .. agent-(N-1).
+        #[arg(long)]
+        agents: usize,
+        /// Names and addresses the world listens on, for its certificate.
+        #[arg(long, value_delimiter = ',', default_value = "127.0.0.1,localhost")]
+        hosts: Vec<String>,
     },
     /// The world and every agent as child processes on loopback; waits
     /// for the run to end.
@@ -396,6 +415,13 @@ fn fleet(role: FleetRole) -> ExitCode {
                 Err(e) => failed(e),
             }
         }
+        FleetRole::Certs { out, agents, hosts } => match swarmtrack::fleet::certs::write_certs(&out, agents, &hosts) {
+            Ok(dir) => {
+                say!("wrote the authority {} and certificates for the world and {agents} agents", dir.ca().display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => bad_input(e),
+        },
         FleetRole::Launch { scenario, out, kill, late, mut net } => {
             let s = match load(&scenario) {
                 Ok(s) => s,
@@ -418,6 +444,16 @@ fn fleet(role: FleetRole) -> ExitCode {
                 }
             };
             let dir = out_of(&s, out);
+            if s.fleet.tls && net.certs.is_none() {
+                // a fresh authority for this run, its keys beside the results
+                let endpoint = net.endpoint.clone().unwrap_or_default();
+                let mut hosts = vec!["localhost".to_string()];
+                hosts.extend(swarmtrack::fleet::endpoint_host(&endpoint));
+                match swarmtrack::fleet::certs::write_certs(&dir.join("certs"), s.agents.count(), &hosts) {
+                    Ok(c) => net.certs = Some(c.0),
+                    Err(e) => return failed(e),
+                }
+            }
             if let Some(l) = late {
                 net.absent.push(l.agent);
             }

@@ -2,7 +2,7 @@
 
 use crate::{
     Beacon, FleetError, FleetSettings, Grant, Reply, TeamChange, Tick, ZenohNetwork, id_in_key, initial_team,
-    shared_pick, zerr,
+    shared_pick, wire, zerr,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -63,6 +63,13 @@ struct Team {
     tokens: Vec<bool>,
     /// The step of each agent's last beacon taken in.
     beacon_k: Vec<Option<usize>>,
+    /// Payloads dropped by the checks of [`crate::wire`] (beacons, grants,
+    /// hand-overs and ticks; the exchange messages' are the network's).
+    rejected: wire::Rejections,
+    /// The last step of a grant and of a hand-over batch taken from each
+    /// agent.
+    grant_replays: wire::Replays,
+    batch_replays: wire::Replays,
 }
 
 /// Takes in beacons until `done` holds of the view, or until `until`
@@ -97,10 +104,50 @@ fn take_beacons(
     Ok(())
 }
 
+/// A grant as received: decoded within bounds, from the agent its key
+/// names, a member of the team, and past the last grant taken from it;
+/// else counted in `team.rejected`.
+fn grant_of(s: &zenoh::sample::Sample, team: &mut Team) -> Option<Grant> {
+    let n = team.alive.len();
+    let checked = wire::json::<Grant>(&s.payload().to_bytes()).and_then(|g| {
+        wire::sender(g.from, id_in_key(s.key_expr().as_str(), "grant"))?;
+        wire::agent(g.from, n)?;
+        wire::rings(&g.region)?;
+        team.grant_replays.take(g.from, g.k as u64, true)?;
+        Ok(g)
+    });
+    team.rejected.pass(checked)
+}
+
+/// A beacon within bounds, from the agent its key names, not older than
+/// the last taken from it.
+fn check_beacon(s: &zenoh::sample::Sample, team: &Team) -> Result<Beacon, wire::Rejection> {
+    let b = wire::json::<Beacon>(&s.payload().to_bytes())?;
+    wire::sender(b.id, id_in_key(s.key_expr().as_str(), "agent"))?;
+    let n = team.alive.len();
+    wire::agent(b.id, n)?;
+    wire::finite(b.position.iter().chain(&b.centroid).copied())?;
+    wire::rings(&b.region)?;
+    if let Some((j, rings)) = &b.granted {
+        wire::agent(*j, n)?;
+        wire::rings(rings)?;
+    }
+    if team.beacon_k[b.id].is_some_and(|last| b.k < last) {
+        return Err(wire::Rejection::Replayed);
+    }
+    Ok(b)
+}
+
 /// Takes in one beacon: a member's region, position and centroid as it
 /// last reported them.
 fn take_beacon(s: &zenoh::sample::Sample, team: &mut Team, me: usize) {
-    let Ok(b) = serde_json::from_slice::<Beacon>(&s.payload().to_bytes()) else { return };
+    let checked = check_beacon(s, team);
+    let Some(b) = team.rejected.pass(checked) else { return };
+    if b.id == me {
+        // its own, back through the router: kept only to know a replay
+        team.beacon_k[me] = Some(b.k);
+        return;
+    }
     // a member listens to the members it knows; an agent out of the
     // team to everyone (it sees no arrivals, only beacons)
     if b.id < team.alive.len() && b.id != me && (team.alive[b.id] || !team.alive[me]) {
@@ -122,6 +169,7 @@ fn take_beacon(s: &zenoh::sample::Sample, team: &mut Team, me: usize) {
 /// world that went quiet.
 pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Result<(), FleetError> {
     check_scenario(scenario)?;
+    settings.check_security(scenario)?;
     // every process sets the world up from the same seed: the same start
     // and the same initial partition
     let mut sim = Simulation::new(scenario)?;
@@ -140,15 +188,15 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
     let seed = scenario.seed;
     let dt = scenario.tracking.dt;
 
-    let session = settings.open(false)?;
+    let session = settings.open(Some(id), n)?;
     let ticks = session.declare_subscriber(settings.key(&format!("agent/{id}/tick"))).wait().map_err(zerr)?;
     let beacons = session.declare_subscriber(settings.key("agent/*/beacon")).wait().map_err(zerr)?;
     let stop = session.declare_subscriber(settings.key("stop")).wait().map_err(zerr)?;
-    let grants = session.declare_subscriber(settings.key(&format!("agent/{id}/grant"))).wait().map_err(zerr)?;
+    let grants = session.declare_subscriber(settings.key(&format!("agent/{id}/grant/*"))).wait().map_err(zerr)?;
     let alive = session.liveliness().declare_subscriber(settings.key("alive/*")).history(true).wait().map_err(zerr)?;
     let mut net_rng = ChaCha8Rng::seed_from_u64(scenario.seed);
     net_rng.set_stream(2000 + id as u64);
-    let mut net = ZenohNetwork::new(session.clone(), settings, id, scenario.network, net_rng)?;
+    let mut net = ZenohNetwork::new(session.clone(), settings, id, n, scenario.network, net_rng)?;
     // in the team from the start, or out of it: a process out of the team
     // with a scripted arrival waits for it without a token; any other asks
     // to join by declaring its token (the world admits it at the next step)
@@ -166,6 +214,9 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         tokens: start_alive.clone(),
         beacon_k: vec![None; n],
         alive: start_alive,
+        rejected: wire::Rejections::default(),
+        grant_replays: wire::Replays::new(n),
+        batch_replays: wire::Replays::new(n),
     };
     team.alive[id] = member;
     let reach: Vec<f64> = sim.agents.iter().map(|a| a.reach(dt)).collect();
@@ -181,7 +232,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
     });
     let mut tracks = AgentTracks::default();
     let mut labels = id << 40;
-    let handovers = session.declare_subscriber(settings.key(&format!("agent/{id}/handover"))).wait().map_err(zerr)?;
+    let handovers = session.declare_subscriber(settings.key(&format!("agent/{id}/handover/*"))).wait().map_err(zerr)?;
     let mut last_tick = Instant::now();
     let mut last_reply: Option<Reply> = None;
     let mut resend = false;
@@ -209,7 +260,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             }
         }
         while let Some(g) = grants.try_recv().map_err(zerr)? {
-            let Ok(g) = serde_json::from_slice::<Grant>(&g.payload().to_bytes()) else { continue };
+            let Some(g) = grant_of(&g, &mut team) else { continue };
             if !take_grant(&g, &mut exchange, &mut team, id, eps) {
                 withdraw(&mut token, &session, settings, id, current_k)?;
                 (member, team.alive[id], last_reply) = (false, false, None);
@@ -251,7 +302,8 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             continue;
         };
         last_tick = Instant::now();
-        let Ok(tick) = serde_json::from_slice::<Tick>(&sample.payload().to_bytes()) else { continue };
+        let checked = wire::json::<Tick>(&sample.payload().to_bytes()).and_then(|t| check_tick(t, n));
+        let Some(tick) = team.rejected.pass(checked) else { continue };
         current_k = tick.k;
         // the team's changes at this step, before anything else (as the
         // simulator applies its events); they and the step's draws are
@@ -316,12 +368,13 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
                     team.positions[j] = Vec3::new(at[0], at[1], at[2]);
                     let me = tick.state.position();
                     let (host, grant) = admit(&mut team, &mut exchange, id, j, area, &mut pick, &observed, me);
-                    if let Some(grant) = grant {
+                    if let Some(mut grant) = grant {
+                        grant.k = tick.k;
                         // the newcomer's half, and at once the beacon of the
                         // host's own: the members assign on it
                         let bytes = serde_json::to_vec(&grant).unwrap_or_default();
                         net.count_other(bytes.len());
-                        session.put(settings.key(&format!("agent/{j}/grant")), bytes).wait().map_err(zerr)?;
+                        session.put(settings.key(&format!("agent/{j}/grant/{id}")), bytes).wait().map_err(zerr)?;
                         let c = team.centroids[id];
                         let beacon = Beacon {
                             id,
@@ -356,7 +409,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         let mut refused = false;
         while exchange.held().is_empty() && !refused && Instant::now() < until {
             if let Some(g) = grants.recv_timeout(std::time::Duration::from_millis(2)).map_err(zerr)?
-                && let Ok(g) = serde_json::from_slice::<Grant>(&g.payload().to_bytes())
+                && let Some(g) = grant_of(&g, &mut team)
             {
                 refused = !take_grant(&g, &mut exchange, &mut team, id, eps);
             }
@@ -517,6 +570,8 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
                 settings,
                 net: &mut net,
                 until: Instant::now() + settings.tick_timeout / 4,
+                rejected: &mut team.rejected,
+                replays: &mut team.batch_replays,
             };
             out.run(id, tick.k, &view, team.alive.as_slice(), f, &mut tracks, &handovers, &mut labels, &mut counts)?;
             tracks.refresh(f, &mut sim.agents[id], &mut observed);
@@ -589,6 +644,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             },
             estimation: filter.as_ref().map(|_| counts),
             refused_arrival: false,
+            rejected: team.rejected.plus(&net.rejected()),
         };
         let bytes = serde_json::to_vec(&reply).unwrap_or_default();
         session.put(settings.key(&format!("agent/{id}/reply")), bytes).wait().map_err(zerr)?;
@@ -710,12 +766,12 @@ fn admit(
     if !membership::arrive(&mut local, me, j, observed, Vec2::new(position.x, position.y), at) {
         // too small to split: the newcomer stays out
         team.alive[j] = false;
-        return (host, Some(Grant { from: me, region: Vec::new(), refused: true }));
+        return (host, Some(Grant { from: me, k: 0, region: Vec::new(), refused: true }));
     }
     exchange.reset_region(local.regions[me].clone());
     team.regions[me] = local.regions[me].clone();
     team.regions[j] = local.regions[j].clone();
-    (host, Some(Grant { from: me, region: local.regions[j].to_rings(), refused: false }))
+    (host, Some(Grant { from: me, k: 0, region: local.regions[j].to_rings(), refused: false }))
 }
 
 /// Algorithm 1's exchanges of agent `me` for one step: with each peer in
@@ -790,6 +846,10 @@ struct HandOver<'a> {
     settings: &'a FleetSettings,
     net: &'a mut ZenohNetwork,
     until: Instant,
+    /// Where dropped batches are counted, and the last step taken from
+    /// each sender.
+    rejected: &'a mut wire::Rejections,
+    replays: &'a mut wire::Replays,
 }
 
 impl HandOver<'_> {
@@ -833,7 +893,7 @@ impl HandOver<'_> {
             let bytes = serde_json::to_vec(&Batch { from: me, k, tracks: list }).unwrap_or_default();
             counts.handover_bytes += bytes.len();
             self.net.count_other(bytes.len());
-            self.session.put(self.settings.key(&format!("agent/{j}/handover")), bytes).wait().map_err(zerr)?;
+            self.session.put(self.settings.key(&format!("agent/{j}/handover/{me}")), bytes).wait().map_err(zerr)?;
         }
         let mut heard: Vec<usize> = Vec::new();
         // the batch a blocking wait took off the channel, taken in first
@@ -841,7 +901,17 @@ impl HandOver<'_> {
         loop {
             let arrived = first.take().into_iter().chain(std::iter::from_fn(|| inbox.try_recv().ok().flatten()));
             for s in arrived {
-                let Ok(b) = serde_json::from_slice::<Batch>(&s.payload().to_bytes()) else { continue };
+                let checked = wire::json::<Batch>(&s.payload().to_bytes()).and_then(|b| {
+                    wire::sender(b.from, id_in_key(s.key_expr().as_str(), "handover"))?;
+                    wire::agent(b.from, alive.len())?;
+                    if b.tracks.len() > wire::MAX_TRACKS {
+                        return Err(wire::Rejection::OutOfBounds);
+                    }
+                    wire::finite(b.tracks.iter().flat_map(|t| t.state.iter().chain(&t.covariance)).copied())?;
+                    self.replays.take(b.from, b.k as u64, true)?;
+                    Ok(b)
+                });
+                let Some(b) = self.rejected.pass(checked) else { continue };
                 if b.k == k {
                     heard.push(b.from);
                 }
@@ -858,6 +928,38 @@ impl HandOver<'_> {
         tracks.own(region, eps);
         Ok(())
     }
+}
+
+/// Whether a state's numbers are all finite.
+fn finite_state(s: &AgentState) -> Result<(), wire::Rejection> {
+    match s {
+        AgentState::Quadrotor(q) => wire::finite(q.position.iter().chain(q.velocity.iter()).copied()),
+        AgentState::FixedWing { state, altitude } => {
+            wire::finite(state.position.iter().copied().chain([state.heading, *altitude]))
+        }
+        AgentState::Custom(_) => wire::finite(s.position().iter().copied()),
+    }
+}
+
+/// A tick within bounds: finite numbers, the agents it names in the team.
+fn check_tick(t: Tick, n: usize) -> Result<Tick, wire::Rejection> {
+    finite_state(&t.state)?;
+    wire::finite(t.observations.iter().flat_map(|(_, p)| p.iter()).copied())?;
+    for (j, s) in &t.traffic {
+        wire::agent(*j, n)?;
+        finite_state(s)?;
+    }
+    for c in &t.changes {
+        wire::agent(c.agent(), n)?;
+        if let TeamChange::Arrive { at, .. } = c {
+            wire::finite(at.iter().copied())?;
+        }
+    }
+    for (i, j, _) in &t.ties {
+        wire::agent(*i, n)?;
+        wire::agent(*j, n)?;
+    }
+    Ok(t)
 }
 
 /// How long an agent waits after starting its own exchange for the other

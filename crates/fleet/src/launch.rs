@@ -29,15 +29,37 @@ impl std::str::FromStr for AgentAt {
     }
 }
 
-/// A free TCP port on 127.0.0.1 (asked of the OS; free when asked).
+/// The host of an endpoint `proto/host:port` (`[v6]:port` too): what the
+/// world's certificate must name.
+pub fn endpoint_host(endpoint: &str) -> Option<String> {
+    let addr = endpoint.split_once('/').map_or(endpoint, |(_, a)| a);
+    let addr = addr.split('#').next().unwrap_or(addr);
+    let (host, _port) = addr.rsplit_once(':')?;
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    (!host.is_empty()).then(|| host.to_string())
+}
+
+/// A port on 127.0.0.1 free for both TCP and UDP (asked of the OS; free
+/// when asked): a plain run listens on TCP, a run with certificates on
+/// QUIC over UDP.
 pub fn free_port() -> Result<u16, FleetError> {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(|e| FleetError::Process(e.to_string()))?;
-    l.local_addr().map(|a| a.port()).map_err(|e| FleetError::Process(e.to_string()))
+    let perr = |e: std::io::Error| FleetError::Process(e.to_string());
+    for _ in 0..64 {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(perr)?;
+        let port = l.local_addr().map_err(perr)?.port();
+        if std::net::UdpSocket::bind(("127.0.0.1", port)).is_ok() {
+            return Ok(port);
+        }
+    }
+    Err(FleetError::Process("no port free for both TCP and UDP on 127.0.0.1".into()))
 }
 
 fn common_args(cmd: &mut Command, settings: &FleetSettings) {
     cmd.arg("--run").arg(&settings.run).arg("--endpoint").arg(&settings.endpoint);
     cmd.arg("--tick-timeout-ms").arg(settings.tick_timeout.as_millis().to_string());
+    if let Some(dir) = &settings.certs {
+        cmd.arg("--certs").arg(&dir.0);
+    }
     if !settings.absent.is_empty() {
         let list: Vec<String> = settings.absent.iter().map(|a| a.to_string()).collect();
         cmd.arg("--absent").arg(list.join(","));

@@ -16,10 +16,17 @@
 //! | `swarmtrack/<run>/agent/<i>/tick` | world -> agent i | step `k`: its state and observations (and traffic) |
 //! | `swarmtrack/<run>/agent/<i>/reply` | agent i -> world | its plan, region, centroid (and vertical command) for step `k` |
 //! | `swarmtrack/<run>/agent/<i>/beacon` | agent i -> all agents | its position, region and centroid (neighbour discovery, and the region a departure hands on) |
-//! | `swarmtrack/<run>/agent/<i>/inbox` | agent j -> agent i | gossip exchange messages |
-//! | `swarmtrack/<run>/agent/<i>/handover` | agent j -> agent i | estimation on: the tracks j hands i at a step (maybe none) |
+//! | `swarmtrack/<run>/agent/<i>/inbox/<j>` | agent j -> agent i | gossip exchange messages |
+//! | `swarmtrack/<run>/agent/<i>/handover/<j>` | agent j -> agent i | estimation on: the tracks j hands i at a step (maybe none) |
+//! | `swarmtrack/<run>/agent/<i>/grant/<j>` | host j -> newcomer i | Algorithm 8: the newcomer's half of the host's region |
 //! | `swarmtrack/<run>/alive/<i>` | liveliness token of agent i | membership |
 //! | `swarmtrack/<run>/stop` | world -> all | the run is over |
+//!
+//! Every key an agent publishes on names it (`<i>` in its own keys, `<j>`
+//! last in another's), and a receiver takes the sender from the key and
+//! drops a payload that claims another; with TLS on, the router's access
+//! control lets each certificate publish only on its own agent's keys
+//! (see [Authentication](#authentication-and-permissions)).
 //!
 //! ## Lock-step ticks
 //!
@@ -113,12 +120,16 @@
 #![deny(missing_docs)]
 
 mod agent;
+pub mod certs;
+pub mod denials;
 mod launch;
 mod network;
+pub mod probe;
+pub mod wire;
 mod world;
 
 pub use agent::{check_scenario, run_agent};
-pub use launch::{AgentAt, free_port, launch};
+pub use launch::{AgentAt, endpoint_host, free_port, launch};
 pub use network::ZenohNetwork;
 pub use world::run_world;
 
@@ -135,6 +146,9 @@ pub enum FleetError {
     /// Zenoh refused or failed.
     #[error("zenoh: {0}")]
     Zenoh(String),
+    /// A run's certificates could not be made or are not there.
+    #[error("certificates: {0}")]
+    Certs(String),
     /// The scenario is not one a fleet can run.
     #[error("{0}")]
     Config(#[from] swarmtrack_core::error::ConfigError),
@@ -158,7 +172,9 @@ pub(crate) fn zerr(e: impl std::fmt::Display) -> FleetError {
 pub struct FleetSettings {
     /// Names the run in every key expression.
     pub run: String,
-    /// The router's endpoint, e.g. `tcp/127.0.0.1:7447`.
+    /// The router's endpoint, e.g. `tcp/127.0.0.1:7447` (with
+    /// [`FleetSettings::certs`], a `tcp/` endpoint is taken as `quic/`,
+    /// the same port over UDP).
     pub endpoint: String,
     /// How long the world waits for the replies of a tick.
     pub tick_timeout: Duration,
@@ -171,6 +187,10 @@ pub struct FleetSettings {
     pub patience: Duration,
     /// Agents out of the team at the start (they may join later).
     pub absent: Vec<usize>,
+    /// The run's certificates ([`certs::write_certs`]): TLS with mutual
+    /// authentication and the router's access control. `None`: plain TCP,
+    /// no access control.
+    pub certs: Option<certs::CertDir>,
 }
 
 impl Default for FleetSettings {
@@ -183,6 +203,7 @@ impl Default for FleetSettings {
             lease_ms: 1000,
             patience: Duration::from_secs(30),
             absent: Vec::new(),
+            certs: None,
         }
     }
 }
@@ -192,14 +213,36 @@ impl FleetSettings {
         format!("swarmtrack/{}/{rest}", self.run)
     }
 
-    /// The Zenoh configuration: the world is the router listening on the
-    /// endpoint, agents are clients connecting to it; multicast scouting
-    /// off, the lease set.
-    pub(crate) fn config(&self, router: bool) -> Result<zenoh::Config, FleetError> {
+    /// The endpoint as the processes use it: `quic/` (TLS 1.3 inside QUIC)
+    /// when the run has certificates. Not Zenoh's `tls/` link: in Zenoh
+    /// 1.10 it reads and writes one rustls stream from two tasks at once
+    /// (eclipse-zenoh/zenoh#2557), and here it closed a link in the middle
+    /// of 7 of 12 five-agent runs ("TX task failed: handshake not
+    /// complete"), which the team took for a departure.
+    pub fn link_endpoint(&self) -> String {
+        match (&self.certs, self.endpoint.strip_prefix("tcp/")) {
+            (Some(_), Some(rest)) => format!("quic/{rest}"),
+            _ => self.endpoint.clone(),
+        }
+    }
+
+    /// The Zenoh configuration of a member (`None` the world, `Some(i)`
+    /// agent `i`) of a team of `n`: the world is the router listening on
+    /// the endpoint, agents are clients connecting to it; multicast
+    /// scouting off, the lease set. With certificates: QUIC, each side
+    /// showing its own certificate and trusting the run's authority alone
+    /// (an agent checks the world's name against the endpoint's host), and
+    /// on the router the access control of [`access_control`].
+    ///
+    /// # Errors
+    /// [`FleetError::Certs`] when a member's files are missing;
+    /// [`FleetError::Zenoh`] when Zenoh refuses a setting.
+    pub fn config(&self, who: Option<usize>, n: usize) -> Result<zenoh::Config, FleetError> {
         let mut c = zenoh::Config::default();
         let set = |c: &mut zenoh::Config, k: &str, v: String| c.insert_json5(k, &v).map_err(zerr);
+        let router = who.is_none();
         set(&mut c, "mode", if router { "\"router\"".into() } else { "\"client\"".into() })?;
-        let endpoints = format!("[\"{}\"]", self.endpoint);
+        let endpoints = serde_json::to_string(&[self.link_endpoint()]).map_err(zerr)?;
         if router {
             set(&mut c, "listen/endpoints", endpoints)?;
         } else {
@@ -210,12 +253,114 @@ impl FleetSettings {
         set(&mut c, "scouting/gossip/enabled", "false".into())?;
         set(&mut c, "transport/link/tx/lease", self.lease_ms.to_string())?;
         set(&mut c, "transport/link/tx/keep_alive", "4".into())?;
+        if let Some(dir) = &self.certs {
+            dir.check(who)?;
+            let path = |p: std::path::PathBuf| serde_json::to_string(&p.display().to_string()).map_err(zerr);
+            let (cert, key) = dir.member(who);
+            set(&mut c, "transport/link/tls/root_ca_certificate", path(dir.ca())?)?;
+            set(&mut c, "transport/link/tls/enable_mtls", "true".into())?;
+            if router {
+                set(&mut c, "transport/link/tls/listen_certificate", path(cert)?)?;
+                set(&mut c, "transport/link/tls/listen_private_key", path(key)?)?;
+                set(&mut c, "access_control", access_control(&self.run, n).to_string())?;
+            } else {
+                set(&mut c, "transport/link/tls/connect_certificate", path(cert)?)?;
+                set(&mut c, "transport/link/tls/connect_private_key", path(key)?)?;
+                set(&mut c, "transport/link/tls/verify_name_on_connect", "true".into())?;
+            }
+        }
         Ok(c)
     }
 
-    pub(crate) fn open(&self, router: bool) -> Result<zenoh::Session, FleetError> {
-        zenoh::open(self.config(router)?).wait().map_err(zerr)
+    /// Whether these settings run `scenario` as it asks: with its
+    /// `[fleet] tls` on, only with certificates (a member does not fall
+    /// back to plain TCP).
+    ///
+    /// # Errors
+    /// [`FleetError::Certs`] naming `fleet.tls` when certificates are
+    /// asked for and none were given.
+    pub fn check_security(&self, scenario: &swarmtrack_sim::Scenario) -> Result<(), FleetError> {
+        if scenario.fleet.tls && self.certs.is_none() {
+            return Err(FleetError::Certs(
+                "fleet.tls: the scenario asks for authenticated links; give --certs DIR (made by `swarmtrack fleet \
+                 certs`) or set [fleet] tls = false"
+                    .into(),
+            ));
+        }
+        Ok(())
     }
+
+    pub(crate) fn open(&self, who: Option<usize>, n: usize) -> Result<zenoh::Session, FleetError> {
+        zenoh::open(self.config(who, n)?).wait().map_err(zerr)
+    }
+}
+
+/// The router's access control for run `run` and agents `0..n`: nothing
+/// is allowed but what a rule names. Agent `i` (its certificate's common
+/// name `agent-<i>`) may publish its replies and beacons
+/// (`agent/<i>/reply`, `agent/<i>/beacon`), messages signed with its own
+/// id into the others' inboxes (`agent/*/inbox/<i>`, `agent/*/handover/<i>`,
+/// `agent/*/grant/<i>`), and its own liveliness token (`alive/<i>`); it
+/// may subscribe to its own keys (`agent/<i>/...`), the beacons, the
+/// tokens and the stop. Ticks and the stop come from the world, which is
+/// the router itself and so under no rule; no agent may put them. The
+/// router forwards to an agent only what it may subscribe to. A denied
+/// message is dropped by the router and reported by Zenoh as a trace
+/// event, which the world counts ([`denials`]).
+pub fn access_control(run: &str, n: usize) -> serde_json::Value {
+    use serde_json::json;
+    let p = format!("swarmtrack/{run}");
+    let mut rules = Vec::new();
+    let mut subjects = Vec::new();
+    let mut policies = Vec::new();
+    for i in 0..n {
+        let own_subs = [
+            format!("{p}/agent/{i}/tick"),
+            format!("{p}/agent/{i}/inbox/*"),
+            format!("{p}/agent/{i}/handover/*"),
+            format!("{p}/agent/{i}/grant/*"),
+            format!("{p}/agent/*/beacon"),
+            format!("{p}/stop"),
+        ];
+        let puts = [
+            format!("{p}/agent/{i}/reply"),
+            format!("{p}/agent/{i}/beacon"),
+            format!("{p}/agent/*/inbox/{i}"),
+            format!("{p}/agent/*/handover/{i}"),
+            format!("{p}/agent/*/grant/{i}"),
+        ];
+        let r = |id: &str| format!("{id}-{i}");
+        rules.push(json!({"id": r("put"), "messages": ["put"], "flows": ["ingress"], "permission": "allow", "key_exprs": puts}));
+        rules.push(json!({"id": r("subscribe"), "messages": ["declare_subscriber"], "flows": ["ingress"], "permission": "allow", "key_exprs": own_subs}));
+        rules.push(json!({"id": r("receive"), "messages": ["put"], "flows": ["egress"], "permission": "allow", "key_exprs": own_subs}));
+        rules.push(json!({"id": r("token"), "messages": ["liveliness_token"], "flows": ["ingress"], "permission": "allow", "key_exprs": [format!("{p}/alive/{i}")]}));
+        subjects.push(json!({"id": format!("agent-{i}"), "cert_common_names": [certs::member_name(Some(i))]}));
+        policies.push(json!({"rules": [r("put"), r("subscribe"), r("receive"), r("token"), "team", "team-egress"], "subjects": [format!("agent-{i}")]}));
+    }
+    // the world's certificate is the router's own: a client showing it is
+    // under no allowing rule, and its denials are logged like any other
+    subjects.push(json!({"id": "world", "cert_common_names": [certs::member_name(None)]}));
+    policies.push(json!({"rules": ["nothing"], "subjects": ["world"]}));
+    rules.push(
+        json!({"id": "nothing", "messages": ["put"], "flows": ["ingress"], "permission": "deny", "key_exprs": ["**"]}),
+    );
+    // what every member needs alike: who is alive, and which keys have
+    // subscribers (the router tells a client where its puts are wanted)
+    rules.push(json!({
+        "id": "team",
+        "messages": ["declare_liveliness_subscriber", "liveliness_query"],
+        "flows": ["ingress", "egress"],
+        "permission": "allow",
+        "key_exprs": [format!("{p}/alive/*")],
+    }));
+    rules.push(json!({
+        "id": "team-egress",
+        "messages": ["liveliness_token", "declare_subscriber"],
+        "flows": ["egress"],
+        "permission": "allow",
+        "key_exprs": [format!("{p}/**")],
+    }));
+    json!({"enabled": true, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies})
 }
 
 /// World -> agent: step `k`.
@@ -344,6 +489,9 @@ pub struct Reply {
     /// With estimation on: its filter's counts for the step.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub estimation: Option<swarmtrack_sim::estimation::EstimationStep>,
+    /// What it has dropped off the wire so far ([`wire`]), by reason.
+    #[serde(default)]
+    pub rejected: wire::Rejections,
 }
 
 /// Agent -> newcomer: the half of its region a newcomer takes (Algorithm 8).
@@ -351,6 +499,10 @@ pub struct Reply {
 pub struct Grant {
     /// The agent that split its region.
     pub from: usize,
+    /// The step of the split (a grant is taken once: a replay of an
+    /// earlier one is dropped).
+    #[serde(default)]
+    pub k: usize,
     /// The newcomer's half, as convex rings.
     pub region: Vec<Vec<[f64; 2]>>,
     /// The host's region was too small to split (Algorithm 8 refused): the

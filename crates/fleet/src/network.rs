@@ -1,7 +1,7 @@
 //! [`ZenohNetwork`]: the simulator's [`Network`] over Zenoh, one per agent
 //! process, with the simulator's faults (loss, delay) injected on sending.
 
-use crate::{FleetError, FleetSettings, zerr};
+use crate::{FleetError, FleetSettings, id_in_key, wire, zerr};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use swarmtrack_core::{AgentId, Envelope, Network, NetworkKind, NetworkSettings, NetworkStats};
@@ -10,9 +10,10 @@ use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::Subscriber;
 use zenoh::sample::Sample;
 
-/// Agent `me`'s network: `send` puts the payload, prefixed by the sender,
-/// on `swarmtrack/<run>/agent/<to>/inbox`; `receive` takes what arrived on
-/// its own inbox. A lossy kind drops each message with probability
+/// Agent `me`'s network: `send` puts the payload, after its sequence
+/// number, on `swarmtrack/<run>/agent/<to>/inbox/<me>`; `receive` takes
+/// what arrived on its own inbox, the sender read from the key, and drops
+/// (and counts) what fails the checks of [`crate::wire`]. A lossy kind drops each message with probability
 /// `p_loss` (from the agent's own random stream); a delayed kind holds it
 /// `delay` ticks ([`ZenohNetwork::set_tick`]) before putting it.
 pub struct ZenohNetwork {
@@ -28,6 +29,11 @@ pub struct ZenohNetwork {
     held: Vec<(u64, AgentId, Vec<u8>)>,
     tick: u64,
     stats: NetworkStats,
+    /// Team size (an id at or past it is no member).
+    n: usize,
+    seq: wire::Sequencer,
+    replays: wire::Replays,
+    rejected: wire::Rejections,
 }
 
 impl ZenohNetwork {
@@ -39,10 +45,11 @@ impl ZenohNetwork {
         session: zenoh::Session,
         settings: &FleetSettings,
         me: AgentId,
+        n: usize,
         faults: NetworkSettings,
         rng: ChaCha8Rng,
     ) -> Result<Self, FleetError> {
-        let inbox = session.declare_subscriber(settings.key(&format!("agent/{me}/inbox"))).wait().map_err(zerr)?;
+        let inbox = session.declare_subscriber(settings.key(&format!("agent/{me}/inbox/*"))).wait().map_err(zerr)?;
         Ok(Self {
             session,
             settings: settings.clone(),
@@ -54,6 +61,10 @@ impl ZenohNetwork {
             held: Vec::new(),
             tick: 0,
             stats: NetworkStats::default(),
+            n,
+            seq: wire::Sequencer::new(),
+            replays: wire::Replays::new(n),
+            rejected: wire::Rejections::default(),
         })
     }
 
@@ -90,12 +101,34 @@ impl ZenohNetwork {
         Ok(self.waiting.is_some())
     }
 
-    fn put(&self, to: AgentId, payload: Vec<u8>) {
-        let mut framed = (self.me as u64).to_le_bytes().to_vec();
+    /// What the checks of [`crate::wire`] dropped of the exchange messages
+    /// that arrived.
+    pub fn rejected(&self) -> wire::Rejections {
+        self.rejected
+    }
+
+    fn put(&mut self, to: AgentId, payload: Vec<u8>) {
+        // framed with this sender's next sequence number: a receiver takes
+        // only numbers past the last it took from here (no replays)
+        let mut framed = self.seq.fresh().to_le_bytes().to_vec();
         framed.extend_from_slice(&payload);
         // a put fails only when the session is closing; the protocol's
         // retries treat it as a lost message
-        let _ = self.session.put(self.settings.key(&format!("agent/{to}/inbox")), framed).wait();
+        let _ = self.session.put(self.settings.key(&format!("agent/{to}/inbox/{}", self.me)), framed).wait();
+    }
+
+    /// An arrived exchange message, checked: from a member named by the
+    /// key, a frame past the last taken from it, a message within bounds.
+    fn check(&mut self, sample: &Sample) -> Result<(AgentId, Vec<u8>), wire::Rejection> {
+        // the sender is the last part of the key, which the router's
+        // access control lets only that agent publish on
+        let from = id_in_key(sample.key_expr().as_str(), "inbox").ok_or(wire::Rejection::WrongId)?;
+        wire::agent(from, self.n)?;
+        let bytes = sample.payload().to_bytes();
+        let (seq, body) = wire::frame(&bytes)?;
+        wire::exchange(body)?;
+        self.replays.take(from, seq, true)?;
+        Ok((from, body.to_vec()))
     }
 }
 
@@ -119,16 +152,13 @@ impl Network for ZenohNetwork {
     fn receive(&mut self, to: AgentId, out: &mut Vec<Envelope>) {
         let first = self.waiting.take();
         let rest = std::iter::from_fn(|| self.inbox.try_recv().ok().flatten());
-        for sample in first.into_iter().chain(rest) {
-            let bytes = sample.payload().to_bytes();
-            if bytes.len() < 8 {
-                continue;
-            }
-            let mut from = [0u8; 8];
-            from.copy_from_slice(&bytes[..8]);
+        let samples: Vec<Sample> = first.into_iter().chain(rest).collect();
+        for sample in samples {
+            let checked = self.check(&sample);
+            let Some((from, payload)) = self.rejected.pass(checked) else { continue };
             self.stats.delivered += 1;
-            self.stats.bytes_delivered += (bytes.len() - 8) as u64;
-            out.push(Envelope { from: u64::from_le_bytes(from) as AgentId, to, payload: bytes[8..].to_vec() });
+            self.stats.bytes_delivered += payload.len() as u64;
+            out.push(Envelope { from, to, payload });
         }
     }
 

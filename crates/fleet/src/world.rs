@@ -1,7 +1,7 @@
 //! `swarmtrack fleet world SCENARIO`: the physical world of a fleet run.
 
 use crate::agent::check_scenario;
-use crate::{FleetError, FleetSettings, Reply, TeamChange, Tick, id_in_key, initial_team, zerr};
+use crate::{FleetError, FleetSettings, Reply, TeamChange, Tick, denials, id_in_key, initial_team, zerr};
 use rand::Rng;
 use std::io::Write;
 use std::path::Path;
@@ -28,6 +28,8 @@ struct Ledger {
     plans: Vec<Plan>,
     avoiding: Vec<Vec<[usize; 2]>>,
     exchanges: Vec<u64>,
+    /// Payloads each agent has dropped so far (its last reply says).
+    rejected: Vec<crate::wire::Rejections>,
     sent: Vec<(u64, u64)>,
     /// Lost agents whose region no survivor has reported taking yet.
     unmerged: Vec<usize>,
@@ -200,6 +202,21 @@ fn refused(sim: &mut Simulation, ledger: &mut Ledger, j: usize, events: &mut Vec
     }
 }
 
+/// A reply within bounds, from the agent its key names.
+fn check_reply(payload: &[u8], from: Option<usize>, n: usize) -> Result<Reply, crate::wire::Rejection> {
+    let r = crate::wire::json::<Reply>(payload)?;
+    crate::wire::agent(r.id, n)?;
+    crate::wire::sender(r.id, from)?;
+    crate::wire::finite(r.inputs.iter().copied().chain(r.centroid).chain([r.solve_time_s]))?;
+    crate::wire::finite(r.positions.iter().flatten().copied())?;
+    crate::wire::rings(&r.region)?;
+    if r.merged.iter().chain(r.avoiding.iter().flatten()).any(|&j| j >= n) {
+        return Err(crate::wire::Rejection::WrongId);
+    }
+    crate::wire::finite(r.planned_on.iter().flat_map(|(_, p)| p.iter()).copied())?;
+    Ok(r)
+}
+
 /// Runs the world of `scenario`: waits for every agent's liveliness token,
 /// then for each step senses, sends each live agent its tick, collects the
 /// replies (until `settings.tick_timeout`), and records and applies the
@@ -213,14 +230,17 @@ fn refused(sim: &mut Simulation, ledger: &mut Ledger, j: usize, events: &mut Vec
 /// showed up, Zenoh or file failures.
 pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> Result<Summary, FleetError> {
     check_scenario(scenario)?;
+    settings.check_security(scenario)?;
     let mut sim = Simulation::new(scenario)?;
     let n = sim.agents.len();
     let models: Vec<AgentModel> = sim.agents.iter().map(|a| a.model).collect();
     let start_alive = initial_team(&mut sim, &settings.absent);
-    let session = settings.open(true)?;
+    let counting = settings.certs.is_some() && denials::install();
+    let denied_before = denials::denied();
+    let session = settings.open(None, n)?;
     let replies = session.declare_subscriber(settings.key("agent/*/reply")).wait().map_err(zerr)?;
     let alive = session.liveliness().declare_subscriber(settings.key("alive/*")).history(true).wait().map_err(zerr)?;
-    println!("listening {}", settings.endpoint);
+    println!("listening {}", settings.link_endpoint());
     let _ = std::io::stdout().flush();
 
     // every agent up before the first tick
@@ -249,6 +269,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
         plans: vec![Plan::default(); n],
         avoiding: vec![Vec::new(); n],
         exchanges: vec![0; n],
+        rejected: vec![crate::wire::Rejections::default(); n],
         sent: vec![(0, 0); n],
         unmerged: Vec::new(),
         unsplit: Vec::new(),
@@ -258,6 +279,8 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
     };
     sim.active.clone_from(&start_alive);
     let mut wire: Vec<(f64, usize)> = Vec::new();
+    let mut replies_rejected = crate::wire::Rejections::default();
+    let mut last_rejected: Vec<crate::wire::Rejections> = Vec::new();
     let summary = {
         let mut step = |sim: &mut Simulation| -> StepRecord {
             let start = Instant::now();
@@ -352,22 +375,19 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                 }
                 if let Ok(Some(s)) = replies.recv_timeout(std::time::Duration::from_millis(2)) {
                     let payload = s.payload().to_bytes();
-                    if let Ok(r) = serde_json::from_slice::<Reply>(&payload)
-                        && r.k == k
-                        && r.id < n
-                        && r.refused_arrival
-                    {
+                    // the key names the sender (only it may publish there)
+                    let from = id_in_key(s.key_expr().as_str(), "agent");
+                    let checked = check_reply(&payload, from, n);
+                    let Some(r) = replies_rejected.pass(checked) else { continue };
+                    if r.k == k && r.refused_arrival {
                         bytes += payload.len();
                         if ledger.unsplit.contains(&r.id) {
                             refused(sim, &mut ledger, r.id, &mut events);
                         }
                         got[r.id] = None;
-                    } else if let Ok(r) = serde_json::from_slice::<Reply>(&payload)
-                        && r.k == k
-                        && r.id < n
-                        && ledger.alive[r.id]
-                    {
+                    } else if r.k == k && ledger.alive[r.id] {
                         bytes += payload.len();
+                        ledger.rejected[r.id] = r.rejected;
                         ledger.unmerged.retain(|j| !r.merged.contains(j));
                         if !r.region.is_empty() {
                             ledger.unsplit.retain(|j| *j != r.id);
@@ -455,7 +475,9 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
             sim.active.clone_from(&ledger.alive);
             sim.partition.regions.clone_from(&ledger.regions);
             let index = sim.partition.index();
-            let record = sim.conclude(start, events, stats, &ledger.centroids, &index);
+            let mut record = sim.conclude(start, events, stats, &ledger.centroids, &index);
+            record.messages_rejected = ledger.rejected.iter().map(crate::wire::Rejections::total).collect();
+            last_rejected.clone_from(&ledger.rejected);
             wire.push((record.step_time_s, bytes));
             println!("tick {k}");
             let _ = std::io::stdout().flush();
@@ -469,12 +491,28 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
     }
     let times: Vec<f64> = wire.iter().map(|w| w.0).collect();
     let sizes: Vec<f64> = wire.iter().map(|w| w.1 as f64).collect();
+    let denied = denials::denied() - denied_before;
+    let median_tick_ms = 1e3 * swarmtrack_sim::record::median(&times);
+    let security = match (&settings.certs, counting) {
+        (None, _) => "plain TCP, no access control".to_string(),
+        (Some(_), true) => format!("TLS, {denied} publications denied by access control"),
+        (Some(_), false) => "TLS, denials not counted (another tracing subscriber)".to_string(),
+    };
     println!(
-        "fleet: {} ticks, median {:.2} ms per tick, median {:.0} bytes per tick (ticks, replies, beacons, gossip)",
+        "fleet: {} ticks, median {median_tick_ms:.2} ms per tick, median {:.0} bytes per tick (ticks, replies, beacons, gossip), {security}",
         wire.len(),
-        1e3 * swarmtrack_sim::record::median(&times),
         swarmtrack_sim::record::median(&sizes)
     );
+    let report = serde_json::json!({
+        "ticks": wire.len(),
+        "median_tick_ms": median_tick_ms,
+        "tls": settings.certs.is_some(),
+        "denied": if counting { Some(denied) } else { None },
+        "replies_rejected": replies_rejected,
+        "agents_rejected": last_rejected,
+    });
+    std::fs::write(out.join("fleet.json"), format!("{report:#}\n"))
+        .map_err(|e| FleetError::Process(format!("{}: {e}", out.join("fleet.json").display())))?;
     let _ = session.close().wait();
     Ok(summary)
 }

@@ -50,6 +50,6 @@ pub use record::{RecordedSummary, StepRecord, Summary, TrackEstimate, TrackingFa
 #[cfg(feature = "replay")]
 pub use replay::write_replay;
 pub use runner::{RunError, RunFiles, run_sim_to_dir, run_to_dir};
-pub use scenario::Scenario;
+pub use scenario::{FleetOptions, Scenario};
 pub use simulation::{AgentRuntime, PendingStep, Simulation, TrackingInputs, arrival_state, braking_plan};
 pub use trace_event::{TraceEvent, TraceEventCause, TraceEventKind, TraceEventRefusal};

@@ -155,6 +155,11 @@ pub struct StepRecord {
     /// before events existed: everyone.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub active: Vec<bool>,
+    /// In a fleet: the payloads each agent has dropped so far (too large,
+    /// malformed, not finite, a wrong id, or replayed), as its reply for
+    /// `k` reported them. Empty in process.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub messages_rejected: Vec<u64>,
     /// Events applied at the start of step `k` (departures, arrivals,
     /// swaps; in the fleet also losses and missed deadlines), as data.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]

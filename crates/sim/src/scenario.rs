@@ -426,6 +426,26 @@ pub struct Scenario {
     pub endurance: crate::events::EnduranceSettings,
     /// Target estimation ([`crate::estimation`]).
     pub estimation: crate::estimation::EstimationSettings,
+    /// How `swarmtrack fleet launch` runs the scenario as processes; the
+    /// simulator does not read it.
+    pub fleet: FleetOptions,
+}
+
+/// The `[fleet]` section: how the scenario runs as a fleet of processes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FleetOptions {
+    /// Zenoh over TLS with mutual authentication and the router's access
+    /// control (default on): `fleet launch` makes the run's certificates
+    /// and every process loads its own; off, the processes talk plain TCP
+    /// and anyone who reaches the port may join.
+    pub tls: bool,
+}
+
+impl Default for FleetOptions {
+    fn default() -> Self {
+        Self { tls: true }
+    }
 }
 
 /// How much of the state each [`crate::StepRecord`] carries.
@@ -508,6 +528,7 @@ impl Default for Scenario {
             events: Vec::new(),
             endurance: crate::events::EnduranceSettings::default(),
             estimation: crate::estimation::EstimationSettings::default(),
+            fleet: FleetOptions::default(),
         }
     }
 }
