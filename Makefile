@@ -16,9 +16,11 @@ PREREQ_CHECK := command -v cc >/dev/null && command -v c++ >/dev/null && command
   { ! command -v dpkg-query >/dev/null || dpkg-query -W -f='$${Status}' libopenblas-dev 2>/dev/null | grep -q 'install ok installed'; }
 
 # The browser test of the replay page (tests/replay_browser.rs) drives
-# Debian's Chromium through ChromeDriver; only `make test` needs them.
-BROWSER_PACKAGES := chromium chromium-driver
-BROWSER_CHECK := command -v chromium >/dev/null && command -v chromedriver >/dev/null
+# Debian's Chromium through ChromeDriver, and the fleet over failing links
+# (tests/fleet_netns.rs) makes network namespaces with iproute2's `ip`;
+# only `make test` needs them.
+BROWSER_PACKAGES := chromium chromium-driver iproute2
+BROWSER_CHECK := command -v chromium >/dev/null && command -v chromedriver >/dev/null && command -v ip >/dev/null
 
 # $(call ensure,CHECK,PACKAGES): installs PACKAGES with apt-get unless CHECK
 # passes (as root, or through sudo), else prints the command to run.

@@ -118,6 +118,9 @@ struct FleetArgs {
     /// scenario's `[fleet] tls`: made afresh in <out>/certs].
     #[arg(long)]
     certs: Option<PathBuf>,
+    /// Zenoh's link lease (ms): a link silent this long is taken for lost.
+    #[arg(long, default_value_t = 1000)]
+    lease_ms: u64,
 }
 
 #[cfg(feature = "fleet")]
@@ -128,6 +131,7 @@ impl FleetArgs {
             tick_timeout: std::time::Duration::from_millis(self.tick_timeout_ms),
             absent: self.absent.clone(),
             certs: self.certs.clone().map(swarmtrack::fleet::certs::CertDir),
+            lease_ms: self.lease_ms,
             ..Default::default()
         };
         if let Some(e) = &self.endpoint {
@@ -173,6 +177,28 @@ enum FleetRole {
         /// Names and addresses the world listens on, for its certificate.
         #[arg(long, value_delimiter = ',', default_value = "127.0.0.1,localhost")]
         hosts: Vec<String>,
+    },
+    /// A UDP relay that drops and delays datagrams both ways, for a fleet
+    /// over failing links (its links with certificates are QUIC, over UDP).
+    Relay {
+        /// Where clients send, e.g. 127.0.0.1:7448.
+        #[arg(long)]
+        listen: std::net::SocketAddr,
+        /// The server it relays to, e.g. 10.77.0.1:7447.
+        #[arg(long)]
+        to: std::net::SocketAddr,
+        /// Probability of dropping each datagram, in [0, 1).
+        #[arg(long, default_value_t = 0.0)]
+        loss: f64,
+        /// Time each datagram is held (ms).
+        #[arg(long, default_value_t = 0)]
+        delay_ms: u64,
+        /// Seed of the drops.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// It stops by itself after this long (s).
+        #[arg(long, default_value_t = 600)]
+        for_secs: u64,
     },
     /// The world and every agent as child processes on loopback; waits
     /// for the run to end.
@@ -422,6 +448,20 @@ fn fleet(role: FleetRole) -> ExitCode {
             }
             Err(e) => bad_input(e),
         },
+        FleetRole::Relay { listen, to, loss, delay_ms, seed, for_secs } => {
+            let faults =
+                swarmtrack::fleet::relay::Faults { loss, delay: std::time::Duration::from_millis(delay_ms), seed };
+            if let Err(e) = faults.validate() {
+                return bad_input(e);
+            }
+            match swarmtrack::fleet::relay::relay(listen, to, faults, std::time::Duration::from_secs(for_secs)) {
+                Ok(c) => {
+                    say!("relayed {} datagrams, dropped {}", c.received, c.dropped);
+                    ExitCode::SUCCESS
+                }
+                Err(e) => failed(e),
+            }
+        }
         FleetRole::Launch { scenario, out, kill, late, mut net } => {
             let s = match load(&scenario) {
                 Ok(s) => s,

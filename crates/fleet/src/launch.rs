@@ -57,6 +57,7 @@ pub fn free_port() -> Result<u16, FleetError> {
 fn common_args(cmd: &mut Command, settings: &FleetSettings) {
     cmd.arg("--run").arg(&settings.run).arg("--endpoint").arg(&settings.endpoint);
     cmd.arg("--tick-timeout-ms").arg(settings.tick_timeout.as_millis().to_string());
+    cmd.arg("--lease-ms").arg(settings.lease_ms.to_string());
     if let Some(dir) = &settings.certs {
         cmd.arg("--certs").arg(&dir.0);
     }

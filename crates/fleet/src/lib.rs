@@ -125,6 +125,7 @@ pub mod denials;
 mod launch;
 mod network;
 pub mod probe;
+pub mod relay;
 pub mod wire;
 mod world;
 
