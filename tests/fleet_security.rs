@@ -359,3 +359,23 @@ fn a_fuzzing_insider_is_rejected_and_changes_nothing() {
     println!("final H: {h} fuzzed, {} in process", summary.final_energy);
     assert!((h / summary.final_energy - 1.0).abs() <= 1e-9, "final H {h} against {} in process", summary.final_energy);
 }
+
+#[test]
+fn members_refuse_to_start_without_certificates_when_the_scenario_asks() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fleet-5-quadrotor-gossip.toml");
+    for role in [&["fleet", "world"][..], &["fleet", "agent", "--id", "0"][..]] {
+        let out = swarmtrack()
+            .args(role)
+            .arg(&file)
+            .args(["--endpoint", "tcp/127.0.0.1:9", "--run", "refused"])
+            .output()
+            .expect("runs");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{role:?} started without certificates");
+        assert!(err.contains("fleet.tls"), "{role:?}: {err}");
+    }
+    let dir = tempfile::tempdir().expect("scratch");
+    let out = swarmtrack().args(["fleet", "certs", "--agents", "0", "--out"]).arg(dir.path()).output().expect("runs");
+    assert_eq!(out.status.code(), Some(2), "bad input");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("agents"));
+}
