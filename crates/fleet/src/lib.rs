@@ -229,7 +229,8 @@ impl FleetSettings {
 
     /// The Zenoh configuration of a member (`None` the world, `Some(i)`
     /// agent `i`) of a team of `n`: the world is the router listening on
-    /// the endpoint, agents are clients connecting to it; multicast
+    /// the endpoint, agents are clients connecting to it (retrying for
+    /// [`FleetSettings::patience`]); multicast
     /// scouting off, the lease set. With certificates: QUIC, each side
     /// showing its own certificate and trusting the run's authority alone
     /// (an agent checks the world's name against the endpoint's host), and
@@ -249,6 +250,9 @@ impl FleetSettings {
         } else {
             set(&mut c, "connect/endpoints", endpoints)?;
             set(&mut c, "listen/endpoints", "[]".into())?;
+            // keep trying (a handshake over a lossy link can fail) for as
+            // long as anyone waits for the others to show up
+            set(&mut c, "connect/timeout_ms", self.patience.as_millis().to_string())?;
         }
         set(&mut c, "scouting/multicast/enabled", "false".into())?;
         set(&mut c, "scouting/gossip/enabled", "false".into())?;
