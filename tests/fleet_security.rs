@@ -73,6 +73,18 @@ fn check_partition(records: &[StepRecord], s: &Scenario, what: &str) {
     }
 }
 
+/// Connects as `identity` once the run's router is up (it listens before
+/// the agents start): tries for up to 90 s.
+fn insider(settings: &FleetSettings, identity: &Identity) -> Probe {
+    for _ in 0..150 {
+        if let Ok(p) = Probe::connect(settings, identity, Duration::from_millis(500)) {
+            return p;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    panic!("the certificate did not get in");
+}
+
 fn endpoint() -> String {
     format!("tcp/127.0.0.1:{}", swarmtrack::fleet::free_port().expect("a free port"))
 }
@@ -112,15 +124,7 @@ fn intruders_are_refused_or_denied_and_the_run_is_unchanged() {
     };
     // an insider first, with agent 3's certificate: the router is up once
     // it gets in (the world listens before the agents start)
-    let mut insider = None;
-    for _ in 0..150 {
-        if let Ok(p) = Probe::connect(&settings, &member(&run_certs, 3), Duration::from_millis(500)) {
-            insider = Some(p);
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    let insider = insider.expect("agent 3's certificate gets in");
+    let insider = insider(&settings, &member(&run_certs, 3));
     // wait for the run to be under way: a beacon (agents may read them)
     assert!(insider.wait_for("agent/*/beacon", Duration::from_secs(20)).expect("listen"), "no beacon: no run");
 
@@ -279,15 +283,7 @@ fn a_fuzzing_insider_is_rejected_and_changes_nothing() {
         cert: run_certs.join("agent-3.pem"),
         key: run_certs.join("agent-3.key"),
     };
-    let mut insider = None;
-    for _ in 0..150 {
-        if let Ok(p) = Probe::connect(&settings, &insider_id, Duration::from_millis(500)) {
-            insider = Some(p);
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    let insider = insider.expect("agent 3's certificate gets in");
+    let insider = insider(&settings, &insider_id);
     // agent 3's own beacons of the first steps, to replay once it is past them
     let captured = insider.capture("agent/3/beacon", 5, Duration::from_secs(20)).expect("capture");
     assert_eq!(captured.len(), 5, "five beacons of agent 3");

@@ -110,8 +110,7 @@ fn take_beacons(
 fn grant_of(s: &zenoh::sample::Sample, team: &mut Team) -> Option<Grant> {
     let n = team.alive.len();
     let checked = wire::json::<Grant>(&s.payload().to_bytes()).and_then(|g| {
-        wire::sender(g.from, id_in_key(s.key_expr().as_str(), "grant"))?;
-        wire::agent(g.from, n)?;
+        wire::sender(g.from, id_in_key(s.key_expr().as_str(), "grant"), n)?;
         wire::rings(&g.region)?;
         team.grant_replays.take(g.from, g.k as u64, true)?;
         Ok(g)
@@ -123,9 +122,8 @@ fn grant_of(s: &zenoh::sample::Sample, team: &mut Team) -> Option<Grant> {
 /// the last taken from it.
 fn check_beacon(s: &zenoh::sample::Sample, team: &Team) -> Result<Beacon, wire::Rejection> {
     let b = wire::json::<Beacon>(&s.payload().to_bytes())?;
-    wire::sender(b.id, id_in_key(s.key_expr().as_str(), "agent"))?;
     let n = team.alive.len();
-    wire::agent(b.id, n)?;
+    wire::sender(b.id, id_in_key(s.key_expr().as_str(), "agent"), n)?;
     wire::finite(b.position.iter().chain(&b.centroid).copied())?;
     wire::rings(&b.region)?;
     if let Some((j, rings)) = &b.granted {
@@ -150,12 +148,12 @@ fn take_beacon(s: &zenoh::sample::Sample, team: &mut Team, me: usize) {
     }
     // a member listens to the members it knows; an agent out of the
     // team to everyone (it sees no arrivals, only beacons)
-    if b.id < team.alive.len() && b.id != me && (team.alive[b.id] || !team.alive[me]) {
+    if team.alive[b.id] || !team.alive[me] {
         team.regions[b.id] = Region::from_rings(&b.region);
         team.positions[b.id] = Vec3::new(b.position[0], b.position[1], b.position[2]);
         team.centroids[b.id] = Vec2::new(b.centroid[0], b.centroid[1]);
         team.beacon_k[b.id] = Some(b.k);
-        if let Some((j, rings)) = b.granted.filter(|(j, _)| *j < team.alive.len() && *j != me) {
+        if let Some((j, rings)) = b.granted.filter(|(j, _)| *j != me) {
             team.regions[j] = Region::from_rings(&rings);
         }
     }
@@ -902,8 +900,7 @@ impl HandOver<'_> {
             let arrived = first.take().into_iter().chain(std::iter::from_fn(|| inbox.try_recv().ok().flatten()));
             for s in arrived {
                 let checked = wire::json::<Batch>(&s.payload().to_bytes()).and_then(|b| {
-                    wire::sender(b.from, id_in_key(s.key_expr().as_str(), "handover"))?;
-                    wire::agent(b.from, alive.len())?;
+                    wire::sender(b.from, id_in_key(s.key_expr().as_str(), "handover"), alive.len())?;
                     if b.tracks.len() > wire::MAX_TRACKS {
                         return Err(wire::Rejection::OutOfBounds);
                     }

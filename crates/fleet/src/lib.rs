@@ -240,40 +240,51 @@ impl FleetSettings {
     /// [`FleetError::Certs`] when a member's files are missing;
     /// [`FleetError::Zenoh`] when Zenoh refuses a setting.
     pub fn config(&self, who: Option<usize>, n: usize) -> Result<zenoh::Config, FleetError> {
-        let mut c = zenoh::Config::default();
-        let set = |c: &mut zenoh::Config, k: &str, v: String| c.insert_json5(k, &v).map_err(zerr);
         let router = who.is_none();
-        set(&mut c, "mode", if router { "\"router\"".into() } else { "\"client\"".into() })?;
-        let endpoints = serde_json::to_string(&[self.link_endpoint()]).map_err(zerr)?;
-        if router {
-            set(&mut c, "listen/endpoints", endpoints)?;
-        } else {
-            set(&mut c, "connect/endpoints", endpoints)?;
-            set(&mut c, "listen/endpoints", "[]".into())?;
-            // keep trying (a handshake over a lossy link can fail) for as
-            // long as anyone waits for the others to show up
-            set(&mut c, "connect/timeout_ms", self.patience.as_millis().to_string())?;
-        }
-        set(&mut c, "scouting/multicast/enabled", "false".into())?;
-        set(&mut c, "scouting/gossip/enabled", "false".into())?;
-        set(&mut c, "transport/link/tx/lease", self.lease_ms.to_string())?;
-        set(&mut c, "transport/link/tx/keep_alive", "4".into())?;
+        // keep trying (a handshake over a lossy link can fail) for as long
+        // as anyone waits for the others to show up
+        let mut c = self.base_config(router, &self.link_endpoint(), self.patience)?;
         if let Some(dir) = &self.certs {
             dir.check(who)?;
-            let path = |p: std::path::PathBuf| serde_json::to_string(&p.display().to_string()).map_err(zerr);
             let (cert, key) = dir.member(who);
-            set(&mut c, "transport/link/tls/root_ca_certificate", path(dir.ca())?)?;
-            set(&mut c, "transport/link/tls/enable_mtls", "true".into())?;
             if router {
-                set(&mut c, "transport/link/tls/listen_certificate", path(cert)?)?;
-                set(&mut c, "transport/link/tls/listen_private_key", path(key)?)?;
-                set(&mut c, "access_control", access_control(&self.run, n).to_string())?;
+                set_json(&mut c, "transport/link/tls/root_ca_certificate", &json_path(&dir.ca())?)?;
+                set_json(&mut c, "transport/link/tls/enable_mtls", "true")?;
+                set_json(&mut c, "transport/link/tls/listen_certificate", &json_path(&cert)?)?;
+                set_json(&mut c, "transport/link/tls/listen_private_key", &json_path(&key)?)?;
+                set_json(&mut c, "access_control", &access_control(&self.run, n).to_string())?;
             } else {
-                set(&mut c, "transport/link/tls/connect_certificate", path(cert)?)?;
-                set(&mut c, "transport/link/tls/connect_private_key", path(key)?)?;
-                set(&mut c, "transport/link/tls/verify_name_on_connect", "true".into())?;
+                set_client_tls(&mut c, &dir.ca(), Some((&cert, &key)))?;
+                set_json(&mut c, "transport/link/tls/verify_name_on_connect", "true")?;
             }
         }
+        Ok(c)
+    }
+
+    /// What every process of a run sets alike: the router listening on
+    /// `endpoint`, or a client connecting to it (retrying for
+    /// `connect_timeout`); multicast scouting off, the lease set.
+    pub(crate) fn base_config(
+        &self,
+        router: bool,
+        endpoint: &str,
+        connect_timeout: Duration,
+    ) -> Result<zenoh::Config, FleetError> {
+        let mut c = zenoh::Config::default();
+        let endpoints = serde_json::to_string(&[endpoint]).map_err(zerr)?;
+        if router {
+            set_json(&mut c, "mode", "\"router\"")?;
+            set_json(&mut c, "listen/endpoints", &endpoints)?;
+        } else {
+            set_json(&mut c, "mode", "\"client\"")?;
+            set_json(&mut c, "connect/endpoints", &endpoints)?;
+            set_json(&mut c, "listen/endpoints", "[]")?;
+            set_json(&mut c, "connect/timeout_ms", &connect_timeout.as_millis().to_string())?;
+        }
+        set_json(&mut c, "scouting/multicast/enabled", "false")?;
+        set_json(&mut c, "scouting/gossip/enabled", "false")?;
+        set_json(&mut c, "transport/link/tx/lease", &self.lease_ms.to_string())?;
+        set_json(&mut c, "transport/link/tx/keep_alive", "4")?;
         Ok(c)
     }
 
@@ -298,6 +309,32 @@ impl FleetSettings {
     pub(crate) fn open(&self, who: Option<usize>, n: usize) -> Result<zenoh::Session, FleetError> {
         zenoh::open(self.config(who, n)?).wait().map_err(zerr)
     }
+}
+
+/// Sets one Zenoh setting from its JSON5 text.
+pub(crate) fn set_json(c: &mut zenoh::Config, key: &str, value: &str) -> Result<(), FleetError> {
+    c.insert_json5(key, value).map_err(zerr)
+}
+
+/// A path as a JSON string.
+pub(crate) fn json_path(p: &std::path::Path) -> Result<String, FleetError> {
+    serde_json::to_string(&p.display().to_string()).map_err(zerr)
+}
+
+/// A TLS client's side: it trusts `ca` alone and, given a certificate and
+/// its key, shows them (mutual authentication).
+pub(crate) fn set_client_tls(
+    c: &mut zenoh::Config,
+    ca: &std::path::Path,
+    shown: Option<(&std::path::Path, &std::path::Path)>,
+) -> Result<(), FleetError> {
+    set_json(c, "transport/link/tls/root_ca_certificate", &json_path(ca)?)?;
+    if let Some((cert, key)) = shown {
+        set_json(c, "transport/link/tls/enable_mtls", "true")?;
+        set_json(c, "transport/link/tls/connect_certificate", &json_path(cert)?)?;
+        set_json(c, "transport/link/tls/connect_private_key", &json_path(key)?)?;
+    }
+    Ok(())
 }
 
 /// The router's access control for run `run` and agents `0..n`: nothing

@@ -150,10 +150,8 @@ impl Network for ZenohNetwork {
     }
 
     fn receive(&mut self, to: AgentId, out: &mut Vec<Envelope>) {
-        let first = self.waiting.take();
-        let rest = std::iter::from_fn(|| self.inbox.try_recv().ok().flatten());
-        let samples: Vec<Sample> = first.into_iter().chain(rest).collect();
-        for sample in samples {
+        // the message a wait took off the inbox first, then the rest
+        while let Some(sample) = self.waiting.take().or_else(|| self.inbox.try_recv().ok().flatten()) {
             let checked = self.check(&sample);
             let Some((from, payload)) = self.rejected.pass(checked) else { continue };
             self.stats.delivered += 1;

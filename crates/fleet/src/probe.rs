@@ -6,7 +6,7 @@
 //! [`Probe::connect`] (authentication) or as nothing arriving and the
 //! world's denial count ([`crate::denials`]) going up (access control).
 
-use crate::{FleetError, FleetSettings, zerr};
+use crate::{FleetError, FleetSettings, set_client_tls, zerr};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use zenoh::Wait;
@@ -46,29 +46,14 @@ impl Probe {
     /// [`FleetError::Zenoh`] when the router does not take the connection
     /// (or nobody listens).
     pub fn connect(settings: &FleetSettings, identity: &Identity, timeout: Duration) -> Result<Self, FleetError> {
-        let mut c = zenoh::Config::default();
-        let set = |c: &mut zenoh::Config, k: &str, v: String| c.insert_json5(k, &v).map_err(zerr);
-        let path = |p: &PathBuf| serde_json::to_string(&p.display().to_string()).map_err(zerr);
         let rest = settings.endpoint.split_once('/').map_or(settings.endpoint.as_str(), |(_, r)| r);
         let tls = !matches!(identity, Identity::NoCertificate { ca: None });
         let endpoint = format!("{}/{rest}", if tls { "quic" } else { "tcp" });
-        set(&mut c, "mode", "\"client\"".into())?;
-        set(&mut c, "connect/endpoints", serde_json::to_string(&[endpoint]).map_err(zerr)?)?;
-        set(&mut c, "listen/endpoints", "[]".into())?;
-        set(&mut c, "connect/timeout_ms", timeout.as_millis().to_string())?;
-        set(&mut c, "scouting/multicast/enabled", "false".into())?;
-        set(&mut c, "scouting/gossip/enabled", "false".into())?;
+        let mut c = settings.base_config(false, &endpoint, timeout)?;
         match identity {
             Identity::NoCertificate { ca: None } => {}
-            Identity::NoCertificate { ca: Some(ca) } => {
-                set(&mut c, "transport/link/tls/root_ca_certificate", path(ca)?)?;
-            }
-            Identity::Certificate { ca, cert, key } => {
-                set(&mut c, "transport/link/tls/root_ca_certificate", path(ca)?)?;
-                set(&mut c, "transport/link/tls/enable_mtls", "true".into())?;
-                set(&mut c, "transport/link/tls/connect_certificate", path(cert)?)?;
-                set(&mut c, "transport/link/tls/connect_private_key", path(key)?)?;
-            }
+            Identity::NoCertificate { ca: Some(ca) } => set_client_tls(&mut c, ca, None)?,
+            Identity::Certificate { ca, cert, key } => set_client_tls(&mut c, ca, Some((cert, key)))?,
         }
         let session = zenoh::open(c).wait().map_err(zerr)?;
         Ok(Self { session, settings: settings.clone() })

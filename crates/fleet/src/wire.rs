@@ -139,12 +139,13 @@ pub fn agent(id: usize, n: usize) -> Result<usize, Rejection> {
     if id < n { Ok(id) } else { Err(Rejection::WrongId) }
 }
 
-/// That a payload's sender is the one its key names.
+/// That a payload's sender is a member of a team of `n` and the one its
+/// key names.
 ///
 /// # Errors
 /// [`Rejection::WrongId`].
-pub fn sender(claimed: usize, key: Option<usize>) -> Result<(), Rejection> {
-    if key == Some(claimed) { Ok(()) } else { Err(Rejection::WrongId) }
+pub fn sender(claimed: usize, key: Option<usize>, n: usize) -> Result<usize, Rejection> {
+    if key == Some(claimed) { agent(claimed, n) } else { Err(Rejection::WrongId) }
 }
 
 /// An exchange-protocol message: decodes, and its numbers are finite and
@@ -248,7 +249,9 @@ mod tests {
         assert_eq!(rings(&[vec![[0.0, f64::NAN]]]), Err(Rejection::OutOfBounds));
         assert_eq!(rings(&vec![Vec::new(); MAX_RINGS + 1]), Err(Rejection::OutOfBounds));
         assert_eq!(agent(5, 5), Err(Rejection::WrongId));
-        assert_eq!(sender(4, Some(3)), Err(Rejection::WrongId));
+        assert_eq!(sender(4, Some(3), 5), Err(Rejection::WrongId));
+        assert_eq!(sender(5, Some(5), 5), Err(Rejection::WrongId), "outside the team");
+        assert_eq!(sender(3, Some(3), 5), Ok(3));
         assert_eq!(frame(b"short"), Err(Rejection::Malformed));
         let mut f = 7u64.to_le_bytes().to_vec();
         f.extend_from_slice(b"{}");

@@ -205,8 +205,7 @@ fn refused(sim: &mut Simulation, ledger: &mut Ledger, j: usize, events: &mut Vec
 /// A reply within bounds, from the agent its key names.
 fn check_reply(payload: &[u8], from: Option<usize>, n: usize) -> Result<Reply, crate::wire::Rejection> {
     let r = crate::wire::json::<Reply>(payload)?;
-    crate::wire::agent(r.id, n)?;
-    crate::wire::sender(r.id, from)?;
+    crate::wire::sender(r.id, from, n)?;
     crate::wire::finite(r.inputs.iter().copied().chain(r.centroid).chain([r.solve_time_s]))?;
     crate::wire::finite(r.positions.iter().flatten().copied())?;
     crate::wire::rings(&r.region)?;
@@ -511,8 +510,9 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
         "replies_rejected": replies_rejected,
         "agents_rejected": last_rejected,
     });
-    std::fs::write(out.join("fleet.json"), format!("{report:#}\n"))
-        .map_err(|e| FleetError::Process(format!("{}: {e}", out.join("fleet.json").display())))?;
+    let file = out.join("fleet.json");
+    std::fs::write(&file, format!("{report:#}\n"))
+        .map_err(|e| FleetError::Process(format!("{}: {e}", file.display())))?;
     let _ = session.close().wait();
     Ok(summary)
 }
