@@ -472,19 +472,10 @@ impl CentralisedSolver {
                 let tracker = self.fixed_wing.get_or_insert_with(|| {
                     FixedWingTracker::new(settings, BackendKind::DenseQp.create(SolverSettings::default()))
                 });
+                let range = if covered.is_empty() { f64::MAX } else { agent.range };
                 let problem = LocalProblem {
-                    params: *params,
-                    model: agent.model,
-                    state: agent.state,
-                    targets: Vec::new(),
                     escort: covered.to_vec(),
-                    w_max: self.w_max,
-                    range: if covered.is_empty() { f64::MAX } else { agent.range },
-                    home: None,
-                    altitude_floor: None,
-                    velocities: Vec::new(),
-                    velocity_decay: 1.0,
-                    margins: Vec::new(),
+                    ..LocalProblem::new(*params, agent.model, agent.state, Vec::new(), self.w_max, range)
                 };
                 let theta0 = FixedWingTracker::headings_of(&problem, current);
                 let Some((candidate, cost)) = tracker.majorised_step(&problem, w, means, &theta0)? else {

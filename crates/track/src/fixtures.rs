@@ -14,23 +14,18 @@ pub fn steady_state_quadrotor(m: usize, seed: u64) -> LocalProblem {
     let centre = Vec2::new(50.0, 50.0);
     let targets =
         (0..m).map(|_| centre + Vec2::new(rng.random_range(-15.0..15.0), rng.random_range(-15.0..15.0))).collect();
-    LocalProblem {
-        params: TrackingParams::default(),
-        model: AgentModel::Quadrotor(QuadrotorParams::default()),
-        state: AgentState::Quadrotor(QuadrotorState {
-            position: Vec3::new(48.0, 51.0, 12.0),
-            velocity: Vec3::new(0.5, -0.3, -0.2),
-        }),
+    let state = AgentState::Quadrotor(QuadrotorState {
+        position: Vec3::new(48.0, 51.0, 12.0),
+        velocity: Vec3::new(0.5, -0.3, -0.2),
+    });
+    LocalProblem::new(
+        TrackingParams::default(),
+        AgentModel::Quadrotor(QuadrotorParams::default()),
+        state,
         targets,
-        escort: Vec::new(),
-        w_max: 1.0,
-        range: 40.0,
-        home: None,
-        altitude_floor: None,
-        velocities: Vec::new(),
-        velocity_decay: 1.0,
-        margins: Vec::new(),
-    }
+        1.0,
+        40.0,
+    )
 }
 
 /// A problem whose coverage constraints bind: a tight group on one side of
@@ -60,21 +55,9 @@ pub fn fixed_wing(m: usize, seed: u64, heading: f64) -> LocalProblem {
         (0..m).map(|_| centre + Vec2::new(rng.random_range(-20.0..20.0), rng.random_range(-20.0..20.0))).collect();
     let offset = Vec2::new(rng.random_range(-10.0..10.0), rng.random_range(-10.0..10.0));
     let params = swarmtrack_core::FixedWingParams::default();
-    LocalProblem {
-        params: TrackingParams::default(),
-        model: AgentModel::FixedWing(params),
-        state: AgentState::FixedWing {
-            state: swarmtrack_core::FixedWingState { position: centre + offset, heading },
-            altitude: params.altitude,
-        },
-        targets,
-        escort: Vec::new(),
-        w_max: 3.0,
-        range: 50.0,
-        home: None,
-        altitude_floor: None,
-        velocities: Vec::new(),
-        velocity_decay: 1.0,
-        margins: Vec::new(),
-    }
+    let state = AgentState::FixedWing {
+        state: swarmtrack_core::FixedWingState { position: centre + offset, heading },
+        altitude: params.altitude,
+    };
+    LocalProblem::new(TrackingParams::default(), AgentModel::FixedWing(params), state, targets, 3.0, 50.0)
 }

@@ -72,6 +72,33 @@ pub enum TrackError {
 }
 
 impl LocalProblem {
+    /// The problem of tracking `targets` from `state` under `params`, with
+    /// nothing else: no escort, no home, no altitude floor, no predicted
+    /// velocities or margins (the thesis's problem). Set those fields after.
+    pub fn new(
+        params: TrackingParams,
+        model: AgentModel,
+        state: AgentState,
+        targets: Vec<Vec2>,
+        w_max: f64,
+        range: f64,
+    ) -> Self {
+        Self {
+            params,
+            model,
+            state,
+            targets,
+            escort: Vec::new(),
+            w_max,
+            range,
+            home: None,
+            altitude_floor: None,
+            velocities: Vec::new(),
+            velocity_decay: 1.0,
+            margins: Vec::new(),
+        }
+    }
+
     /// Mean predicted velocity of the tracked targets (zero without
     /// velocities): how the targets' mean moves over the horizon.
     pub fn mean_velocity(&self) -> Vec2 {

@@ -254,26 +254,15 @@ impl SolveRequest {
             }
             _ => {}
         }
-        let problem = LocalProblem {
-            params: TrackingParams {
-                horizon: self.horizon,
-                dt: self.dt,
-                rho: self.rho,
-                phi: self.phi,
-                worst_case: self.worst_case,
-            },
-            model,
-            state,
-            targets: self.targets.iter().map(|t| Vec2::new(t[0], t[1])).collect(),
-            escort: Vec::new(),
-            w_max: self.w_max,
-            range: self.range,
-            home: None,
-            altitude_floor: None,
-            velocities: Vec::new(),
-            velocity_decay: 1.0,
-            margins: Vec::new(),
+        let params = TrackingParams {
+            horizon: self.horizon,
+            dt: self.dt,
+            rho: self.rho,
+            phi: self.phi,
+            worst_case: self.worst_case,
         };
+        let targets = self.targets.iter().map(|t| Vec2::new(t[0], t[1])).collect();
+        let problem = LocalProblem::new(params, model, state, targets, self.w_max, self.range);
         problem.validate()?;
         Ok(problem)
     }

@@ -52,24 +52,13 @@ prop_compose! {
             let d = Vec2::new(o.0, o.1 + 1e-3);
             centre + d / d.norm() * (0.8 * range)
         }));
-        LocalProblem {
-            params: TrackingParams {
-                horizon,
-                worst_case: if two_steps { WorstCase::TwoSteps } else { WorstCase::OneStep },
-                ..TrackingParams::default()
-            },
-            model: AgentModel::Quadrotor(QuadrotorParams::default()),
-            state: AgentState::Quadrotor(QuadrotorState { position: Vec3::new(pos.0, pos.1, pos.2), velocity: Vec3::from(vel) }),
-            targets,
-            escort: Vec::new(),
-            w_max,
-            range,
-            home: None,
-            altitude_floor: None,
-            velocities: Vec::new(),
-            velocity_decay: 1.0,
-            margins: Vec::new(),
-        }
+        let params = TrackingParams {
+            horizon,
+            worst_case: if two_steps { WorstCase::TwoSteps } else { WorstCase::OneStep },
+            ..TrackingParams::default()
+        };
+        let state = AgentState::Quadrotor(QuadrotorState { position: Vec3::new(pos.0, pos.1, pos.2), velocity: Vec3::from(vel) });
+        LocalProblem::new(params, AgentModel::Quadrotor(QuadrotorParams::default()), state, targets, w_max, range)
     }
 }
 
