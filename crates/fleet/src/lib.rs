@@ -136,7 +136,7 @@ pub use world::run_world;
 
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
-use swarmtrack_assign::membership;
+use swarmtrack_assign::{Partition, membership};
 use swarmtrack_core::{AgentState, NetworkStats};
 use swarmtrack_sim::manoeuvre::Vertical;
 use zenoh::Wait;
@@ -577,17 +577,16 @@ pub struct Beacon {
 /// Algorithm 7 ([`membership::choose_receiver`], the simulator's rule, with
 /// the pick every process computes alike: [`shared_pick`]). Returns who is
 /// in the team.
-pub(crate) fn initial_team(sim: &mut swarmtrack_sim::Simulation, absent: &[usize]) -> Vec<bool> {
-    let n = sim.agents.len();
-    let seed = sim.scenario.seed;
+pub(crate) fn initial_team(partition: &mut Partition, seed: u64, absent: &[usize]) -> Vec<bool> {
+    let n = partition.len();
     let mut alive = vec![true; n];
     for &a in absent.iter().filter(|&&a| a < n) {
         if !alive[a] || alive.iter().filter(|x| **x).count() <= 1 {
             continue;
         }
         // `a` is never its own receiver: neither a neighbour nor the fallback
-        if let Some(i) = membership::choose_receiver(&sim.partition, a, &alive, &mut shared_pick(seed, a)) {
-            membership::depart(&mut sim.partition, a, i);
+        if let Some(i) = membership::choose_receiver(partition, a, &alive, &mut shared_pick(seed, a)) {
+            membership::depart(partition, a, i);
             alive[a] = false;
         }
     }

@@ -233,7 +233,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
     let mut sim = Simulation::new(scenario)?;
     let n = sim.agents.len();
     let models: Vec<AgentModel> = sim.agents.iter().map(|a| a.model).collect();
-    let start_alive = initial_team(&mut sim, &settings.absent);
+    let start_alive = initial_team(&mut sim.partition, sim.scenario.seed, &settings.absent);
     let counting = settings.certs.is_some() && denials::install();
     let denied_before = denials::denied();
     let session = settings.open(None, n)?;

@@ -215,6 +215,37 @@ impl SimulationBuilder {
         self
     }
 
+    /// The team's start as every process computes it
+    /// ([`crate::simulation::TeamStart`]), with the builder's vehicle.
+    ///
+    /// # Errors
+    /// A [`ConfigError`] for an invalid scenario, or a start that covers no
+    /// target set.
+    pub fn start(&self) -> Result<crate::simulation::TeamStart, ConfigError> {
+        crate::simulation::TeamStart::draw(&self.scenario, &self.parts)
+    }
+
+    /// Agent `id` of the team as its own process runs it
+    /// ([`crate::member::Member`]): on `start` (from
+    /// [`SimulationBuilder::start`]), with the team `alive`, planned by the
+    /// tracking solver the builder's parts make for it.
+    ///
+    /// # Errors
+    /// A [`ConfigError`] naming `id` or `alive` (see
+    /// [`crate::member::Member::new`]), or the solver's field.
+    pub fn member(
+        mut self,
+        start: &crate::simulation::TeamStart,
+        id: usize,
+        alive: Vec<bool>,
+    ) -> Result<crate::member::Member, ConfigError> {
+        let Some(model) = start.models.get(id) else {
+            return Err(ConfigError::new("id", format!("no agent {id} in a team of {}", start.models.len())));
+        };
+        let tracker = self.parts.tracker(id, model, &start.scenario.solver)?;
+        crate::member::Member::new(start, id, alive, tracker)
+    }
+
     /// The simulation.
     ///
     /// # Errors

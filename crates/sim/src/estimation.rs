@@ -444,6 +444,30 @@ impl AgentTracks {
         out
     }
 
+    /// The hand-over rule of agent `me` after the assignment step (the
+    /// simulator's and a fleet member's): each own target whose estimate
+    /// left its region in `partition` goes to the member of the team
+    /// (`active`) whose region holds the estimate, if any other does.
+    /// Returns (the track's key, the receiver), in key order; the targets
+    /// are no longer owned.
+    pub fn hand_over_to(
+        &mut self,
+        me: usize,
+        partition: &Partition,
+        index: &RegionIndex,
+        active: &[bool],
+    ) -> Vec<(usize, usize)> {
+        let eps = partition.eps();
+        let leaving = self.leaving(&partition.regions[me], eps);
+        leaving
+            .into_iter()
+            .filter_map(|q| {
+                let j = index.owner_of(partition, &self.tracks[&q].position())?;
+                (j != me && active.get(j).copied().unwrap_or(false)).then_some((q, j))
+            })
+            .collect()
+    }
+
     /// Takes in a track handed over by a neighbour: it replaces the
     /// agent's own track of the same target (by identity, or the nearest
     /// inside the gate) unless that one's position variance is no larger.
@@ -561,13 +585,8 @@ impl Estimator {
             if !active[i] {
                 continue;
             }
-            for q in self.agents[i].leaving(&partition.regions[i], eps) {
-                let t = &self.agents[i].tracks[&q];
-                let Some(j) = index.owner_of(partition, &t.position()) else { continue };
-                if j == i || !active[j] {
-                    continue;
-                }
-                let payload = serde_json::to_vec(t).unwrap_or_default();
+            for (q, j) in self.agents[i].hand_over_to(i, partition, index, active) {
+                let payload = serde_json::to_vec(&self.agents[i].tracks[&q]).unwrap_or_default();
                 self.net.send(i, j, payload);
                 self.step.handovers += 1;
             }

@@ -25,6 +25,7 @@ pub mod estimation;
 pub mod events;
 pub mod library;
 pub mod manoeuvre;
+pub mod member;
 pub mod observer;
 pub mod palette;
 #[cfg(feature = "plots")]
@@ -43,6 +44,7 @@ pub use baseline::CentralisedBaseline;
 pub use builder::SimulationBuilder;
 pub use controller::{Controller, Planned, Team, TwoLayer};
 pub use environment::{EnvOptions, Environment, Transition};
+pub use member::{Admission, Member, TeamView};
 #[cfg(feature = "progress")]
 pub use observer::Progress;
 pub use observer::{Observer, RecordCollector, SummaryAccumulator, TraceWriter, run, run_with};
@@ -51,5 +53,5 @@ pub use record::{RecordedSummary, StepRecord, Summary, TrackEstimate, TrackingFa
 pub use replay::write_replay;
 pub use runner::{RunError, RunFiles, run_sim_to_dir, run_to_dir};
 pub use scenario::{FleetOptions, Scenario};
-pub use simulation::{AgentRuntime, PendingStep, Simulation, TrackingInputs, arrival_state, braking_plan};
+pub use simulation::{AgentRuntime, PendingStep, Simulation, TeamStart, TrackingInputs, arrival_state, braking_plan};
 pub use trace_event::{TraceEvent, TraceEventCause, TraceEventKind, TraceEventRefusal};

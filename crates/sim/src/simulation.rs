@@ -38,6 +38,141 @@ use swarmtrack_core::{
 };
 use swarmtrack_track::{LocalProblem, Plan, PlanStatus, TrackingSolver};
 
+/// What every process of a team computes alike from its scenario before
+/// the first step: the scenario as resolved (a recording's start,
+/// `w_max = "auto"`'s value), the targets, the agents' models, ranges,
+/// power weights and start states (explicit, or drawn from the seed until
+/// the start covers every target), and the initial power-Voronoi partition
+/// of their ground positions (Remark 6). [`Simulation`] builds every
+/// agent on it; a fleet process builds one ([`crate::member::Member`]).
+pub struct TeamStart {
+    /// The scenario as resolved.
+    pub scenario: Scenario,
+    /// The recording the targets replay, if any.
+    pub replay: Option<crate::recorded::Replay>,
+    /// The targets at `k = 0`.
+    pub targets: TargetSet,
+    /// Every agent's vehicle model.
+    pub models: Vec<AgentModel>,
+    /// Every agent's sensing range `R^i`.
+    pub ranges: Vec<f64>,
+    /// Every agent's power weight (0: Voronoi).
+    pub weights: Vec<f64>,
+    /// Every agent's start state.
+    pub states: Vec<AgentState>,
+    /// The initial partition.
+    pub partition: Partition,
+}
+
+impl TeamStart {
+    /// The start of `scenario` with the builder's models.
+    pub(crate) fn draw(scenario: &Scenario, parts: &crate::builder::Parts) -> Result<Self, ConfigError> {
+        scenario.validate()?;
+        let (resolved, replay) = crate::recorded::resolve(scenario)?;
+        let s = &resolved;
+        let area = s.area;
+        let tparams = s.targets.params();
+        let targets = match (&replay, &s.targets.positions) {
+            (Some(r), _) => r.initial(&area, tparams, s.steps),
+            (None, Some(p)) => TargetSet::new(p.iter().map(|t| Vec2::new(t[0], t[1])).collect(), tparams),
+            (None, None) => {
+                let mut rng = stream_rng(s.seed, RngStream::Targets);
+                TargetSet::uniform(s.targets.count(), &area, tparams, &mut rng)
+            }
+        };
+        // the start must cover the targets present at k = 0
+        let start_targets = targets.present_positions();
+        let n = s.agents.count();
+        let range = s.sensing.range;
+        let ranges: Vec<f64> = (0..n).map(|i| s.range_of(i)).collect();
+        let weights: Vec<f64> = ranges.iter().map(|r| s.power.weight(*r)).collect();
+        let models: Vec<AgentModel> = (0..n).map(|i| parts.model(i, s)).collect();
+        // a start must keep every target covered at k = 0 and k = 1, which
+        // no plan can change: the target may move W_max dt, a fixed-wing
+        // flies V_M dt straight on (a quadrotor starts at rest); with the
+        // two-step worst case, the target's second step too, so that the
+        // first tracking problem starts as feasible as the later ones
+        let steps = s.tracking.worst_case.steps();
+        let margins: Vec<f64> = models
+            .iter()
+            .map(|m| {
+                let own = match m {
+                    AgentModel::Quadrotor(_) => 0.0,
+                    AgentModel::FixedWing(p) => p.speed,
+                    // it may start moving: its full speed
+                    AgentModel::Custom(c) => c.0.max_ground_speed(),
+                };
+                (steps * tparams.worst_case_speed() + own) * s.tracking.dt
+            })
+            .collect();
+        let fixed_altitude = |i: usize| match models[i] {
+            AgentModel::FixedWing(p) => Some(p.altitude),
+            AgentModel::Quadrotor(_) => None,
+            AgentModel::Custom(c) => c.0.fixed_altitude(),
+        };
+        let positions: Vec<Vec3> = match &s.agents.positions {
+            Some(p) => {
+                p.iter().enumerate().map(|(i, x)| Vec3::new(x[0], x[1], fixed_altitude(i).unwrap_or(x[2]))).collect()
+            }
+            None => {
+                let mut rng = stream_rng(s.seed, RngStream::Placement);
+                let [lo, hi] = s.start_altitudes();
+                let mut found = None;
+                for _ in 0..s.agents.placement_attempts {
+                    let mut draw = draw_start(n, &area, [lo, hi], s.agents.placement, s.agents.jitter, &mut rng);
+                    for (i, p) in draw.iter_mut().enumerate() {
+                        if let Some(h) = fixed_altitude(i) {
+                            p.z = h;
+                        }
+                    }
+                    if start_covers(&area, &draw, &start_targets, &ranges, &weights, &margins, s.agents.start_coverage)
+                    {
+                        found = Some(draw);
+                        break;
+                    }
+                }
+                found.ok_or_else(|| {
+                        ConfigError::new(
+                            "agents",
+                            format!(
+                                "no random start of {n} agents covers all {} targets within range {range} \
+                                 (less the margin (W_max + V_M) dt, up to {:.3}) after {} draws; give agents.positions, \
+                                 more agents or a larger sensing.range",
+                                start_targets.len(),
+                                margins.iter().copied().fold(0.0, f64::max),
+                                s.agents.placement_attempts
+                            ),
+                        )
+                    })?
+            }
+        };
+        let mut heading_rng = stream_rng(s.seed, RngStream::Headings);
+        let headings: Vec<f64> = (0..n)
+            .map(|i| match &s.agents.headings {
+                Some(h) => h[i],
+                None => heading_rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
+            })
+            .collect();
+        let ground: Vec<Vec2> = positions.iter().map(|p| Vec2::new(p.x, p.y)).collect();
+        let partition = Partition::power(&area, &ground, &weights);
+        let states: Vec<AgentState> = positions
+            .iter()
+            .enumerate()
+            .map(|(i, p)| match models[i] {
+                AgentModel::Quadrotor(_) => {
+                    AgentState::Quadrotor(QuadrotorState { position: *p, velocity: Vec3::zeros() })
+                }
+                AgentModel::FixedWing(f) => AgentState::FixedWing {
+                    state: FixedWingState { position: Vec2::new(p.x, p.y), heading: headings[i] },
+                    altitude: f.altitude,
+                },
+                AgentModel::Custom(c) => AgentState::Custom(c.0.initial(*p, headings[i])),
+            })
+            .collect();
+        Ok(TeamStart { scenario: resolved.clone(), replay, targets, models, ranges, weights, states, partition })
+    }
+}
+
 /// One agent in the simulator: its state, its tracking workspace and what
 /// it saw and planned this step.
 pub struct AgentRuntime {
@@ -201,139 +336,15 @@ impl Simulation {
 
     /// [`Simulation::new`] with the builder's parts.
     pub(crate) fn assemble(scenario: &Scenario, parts: &mut crate::builder::Parts) -> Result<Self, ConfigError> {
-        scenario.validate()?;
-        let (resolved, replay) = crate::recorded::resolve(scenario)?;
+        let TeamStart { scenario: resolved, replay, targets, models, ranges, weights, states, partition } =
+            TeamStart::draw(scenario, parts)?;
         let s = &resolved;
-        let area = s.area;
+        let n = states.len();
         let tparams = s.targets.params();
-        let targets = match (&replay, &s.targets.positions) {
-            (Some(r), _) => r.initial(&area, tparams, s.steps),
-            (None, Some(p)) => TargetSet::new(p.iter().map(|t| Vec2::new(t[0], t[1])).collect(), tparams),
-            (None, None) => {
-                let mut rng = stream_rng(s.seed, RngStream::Targets);
-                TargetSet::uniform(s.targets.count(), &area, tparams, &mut rng)
-            }
-        };
-        // the start must cover the targets present at k = 0
-        let start_targets = targets.present_positions();
-        let n = s.agents.count();
-        let range = s.sensing.range;
-        let ranges: Vec<f64> = (0..n).map(|i| s.range_of(i)).collect();
-        let weights: Vec<f64> = ranges.iter().map(|r| s.power.weight(*r)).collect();
-        let models: Vec<AgentModel> = (0..n).map(|i| parts.model(i, s)).collect();
-        // a start must keep every target covered at k = 0 and k = 1, which
-        // no plan can change: the target may move W_max dt, a fixed-wing
-        // flies V_M dt straight on (a quadrotor starts at rest); with the
-        // two-step worst case, the target's second step too, so that the
-        // first tracking problem starts as feasible as the later ones
-        let steps = s.tracking.worst_case.steps();
-        let margins: Vec<f64> = models
-            .iter()
-            .map(|m| {
-                let own = match m {
-                    AgentModel::Quadrotor(_) => 0.0,
-                    AgentModel::FixedWing(p) => p.speed,
-                    // it may start moving: its full speed
-                    AgentModel::Custom(c) => c.0.max_ground_speed(),
-                };
-                (steps * tparams.worst_case_speed() + own) * s.tracking.dt
-            })
-            .collect();
-        let fixed_altitude = |i: usize| match models[i] {
-            AgentModel::FixedWing(p) => Some(p.altitude),
-            AgentModel::Quadrotor(_) => None,
-            AgentModel::Custom(c) => c.0.fixed_altitude(),
-        };
-        let positions: Vec<Vec3> = match &s.agents.positions {
-            Some(p) => {
-                p.iter().enumerate().map(|(i, x)| Vec3::new(x[0], x[1], fixed_altitude(i).unwrap_or(x[2]))).collect()
-            }
-            None => {
-                let mut rng = stream_rng(s.seed, RngStream::Placement);
-                let [lo, hi] = s.start_altitudes();
-                let mut found = None;
-                for _ in 0..s.agents.placement_attempts {
-                    let mut draw = draw_start(n, &area, [lo, hi], s.agents.placement, s.agents.jitter, &mut rng);
-                    for (i, p) in draw.iter_mut().enumerate() {
-                        if let Some(h) = fixed_altitude(i) {
-                            p.z = h;
-                        }
-                    }
-                    if start_covers(&area, &draw, &start_targets, &ranges, &weights, &margins, s.agents.start_coverage)
-                    {
-                        found = Some(draw);
-                        break;
-                    }
-                }
-                found.ok_or_else(|| {
-                    ConfigError::new(
-                        "agents",
-                        format!(
-                            "no random start of {n} agents covers all {} targets within range {range} \
-                             (less the margin (W_max + V_M) dt, up to {:.3}) after {} draws; give agents.positions, \
-                             more agents or a larger sensing.range",
-                            start_targets.len(),
-                            margins.iter().copied().fold(0.0, f64::max),
-                            s.agents.placement_attempts
-                        ),
-                    )
-                })?
-            }
-        };
-        let mut heading_rng = stream_rng(s.seed, RngStream::Headings);
-        let headings: Vec<f64> = (0..n)
-            .map(|i| match &s.agents.headings {
-                Some(h) => h[i],
-                None => heading_rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
-            })
-            .collect();
-        let ground: Vec<Vec2> = positions.iter().map(|p| Vec2::new(p.x, p.y)).collect();
-        let partition = Partition::power(&area, &ground, &weights);
-        let agents = positions
-            .iter()
-            .zip(&ranges)
-            .zip(&weights)
-            .enumerate()
-            .map(|(i, ((p, &range), &weight))| {
-                let model = models[i];
-                let state = match model {
-                    AgentModel::Quadrotor(_) => {
-                        AgentState::Quadrotor(QuadrotorState { position: *p, velocity: Vec3::zeros() })
-                    }
-                    AgentModel::FixedWing(f) => AgentState::FixedWing {
-                        state: FixedWingState { position: Vec2::new(p.x, p.y), heading: headings[i] },
-                        altitude: f.altitude,
-                    },
-                    AgentModel::Custom(c) => AgentState::Custom(c.0.initial(*p, headings[i])),
-                };
-                let tracker = parts.tracker(i, &model, &s.solver)?;
-                Ok(AgentRuntime {
-                    state,
-                    model,
-                    range,
-                    weight,
-                    plan: Plan::default(),
-                    tracker,
-                    problem: LocalProblem {
-                        params: s.tracking,
-                        model,
-                        state,
-                        targets: Vec::new(),
-                        escort: Vec::new(),
-                        w_max: tparams.worst_case_speed(),
-                        range,
-                        home: None,
-                        altitude_floor: None,
-                        velocities: Vec::new(),
-                        velocity_decay: 1.0,
-                        margins: Vec::new(),
-                    },
-                    observations: Vec::new(),
-                    estimates: Vec::new(),
-                    covered_ids: Vec::new(),
-                    covering: Vec::new(),
-                    vertical: Vertical::default(),
-                })
+        let agents = (0..n)
+            .map(|i| {
+                let tracker = parts.tracker(i, &models[i], &s.solver)?;
+                Ok(AgentRuntime::new(s, states[i], models[i], ranges[i], weights[i], tracker))
             })
             .collect::<Result<Vec<_>, ConfigError>>()?;
         let controller = parts.controller(s)?;
@@ -1078,6 +1089,38 @@ pub struct TrackingInputs<'a> {
 }
 
 impl AgentRuntime {
+    /// Agent of scenario `s` (resolved) at `state`, planned by `tracker`.
+    pub fn new(
+        s: &Scenario,
+        state: AgentState,
+        model: AgentModel,
+        range: f64,
+        weight: f64,
+        tracker: Box<dyn TrackingSolver>,
+    ) -> Self {
+        AgentRuntime {
+            state,
+            model,
+            range,
+            weight,
+            plan: Plan::default(),
+            tracker,
+            problem: LocalProblem::new(
+                s.tracking,
+                model,
+                state,
+                Vec::new(),
+                s.targets.params().worst_case_speed(),
+                range,
+            ),
+            observations: Vec::new(),
+            estimates: Vec::new(),
+            covered_ids: Vec::new(),
+            covering: Vec::new(),
+            vertical: Vertical::default(),
+        }
+    }
+
     /// The ground distance within which this agent keeps a target it sees
     /// now in range next step: `R - (W_max + s) dt`, `s` its speed bound.
     pub fn reach(&self, dt: f64) -> f64 {
