@@ -58,6 +58,7 @@ fn sensing_and_metrics_on_the_pool_give_identical_traces() {
     // gossip, and sync, whose exchanges run in levels of pairs on the pool
     // from PARALLEL_SYNC_FROM pairs (a grid of 100 has about 260)
     assert!(n >= PARALLEL_ASSIGNMENT_FROM, "the assignment on the pool");
+    assert!(n >= swarmtrack::assign::PARALLEL_CENTROIDS_FROM, "the step's centroids on the pool");
     assert!(2 * n >= swarmtrack::assign::sync::PARALLEL_SYNC_FROM, "sync's levels on the pool");
     for algorithm in [AssignmentKind::Gossip, AssignmentKind::Sync] {
         let s = Scenario { algorithm, ..base.clone() };

@@ -105,6 +105,11 @@ impl std::ops::AddAssign for ExchangeStats {
     }
 }
 
+/// From this many regions [`AssignContext::centroids`] runs on the pool's
+/// threads when it is called inside one; below it the pool costs more than
+/// it saves.
+pub const PARALLEL_CENTROIDS_FROM: usize = 64;
+
 /// What an assignment step may look at.
 pub struct AssignContext<'a> {
     /// Per agent, the measured positions of the targets it observes
@@ -118,10 +123,22 @@ pub struct AssignContext<'a> {
 
 impl AssignContext<'_> {
     /// Centroid (6.13) of each region from its agent's observations.
+    ///
+    /// Inside a thread pool of more than one thread (the simulator installs
+    /// its own when `threads` is not 1) and with at least
+    /// [`PARALLEL_CENTROIDS_FROM`] regions, the regions are shared among
+    /// the pool's threads: each centroid is the same arithmetic either way.
     pub fn centroids(&self, partition: &Partition) -> Vec<Vec2> {
-        (0..partition.len())
-            .map(|i| partition.centroid(i, &self.observations[i]).unwrap_or_else(|| partition.area.centre()))
-            .collect()
+        let centroid =
+            |i: usize| partition.centroid(i, &self.observations[i]).unwrap_or_else(|| partition.area.centre());
+        if partition.len() >= PARALLEL_CENTROIDS_FROM
+            && rayon::current_thread_index().is_some()
+            && rayon::current_num_threads() > 1
+        {
+            use rayon::prelude::*;
+            return (0..partition.len()).into_par_iter().map(centroid).collect();
+        }
+        (0..partition.len()).map(centroid).collect()
     }
 }
 

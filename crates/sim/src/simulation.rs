@@ -662,13 +662,16 @@ impl Simulation {
             // parallel (sync's levels of pairs) finds it there, any other
             // runs as it would on this thread
             let (controller, partition) = (&mut self.controller, &mut self.partition);
-            let stats: ExchangeStats = match &self.pool {
-                Some(pool) if partition.len() >= PARALLEL_ASSIGNMENT_FROM => {
-                    pool.install(|| controller.assign(partition, &mut ctx))
+            match &self.pool {
+                Some(pool) if partition.len() >= PARALLEL_ASSIGNMENT_FROM => pool.install(|| {
+                    let stats = controller.assign(partition, &mut ctx);
+                    (stats, ctx.centroids(partition))
+                }),
+                _ => {
+                    let stats = controller.assign(partition, &mut ctx);
+                    (stats, ctx.centroids(partition))
                 }
-                _ => controller.assign(partition, &mut ctx),
-            };
-            (stats, ctx.centroids(&self.partition))
+            }
         };
         let index = self.partition.index();
         times.assignment += clock.lap();
