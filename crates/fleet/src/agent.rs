@@ -146,8 +146,7 @@ fn take_beacon(s: &zenoh::sample::Sample, links: &mut Links, member: &mut Member
     }
 }
 
-/// Puts `member`'s beacon for step `k` at `position` (with a grant's half
-/// when it just hosted a newcomer).
+/// Puts `beacon` on its sender's key, counted in the network's bytes.
 fn put_beacon(
     session: &zenoh::Session,
     settings: &FleetSettings,
@@ -253,15 +252,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             r.merged = member.take_merged();
             // the beacon first: the members decide the next step's changes
             // on the regions the beacons carry
-            let x = member.view().positions[id];
-            let beacon = Beacon {
-                id,
-                k: r.k,
-                position: [x.x, x.y, x.z],
-                region: r.region.clone(),
-                centroid: r.centroid,
-                granted: None,
-            };
+            let beacon = Beacon::at(id, r.k, member.view().positions[id], r.region.clone(), r.centroid);
             put_beacon(&session, settings, &mut net, &beacon)?;
             let bytes = serde_json::to_vec(&*r).unwrap_or_default();
             session.put(settings.key(&format!("agent/{id}/reply")), bytes).wait().map_err(zerr)?;
@@ -340,12 +331,8 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
                     session.put(settings.key(&format!("agent/{j}/grant/{id}")), bytes).wait().map_err(zerr)?;
                     let c = member.view().centroids[id];
                     let beacon = Beacon {
-                        id,
-                        k: tick.k,
-                        position: [me.x, me.y, me.z],
-                        region: member.held().to_rings(),
-                        centroid: [c.x, c.y],
                         granted: Some((j, grant.region.clone())),
+                        ..Beacon::at(id, tick.k, me, member.held().to_rings(), [c.x, c.y])
                     };
                     put_beacon(&session, settings, &mut net, &beacon)?;
                     resend = true;
@@ -505,15 +492,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             (plan.status, plan.inputs.clone(), plan.input_dim, plan.solve_time_s, plan.failure.clone());
         let positions = plan.positions.iter().map(|p| [p.x, p.y, p.z]).collect();
         let rings = member.held().to_rings();
-        let x = tick.state.position();
-        let beacon = Beacon {
-            id,
-            k: tick.k,
-            position: [x.x, x.y, x.z],
-            region: rings.clone(),
-            centroid: [centroid.x, centroid.y],
-            granted: None,
-        };
+        let beacon = Beacon::at(id, tick.k, tick.state.position(), rings.clone(), [centroid.x, centroid.y]);
         put_beacon(&session, settings, &mut net, &beacon)?;
         let reply = Reply {
             k: tick.k,

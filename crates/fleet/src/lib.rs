@@ -572,6 +572,20 @@ pub struct Beacon {
     pub granted: Option<(usize, Vec<Vec<[f64; 2]>>)>,
 }
 
+impl Beacon {
+    /// Agent `id`'s beacon of step `k`: at `x`, holding `region`, with its
+    /// centroid; no grant.
+    pub(crate) fn at(
+        id: usize,
+        k: usize,
+        x: swarmtrack_core::Vec3,
+        region: Vec<Vec<[f64; 2]>>,
+        centroid: [f64; 2],
+    ) -> Self {
+        Beacon { id, k, position: [x.x, x.y, x.z], region, centroid, granted: None }
+    }
+}
+
 /// The team at the start, the same in every process: the scenario's
 /// initial partition with each absent agent's region handed over by
 /// Algorithm 7 ([`membership::choose_receiver`], the simulator's rule, with

@@ -110,12 +110,8 @@ impl Member {
         let dt = s.tracking.dt;
         let agent =
             AgentRuntime::new(s, start.states[id], start.models[id], start.ranges[id], start.weights[id], tracker);
-        let reach = (0..n)
-            .map(|i| {
-                start.ranges[i]
-                    - (s.targets.params().worst_case_speed() + manoeuvre::ground_speed(&start.models[i])) * dt
-            })
-            .collect();
+        let w_max = s.targets.params().worst_case_speed();
+        let reach = (0..n).map(|i| crate::simulation::reach(start.ranges[i], w_max, &start.models[i], dt)).collect();
         let regions = start.partition.regions.clone();
         let exchange = ExchangeAgent::new(id, regions[id].clone(), start.weights[id], area, s.gossip.protocol);
         let filter = (s.estimation.mode != EstimationMode::Raw).then(|| {
@@ -259,7 +255,7 @@ impl Member {
         }
         let me = self.id;
         self.view.regions[me] = self.exchange.held().clone();
-        let mut local = Partition { area: self.scenario.area, regions: self.view.regions.clone() };
+        let mut local = self.partition();
         local.regions[j] = lost.clone();
         let taker = membership::choose_receiver(&local, j, &self.view.alive, pick);
         if taker == Some(me) {
@@ -283,7 +279,7 @@ impl Member {
         let me = self.id;
         self.view.positions[j] = at;
         self.view.regions[me] = self.exchange.held().clone();
-        let mut local = Partition { area: self.scenario.area, regions: self.view.regions.clone() };
+        let mut local = self.partition();
         let host = membership::choose_host(&local, j, &self.view.alive, pick);
         self.view.alive[j] = true;
         if host != Some(me) {
@@ -389,8 +385,8 @@ impl Member {
         self.view.regions[self.id] = self.exchange.held().clone();
     }
 
-    /// The view's partition (its own region as of the last
-    /// [`Member::on_step`]).
+    /// The view's partition (its own region as last recorded there: at
+    /// [`Member::on_step`], or by the method that calls this).
     fn partition(&self) -> Partition {
         Partition { area: self.scenario.area, regions: self.view.regions.clone() }
     }
@@ -483,7 +479,7 @@ impl Member {
     pub fn hand_over(&mut self, counts: &mut EstimationStep) -> (Vec<usize>, BTreeMap<usize, Vec<Track>>) {
         let me = self.id;
         self.view.regions[me] = self.exchange.held().clone();
-        let view = Partition { area: self.scenario.area, regions: self.view.regions.clone() };
+        let view = self.partition();
         let alive = &self.view.alive;
         let index = view.index();
         let neighbours: Vec<usize> =
@@ -558,7 +554,7 @@ impl Member {
         self.view.regions[me] = region;
         self.view.positions[me] = self.agent.state.position();
         self.view.centroids[me] = centroid;
-        let partition = Partition { area, regions: self.view.regions.clone() };
+        let partition = self.partition();
         let index = partition.index();
         let inputs = TrackingInputs {
             partition: &partition,

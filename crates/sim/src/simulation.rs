@@ -169,7 +169,7 @@ impl TeamStart {
                 AgentModel::Custom(c) => AgentState::Custom(c.0.initial(*p, headings[i])),
             })
             .collect();
-        Ok(TeamStart { scenario: resolved.clone(), replay, targets, models, ranges, weights, states, partition })
+        Ok(TeamStart { scenario: resolved, replay, targets, models, ranges, weights, states, partition })
     }
 }
 
@@ -662,15 +662,14 @@ impl Simulation {
             // parallel (sync's levels of pairs) finds it there, any other
             // runs as it would on this thread
             let (controller, partition) = (&mut self.controller, &mut self.partition);
+            let on_pool = partition.len() >= PARALLEL_ASSIGNMENT_FROM;
+            let mut assign = || {
+                let stats = controller.assign(partition, &mut ctx);
+                (stats, ctx.centroids(partition))
+            };
             match &self.pool {
-                Some(pool) if partition.len() >= PARALLEL_ASSIGNMENT_FROM => pool.install(|| {
-                    let stats = controller.assign(partition, &mut ctx);
-                    (stats, ctx.centroids(partition))
-                }),
-                _ => {
-                    let stats = controller.assign(partition, &mut ctx);
-                    (stats, ctx.centroids(partition))
-                }
+                Some(pool) if on_pool => pool.install(assign),
+                _ => assign(),
             }
         };
         let index = self.partition.index();
@@ -1091,6 +1090,13 @@ pub struct TrackingInputs<'a> {
     pub velocity_decay: f64,
 }
 
+/// The ground distance within which an agent of sensing range `range` and
+/// vehicle `model` keeps a target it sees now in range next step, targets
+/// moving at most `w_max`: `R - (W_max + s) dt`, `s` the model's speed bound.
+pub fn reach(range: f64, w_max: f64, model: &AgentModel, dt: f64) -> f64 {
+    range - (w_max + crate::manoeuvre::ground_speed(model)) * dt
+}
+
 impl AgentRuntime {
     /// Agent of scenario `s` (resolved) at `state`, planned by `tracker`.
     pub fn new(
@@ -1127,7 +1133,7 @@ impl AgentRuntime {
     /// The ground distance within which this agent keeps a target it sees
     /// now in range next step: `R - (W_max + s) dt`, `s` its speed bound.
     pub fn reach(&self, dt: f64) -> f64 {
-        self.range - (self.problem.w_max + crate::manoeuvre::ground_speed(&self.model)) * dt
+        reach(self.range, self.problem.w_max, &self.model, dt)
     }
 
     /// This step's collision-avoidance command (Algorithm 6).
