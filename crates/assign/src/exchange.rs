@@ -188,6 +188,20 @@ pub struct ExchangeAgent {
     pub known: HashMap<AgentId, Region>,
 }
 
+// so that a step of gossip runs on protocol states kept alone or inside
+// their agents alike (`gossip::step_agents`)
+impl AsRef<ExchangeAgent> for ExchangeAgent {
+    fn as_ref(&self) -> &ExchangeAgent {
+        self
+    }
+}
+
+impl AsMut<ExchangeAgent> for ExchangeAgent {
+    fn as_mut(&mut self) -> &mut ExchangeAgent {
+        self
+    }
+}
+
 impl ExchangeAgent {
     /// Agent `id` owning `region` of `area`.
     pub fn new(id: AgentId, region: Region, weight: f64, area: Area, settings: ProtocolSettings) -> Self {

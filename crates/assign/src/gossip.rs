@@ -152,67 +152,133 @@ impl GossipAssignment {
     }
 }
 
-impl AssignmentAlgorithm for GossipAssignment {
-    fn name(&self) -> &'static str {
-        match self.settings.variant {
+impl GossipVariant {
+    /// The algorithm's name, as a record names the assignment layer.
+    pub fn algorithm_name(self) -> &'static str {
+        match self {
             GossipVariant::Pairwise => "gossip (Algorithm 2)",
             GossipVariant::PerAgent => "gossip (Algorithm 5)",
         }
     }
+}
+
+/// One step of Algorithm 2 or 5 (`settings.variant`) on the protocol
+/// states `agents` over `net`: the protocol's timers, the step's starts
+/// (drawn from `ctx.rng` over the neighbour pairs `pairs` of the partition
+/// the agents hold), then `rounds_per_step` rounds of messages (at least one); an agent
+/// out of the team (`active`) starts nothing and answers nothing. The
+/// states may be kept by [`GossipAssignment`] or each by its own agent (a
+/// simulator's team of members): the step is the same. What it exchanged,
+/// counted from the network's and the agents' counters.
+#[allow(clippy::too_many_arguments)]
+pub fn step_agents<A: AsRef<ExchangeAgent> + AsMut<ExchangeAgent>>(
+    settings: &GossipSettings,
+    net: &mut dyn Network,
+    rounds_per_step: usize,
+    agents: &mut [A],
+    active: &[bool],
+    pairs: &[(usize, usize)],
+    ctx: &mut AssignContext<'_>,
+    step: u64,
+    inbox: &mut Vec<Envelope>,
+) -> ExchangeStats {
+    let before = net.stats();
+    let completed = |agents: &[A]| -> u64 { agents.iter().map(|a| a.as_ref().counters.completed).sum() };
+    let completed_before = completed(agents);
+    let busy = |agents: &[A], i: usize| agents[i].as_ref().busy();
+    for a in agents.iter_mut() {
+        a.as_mut().on_step(step, net);
+    }
+    match settings.variant {
+        GossipVariant::Pairwise => {
+            let idle: Vec<(usize, usize)> =
+                pairs.iter().copied().filter(|&(i, j)| !busy(agents, i) && !busy(agents, j)).collect();
+            if !idle.is_empty() {
+                let (i, j) = idle[ctx.rng.random_range(0..idle.len())];
+                let (a, b) = if ctx.rng.random::<bool>() { (i, j) } else { (j, i) };
+                agents[a].as_mut().start(b, &ctx.observations[a], step, net);
+            }
+        }
+        GossipVariant::PerAgent => {
+            let n = agents.len();
+            let members = active.iter().filter(|a| **a).count();
+            let p = settings.start_probability(members);
+            let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); n];
+            for &(i, j) in pairs {
+                neighbours[i].push(j);
+                neighbours[j].push(i);
+            }
+            for i in 0..n {
+                if let Some(j) = pick_peer(ctx.rng, p, &neighbours[i])
+                    && active[i]
+                    && !busy(agents, i)
+                {
+                    agents[i].as_mut().start(j, &ctx.observations[i], step, net);
+                }
+            }
+        }
+    }
+    for _ in 0..rounds_per_step.max(1) {
+        net.end_round();
+        for i in 0..agents.len() {
+            inbox.clear();
+            net.receive(i, inbox);
+            if !active[i] {
+                continue; // out of the team: its radio is off
+            }
+            for env in inbox.iter() {
+                agents[i].as_mut().handle(env, &ctx.observations[i], step, net);
+            }
+        }
+    }
+    let after = net.stats();
+    ExchangeStats {
+        exchanges: (completed(agents) - completed_before) as usize,
+        messages: (after.sent - before.sent) as usize,
+        bytes: (after.bytes_sent - before.bytes_sent) as usize,
+    }
+}
+
+/// After a membership change ([`AssignmentAlgorithm::membership_changed`]):
+/// the agents whose region was replaced (`changed`), every agent in an
+/// exchange with one of them, and every agent out of the team drop their
+/// exchange and start again from the partition's region (what they held,
+/// overlaps included, so no gap opens; an overlap left behind goes at the
+/// pair's next exchange).
+pub fn restart_changed<A: AsRef<ExchangeAgent> + AsMut<ExchangeAgent>>(
+    agents: &mut [A],
+    partition: &Partition,
+    changed: &[usize],
+    active: &[bool],
+) {
+    for (i, a) in agents.iter_mut().enumerate() {
+        let touched = changed.contains(&i) || a.as_ref().peer().is_some_and(|p| changed.contains(&p));
+        if touched || !active[i] {
+            a.as_mut().reset_region(partition.regions[i].clone());
+        }
+    }
+}
+
+impl AssignmentAlgorithm for GossipAssignment {
+    fn name(&self) -> &'static str {
+        self.settings.variant.algorithm_name()
+    }
 
     fn step(&mut self, partition: &mut Partition, ctx: &mut AssignContext<'_>) -> ExchangeStats {
         self.ensure_agents(partition, ctx.weights);
-        let before = self.network.stats();
-        let completed_before: u64 = self.agents.iter().map(|a| a.counters.completed).sum();
-        let step = self.step;
-        let net = self.network.as_mut();
-        for a in &mut self.agents {
-            a.on_step(step, net);
-        }
         // the neighbour sets, an input of Algorithms 2 and 5
         let pairs = self.neighbours.neighbours(partition).to_vec();
-        match self.settings.variant {
-            GossipVariant::Pairwise => {
-                let idle: Vec<(usize, usize)> =
-                    pairs.iter().copied().filter(|&(i, j)| !self.agents[i].busy() && !self.agents[j].busy()).collect();
-                if !idle.is_empty() {
-                    let (i, j) = idle[ctx.rng.random_range(0..idle.len())];
-                    let (a, b) = if ctx.rng.random::<bool>() { (i, j) } else { (j, i) };
-                    self.agents[a].start(b, &ctx.observations[a], step, net);
-                }
-            }
-            GossipVariant::PerAgent => {
-                let n = self.agents.len();
-                let members = self.active.iter().filter(|a| **a).count();
-                let p = self.settings.start_probability(members);
-                let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); n];
-                for &(i, j) in &pairs {
-                    neighbours[i].push(j);
-                    neighbours[j].push(i);
-                }
-                for i in 0..n {
-                    if let Some(j) = pick_peer(ctx.rng, p, &neighbours[i])
-                        && self.active[i]
-                        && !self.agents[i].busy()
-                    {
-                        self.agents[i].start(j, &ctx.observations[i], step, net);
-                    }
-                }
-            }
-        }
-        for _ in 0..self.rounds_per_step {
-            net.end_round();
-            for i in 0..self.agents.len() {
-                self.inbox.clear();
-                net.receive(i, &mut self.inbox);
-                if !self.active[i] {
-                    continue; // out of the team: its radio is off
-                }
-                for env in &self.inbox {
-                    self.agents[i].handle(env, &ctx.observations[i], step, net);
-                }
-            }
-        }
+        let stats = step_agents(
+            &self.settings,
+            self.network.as_mut(),
+            self.rounds_per_step,
+            &mut self.agents,
+            &self.active,
+            &pairs,
+            ctx,
+            self.step,
+            &mut self.inbox,
+        );
         for (r, a) in partition.regions.iter_mut().zip(&self.agents) {
             // most regions are as they were: no copy for them
             if r != a.held() {
@@ -220,32 +286,19 @@ impl AssignmentAlgorithm for GossipAssignment {
             }
         }
         self.step += 1;
-        let after = self.network.stats();
-        let completed: u64 = self.agents.iter().map(|a| a.counters.completed).sum();
-        ExchangeStats {
-            exchanges: (completed - completed_before) as usize,
-            messages: (after.sent - before.sent) as usize,
-            bytes: (after.bytes_sent - before.bytes_sent) as usize,
-        }
+        stats
     }
 
     /// Agents whose region was replaced, and every agent in an exchange
-    /// with one of them, drop their exchange and start again from the
-    /// partition's region (what they held, overlaps included, so no gap
-    /// opens; an overlap left behind goes at the pair's next exchange).
-    /// Agents out of the team stop answering.
+    /// with one of them, start again from the partition's region
+    /// ([`restart_changed`]). Agents out of the team stop answering.
     fn membership_changed(&mut self, partition: &Partition, changed: &[usize], active: &[bool]) {
         self.active.clear();
         self.active.extend((0..partition.len()).map(|i| active.get(i).copied().unwrap_or(true)));
         if self.agents.len() != partition.len() {
             return; // not started: the first step reads the partition
         }
-        for i in 0..self.agents.len() {
-            let touched = changed.contains(&i) || self.agents[i].peer().is_some_and(|p| changed.contains(&p));
-            if touched || !self.active[i] {
-                self.agents[i].reset_region(partition.regions[i].clone());
-            }
-        }
+        restart_changed(&mut self.agents, partition, changed, &self.active);
     }
 }
 
