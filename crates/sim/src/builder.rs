@@ -36,9 +36,11 @@
 
 use crate::baseline::CentralisedBaseline;
 use crate::controller::{Controller, TwoLayer};
+use crate::member_team::MemberTeam;
 use crate::scenario::Scenario;
 use crate::simulation::Simulation;
-use swarmtrack_assign::AssignmentAlgorithm;
+use crate::simulation::TeamStart;
+use swarmtrack_assign::{AssignmentAlgorithm, AssignmentKind};
 use swarmtrack_core::error::ConfigError;
 use swarmtrack_core::{AgentModel, CustomModel, RngStream, stream_rng};
 use swarmtrack_solvers::ConicBackend;
@@ -70,8 +72,11 @@ pub(crate) struct Parts {
 
 impl Parts {
     /// The controller: the caller's, or the two-layer team on the caller's
-    /// assignment algorithm, or what the scenario names.
-    pub(crate) fn controller(&mut self, s: &Scenario) -> Result<Box<dyn Controller>, ConfigError> {
+    /// assignment algorithm, or what the scenario names: for `sync` and
+    /// `gossip` the team of members of `start` ([`MemberTeam`]), for
+    /// `lloyd` the two-layer team on it, for `centralised` the baseline.
+    pub(crate) fn controller(&mut self, start: &TeamStart) -> Result<Box<dyn Controller>, ConfigError> {
+        let s = &start.scenario;
         match (self.controller.take(), self.assignment.take()) {
             (Some(_), Some(_)) => Err(ConfigError::new(
                 "assignment",
@@ -83,6 +88,11 @@ impl Parts {
             (None, None) => {
                 let network =
                     swarmtrack_core::SimulatedNetwork::new(&s.network, stream_rng(s.seed, RngStream::Network));
+                if matches!(s.algorithm, AssignmentKind::Sync | AssignmentKind::Gossip) {
+                    let team =
+                        MemberTeam::new(start, Box::new(network), |i| self.tracker(i, &start.models[i], &s.solver))?;
+                    return Ok(Box::new(team));
+                }
                 match s.algorithm.create(s.gossip, Box::new(network), s.network.rounds_per_step) {
                     Some(a) => Ok(Box::new(TwoLayer::new(a))),
                     // no assignment layer named: the centralised baseline

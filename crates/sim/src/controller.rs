@@ -14,12 +14,18 @@
 //!    [`Controller::plan`], which writes every agent's
 //!    [`AgentRuntime::plan`].
 //!
-//! Two controllers come with swarmtrack: [`TwoLayer`], the thesis's
-//! method (an [`AssignmentAlgorithm`] and each agent's own tracking
-//! problem), and [`crate::baseline::CentralisedBaseline`], the joint
-//! planner of Chapter 4. A scenario names one of them (`algorithm =
-//! "centralised"` the second, any other the first);
-//! [`crate::SimulationBuilder::controller`] takes a caller's own instead.
+//! Three controllers come with swarmtrack, two of them the thesis's
+//! method: [`crate::MemberTeam`], one [`crate::Member`] per agent (the
+//! type a fleet process runs), each exchanging its region with its
+//! neighbours and solving its own tracking problem; [`TwoLayer`], an
+//! [`AssignmentAlgorithm`] computed for the team as a whole and each
+//! agent's own tracking problem; and
+//! [`crate::baseline::CentralisedBaseline`], the joint planner of Chapter
+//! 4. A scenario names one of them (`algorithm = "sync"` or `"gossip"` the
+//! first, `"lloyd"` the second, `"centralised"` the third); the builder's
+//! [`crate::SimulationBuilder::assignment`] puts a caller's algorithm in a
+//! `TwoLayer`, and [`crate::SimulationBuilder::controller`] takes a
+//! caller's own controller instead.
 
 use crate::simulation::{AgentRuntime, TrackingInputs};
 use rayon::prelude::*;

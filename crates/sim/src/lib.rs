@@ -26,6 +26,7 @@ pub mod events;
 pub mod library;
 pub mod manoeuvre;
 pub mod member;
+pub mod member_team;
 pub mod observer;
 pub mod palette;
 #[cfg(feature = "plots")]
@@ -45,6 +46,7 @@ pub use builder::SimulationBuilder;
 pub use controller::{Controller, Planned, Team, TwoLayer};
 pub use environment::{EnvOptions, Environment, Transition};
 pub use member::{Admission, Member, TeamView};
+pub use member_team::MemberTeam;
 #[cfg(feature = "progress")]
 pub use observer::Progress;
 pub use observer::{Observer, RecordCollector, SummaryAccumulator, TraceWriter, run, run_with};

@@ -98,6 +98,32 @@ impl Member {
         alive: Vec<bool>,
         tracker: Box<dyn TrackingSolver>,
     ) -> Result<Self, ConfigError> {
+        Self::build(start, id, alive, tracker, true)
+    }
+
+    /// Agent `id` of a team the simulator runs in one process
+    /// ([`crate::member_team::MemberTeam`]), all in the team. It keeps
+    /// nothing of the size of the team: its view, the others' models,
+    /// states and reach are empty, since there the team's partition,
+    /// positions and centroids are what every member knows, kept once by
+    /// the world and given to each at the step (so `n` members do not keep
+    /// `n` copies, `n^2` in all). Such a member is driven by the team's
+    /// own methods only, never by the fleet's.
+    pub(crate) fn in_world(
+        start: &TeamStart,
+        id: usize,
+        tracker: Box<dyn TrackingSolver>,
+    ) -> Result<Self, ConfigError> {
+        Self::build(start, id, vec![true; start.states.len()], tracker, false)
+    }
+
+    fn build(
+        start: &TeamStart,
+        id: usize,
+        alive: Vec<bool>,
+        tracker: Box<dyn TrackingSolver>,
+        whole_view: bool,
+    ) -> Result<Self, ConfigError> {
         let n = start.states.len();
         if id >= n {
             return Err(ConfigError::new("id", format!("no agent {id} in a team of {n}")));
@@ -111,18 +137,21 @@ impl Member {
         let agent =
             AgentRuntime::new(s, start.states[id], start.models[id], start.ranges[id], start.weights[id], tracker);
         let w_max = s.targets.params().worst_case_speed();
-        let reach = (0..n).map(|i| crate::simulation::reach(start.ranges[i], w_max, &start.models[i], dt)).collect();
-        let regions = start.partition.regions.clone();
-        let exchange = ExchangeAgent::new(id, regions[id].clone(), start.weights[id], area, s.gossip.protocol);
+        let exchange =
+            ExchangeAgent::new(id, start.partition.regions[id].clone(), start.weights[id], area, s.gossip.protocol);
+        // the team-sized part: the whole view (a fleet's member), or none
+        let team = if whole_view { n } else { 0 };
+        let reach = (0..team).map(|i| crate::simulation::reach(start.ranges[i], w_max, &start.models[i], dt)).collect();
+        let regions = start.partition.regions[..team].to_vec();
         let filter = (s.estimation.mode != EstimationMode::Raw).then(|| {
             TrackFilter::new(s.estimation, &s.targets.params(), dt, s.sensing.noise)
                 .clip_to((s.sensing.clip && s.sensing.noise > 0.0).then_some(area))
         });
         let view = TeamView {
             centroids: regions.iter().map(|r| r.area_centroid().unwrap_or(area.centre())).collect(),
-            positions: start.states.iter().map(AgentState::position).collect(),
+            positions: start.states[..team].iter().map(AgentState::position).collect(),
             regions,
-            alive,
+            alive: if whole_view { alive } else { Vec::new() },
         };
         Ok(Member {
             id,
@@ -130,8 +159,8 @@ impl Member {
             agent,
             exchange,
             view,
-            models: start.models.clone(),
-            states: start.states.clone(),
+            models: start.models[..team].to_vec(),
+            states: start.states[..team].to_vec(),
             reach,
             filter,
             tracks: AgentTracks::default(),
@@ -182,6 +211,33 @@ impl Member {
     /// Its state, tracker and last plan.
     pub fn agent(&self) -> &AgentRuntime {
         &self.agent
+    }
+
+    /// Its runtime, for the simulator's team to give it what the world
+    /// sensed and to take its plan.
+    pub(crate) fn agent_mut(&mut self) -> &mut AgentRuntime {
+        &mut self.agent
+    }
+
+    /// Its protocol state, for the simulator's team (`gossip::step_agents`).
+    pub(crate) fn exchange_mut(&mut self) -> &mut ExchangeAgent {
+        &mut self.exchange
+    }
+
+    /// Its region after a pair's exchange of Algorithm 1, or a membership
+    /// change: any exchange of the protocol in progress is dropped.
+    pub(crate) fn take_region(&mut self, region: Region) {
+        self.exchange.reset_region(region);
+        if let Some(mine) = self.view.regions.get_mut(self.id) {
+            mine.clone_from(self.exchange.held());
+        }
+    }
+
+    /// The positions of the targets it plans on, as the world's sensing
+    /// and estimation found them (the simulator's team).
+    pub(crate) fn set_observed(&mut self, observed: &[Vec2]) {
+        self.observed.clear();
+        self.observed.extend_from_slice(observed);
     }
 
     /// The positions of the targets it plans on (observed, or estimated).

@@ -336,8 +336,9 @@ impl Simulation {
 
     /// [`Simulation::new`] with the builder's parts.
     pub(crate) fn assemble(scenario: &Scenario, parts: &mut crate::builder::Parts) -> Result<Self, ConfigError> {
-        let TeamStart { scenario: resolved, replay, targets, models, ranges, weights, states, partition } =
-            TeamStart::draw(scenario, parts)?;
+        let start = TeamStart::draw(scenario, parts)?;
+        let controller = parts.controller(&start)?;
+        let TeamStart { scenario: resolved, replay, targets, models, ranges, weights, states, partition } = start;
         let s = &resolved;
         let n = states.len();
         let tparams = s.targets.params();
@@ -347,7 +348,6 @@ impl Simulation {
                 Ok(AgentRuntime::new(s, states[i], models[i], ranges[i], weights[i], tracker))
             })
             .collect::<Result<Vec<_>, ConfigError>>()?;
-        let controller = parts.controller(s)?;
         Ok(Simulation {
             scenario: resolved.clone(),
             k: 0,
@@ -1159,6 +1159,27 @@ impl AgentRuntime {
         self.estimates.clear();
     }
 
+    /// Takes what the world sensed and decided for this agent at the step
+    /// (its state, observations and their estimates, its collision command,
+    /// the targets it covered last step), for a member that plans it
+    /// ([`crate::member_team::MemberTeam`]).
+    pub(crate) fn sense_as(&mut self, world: &AgentRuntime) {
+        self.state = world.state;
+        self.observations.clone_from(&world.observations);
+        self.estimates.clone_from(&world.estimates);
+        self.covered_ids.clone_from(&world.covered_ids);
+        self.vertical = world.vertical;
+    }
+
+    /// Takes the plan `planner` made for this agent and what it covered
+    /// with it (the world's side of [`AgentRuntime::sense_as`]).
+    pub(crate) fn take_plan_of(&mut self, planner: &AgentRuntime) {
+        self.plan.clone_from(&planner.plan);
+        self.problem.targets.clone_from(&planner.problem.targets);
+        self.problem.escort.clone_from(&planner.problem.escort);
+        self.covered_ids.clone_from(&planner.covered_ids);
+    }
+
     /// Agent `i`'s tracking step (step 3): its problem from the targets it
     /// observes inside its region and those it escorts, solved into
     /// [`AgentRuntime::plan`]. The one code path of the simulator and of a
@@ -1430,8 +1451,14 @@ mod tests {
     #[test]
     fn a_tracker_error_reaches_the_record_with_its_reason() {
         let s = crate::library::scenario("table-9-1-slow-quadrotor-gossip").expect("scenario");
-        let mut sim = Simulation::new(&s).expect("set up");
-        sim.agents[3].tracker = Box::new(Refuses);
+        // agent 3 refuses, the others plan with the scenario's solver
+        let mut sim = Simulation::builder(&s)
+            .tracker(|i, model, settings| match i {
+                3 => Ok(Box::new(Refuses)),
+                _ => swarmtrack_track::make_tracker_for(model, settings),
+            })
+            .build()
+            .expect("set up");
         let r = sim.step();
         assert_eq!(r.failed, 1);
         assert_eq!(r.tracking_failures.len(), 1);
