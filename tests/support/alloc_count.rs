@@ -75,6 +75,9 @@ impl Controller for Counted {
     fn follows_partition(&self) -> bool {
         self.0.follows_partition()
     }
+    fn hand_back_trackers(&mut self) -> Vec<Box<dyn swarmtrack::track::TrackingSolver>> {
+        self.0.hand_back_trackers()
+    }
 }
 
 /// Allocations of the ten steps after the first `warm`: (whole steps,

@@ -39,7 +39,7 @@ use crate::controller::{Controller, TwoLayer};
 use crate::member_team::MemberTeam;
 use crate::scenario::Scenario;
 use crate::simulation::Simulation;
-use crate::simulation::TeamStart;
+use crate::simulation::{AgentRuntime, TeamStart, take_tracker};
 use swarmtrack_assign::{AssignmentAlgorithm, AssignmentKind};
 use swarmtrack_core::error::ConfigError;
 use swarmtrack_core::{AgentModel, CustomModel, RngStream, stream_rng};
@@ -75,7 +75,13 @@ impl Parts {
     /// assignment algorithm, or what the scenario names: for `sync` and
     /// `gossip` the team of members of `start` ([`MemberTeam`]), for
     /// `lloyd` the two-layer team on it, for `centralised` the baseline.
-    pub(crate) fn controller(&mut self, start: &TeamStart) -> Result<Box<dyn Controller>, ConfigError> {
+    /// The team of members takes the trackers of the world's runtimes
+    /// `agents` over (each agent has one tracker, its member's).
+    pub(crate) fn controller(
+        &mut self,
+        start: &TeamStart,
+        agents: &mut [AgentRuntime],
+    ) -> Result<Box<dyn Controller>, ConfigError> {
         let s = &start.scenario;
         match (self.controller.take(), self.assignment.take()) {
             (Some(_), Some(_)) => Err(ConfigError::new(
@@ -89,8 +95,12 @@ impl Parts {
                 let network =
                     swarmtrack_core::SimulatedNetwork::new(&s.network, stream_rng(s.seed, RngStream::Network));
                 if matches!(s.algorithm, AssignmentKind::Sync | AssignmentKind::Gossip) {
-                    let team =
-                        MemberTeam::new(start, Box::new(network), |i| self.tracker(i, &start.models[i], &s.solver))?;
+                    let team = MemberTeam::new(start, Box::new(network), |i| {
+                        agents
+                            .get_mut(i)
+                            .map(take_tracker)
+                            .ok_or_else(|| ConfigError::new("agents.count", format!("no runtime for agent {i}")))
+                    })?;
                     return Ok(Box::new(team));
                 }
                 match s.algorithm.create(s.gossip, Box::new(network), s.network.rounds_per_step) {

@@ -101,6 +101,15 @@ pub trait Controller: Send {
     fn follows_partition(&self) -> bool {
         true
     }
+
+    /// The agents' tracking solvers, in agent order, when this controller
+    /// took them over from the world's runtimes ([`crate::MemberTeam`]
+    /// does); called when the simulation replaces it
+    /// ([`crate::Simulation::set_assignment`]). A controller that wraps
+    /// another passes the call on. Default: none.
+    fn hand_back_trackers(&mut self) -> Vec<Box<dyn swarmtrack_track::TrackingSolver>> {
+        Vec::new()
+    }
 }
 
 /// The thesis's two-layer method: an assignment algorithm updates the

@@ -233,13 +233,6 @@ impl Member {
         }
     }
 
-    /// The positions of the targets it plans on, as the world's sensing
-    /// and estimation found them (the simulator's team).
-    pub(crate) fn set_observed(&mut self, observed: &[Vec2]) {
-        self.observed.clear();
-        self.observed.extend_from_slice(observed);
-    }
-
     /// The positions of the targets it plans on (observed, or estimated).
     pub fn observed(&self) -> &[Vec2] {
         &self.observed

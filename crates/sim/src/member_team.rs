@@ -19,8 +19,10 @@
 //! 2. **tracking**: each member plans with its own tracker from its state,
 //!    observations, estimates and collision-avoidance command, on the
 //!    team's regions, positions and centroids (in one process every member
-//!    knows them as they are, so they are kept once, not once per member);
-//!    the world takes the plan.
+//!    knows them as they are, so they are kept once, not once per member).
+//!    What the agent sensed and the plan live in one set of buffers, the
+//!    world's, lent to the member for its tracking step
+//!    ([`crate::AgentRuntime`]'s `plan_for`): nothing is copied.
 //!
 //! The draws (Algorithm 2's pair, Algorithm 5's choices) come from the
 //! scenario's assignment stream in the order [`GossipAssignment`] makes
@@ -133,9 +135,6 @@ impl Controller for MemberTeam {
     }
 
     fn assign(&mut self, partition: &mut Partition, ctx: &mut AssignContext<'_>) -> ExchangeStats {
-        for (seat, observed) in self.seats.iter_mut().zip(ctx.observations) {
-            seat.0.set_observed(observed);
-        }
         let stats = match &mut self.rule {
             Rule::Sync => {
                 let stats = SyncAssignment.step(partition, ctx);
@@ -183,13 +182,16 @@ impl Controller for MemberTeam {
         gossip::restart_changed(&mut self.seats, partition, changed, &self.active);
     }
 
+    /// The members' trackers, each replaced by
+    /// [`crate::simulation::HeldByMember`]: the team plans no more.
+    fn hand_back_trackers(&mut self) -> Vec<Box<dyn TrackingSolver>> {
+        self.seats.iter_mut().map(|s| crate::simulation::take_tracker(s.0.agent_mut())).collect()
+    }
+
     fn plan(&mut self, team: &mut Team<'_>) -> Planned {
         let inputs = &team.inputs;
         let each = |(i, (seat, world)): (usize, (&mut Seat, &mut crate::AgentRuntime))| {
-            let own = seat.0.agent_mut();
-            own.sense_as(world);
-            own.plan_step(i, inputs);
-            world.take_plan_of(own);
+            seat.0.agent_mut().plan_for(i, inputs, world);
         };
         match team.pool {
             Some(pool) => pool.install(|| {
@@ -256,6 +258,22 @@ mod tests {
                 assert_eq!(decided(&members, &a), decided(&two_layer, &b), "{text}\nstep {k}");
             }
             assert!(exchanges > 0, "{text}: nothing exchanged");
+        }
+    }
+
+    #[test]
+    fn a_new_assignment_plans_with_the_trackers_the_members_held() {
+        let s = crate::library::scenario("table-9-1-slow-quadrotor-gossip").expect("scenario");
+        let mut sim = Simulation::new(&s).expect("set up");
+        for _ in 0..3 {
+            assert!(sim.step().tracking_failures.is_empty());
+        }
+        sim.set_assignment(Box::new(swarmtrack_assign::SyncAssignment));
+        assert_eq!(sim.assignment_name(), "sync");
+        for _ in 0..3 {
+            let r = sim.step();
+            assert!(r.tracking_failures.is_empty(), "{:?}", r.tracking_failures);
+            assert_eq!(r.failed, 0);
         }
     }
 }

@@ -186,6 +186,8 @@ pub struct AgentRuntime {
     pub weight: f64,
     /// The last plan.
     pub plan: Plan,
+    /// Its tracking solver; with a team of members it is the member's, and
+    /// this one is [`HeldByMember`] until the team hands it back.
     tracker: Box<dyn TrackingSolver>,
     problem: LocalProblem,
     pub(crate) observations: Vec<Observation>,
@@ -199,6 +201,31 @@ pub struct AgentRuntime {
     covering: Vec<usize>,
     /// This step's collision-avoidance command.
     vertical: Vertical,
+}
+
+/// The tracking solver an agent's runtime holds while its member plans
+/// with the real one ([`crate::MemberTeam`] takes the trackers over, so an
+/// agent has one, not two). Asked to solve, it says so: the plan fails with
+/// that reason in the record, never silently.
+pub struct HeldByMember;
+
+impl TrackingSolver for HeldByMember {
+    fn name(&self) -> &'static str {
+        "held by its member"
+    }
+
+    fn solve(&mut self, _: &LocalProblem) -> Result<Plan, swarmtrack_track::TrackError> {
+        Err(swarmtrack_track::TrackError::Invalid(ConfigError::new(
+            "controller",
+            "this agent's tracking solver is held by its member in a team of members; a controller that plans \
+             the world's runtimes needs the trackers handed back (Controller::hand_back_trackers)",
+        )))
+    }
+}
+
+/// Takes agent `a`'s tracking solver, leaving [`HeldByMember`] in its place.
+pub(crate) fn take_tracker(a: &mut AgentRuntime) -> Box<dyn TrackingSolver> {
+    std::mem::replace(&mut a.tracker, Box::new(HeldByMember))
 }
 
 impl AgentRuntime {
@@ -337,17 +364,19 @@ impl Simulation {
     /// [`Simulation::new`] with the builder's parts.
     pub(crate) fn assemble(scenario: &Scenario, parts: &mut crate::builder::Parts) -> Result<Self, ConfigError> {
         let start = TeamStart::draw(scenario, parts)?;
-        let controller = parts.controller(&start)?;
-        let TeamStart { scenario: resolved, replay, targets, models, ranges, weights, states, partition } = start;
-        let s = &resolved;
-        let n = states.len();
-        let tparams = s.targets.params();
-        let agents = (0..n)
+        let mut agents = (0..start.states.len())
             .map(|i| {
-                let tracker = parts.tracker(i, &models[i], &s.solver)?;
-                Ok(AgentRuntime::new(s, states[i], models[i], ranges[i], weights[i], tracker))
+                let (s, model) = (&start.scenario, start.models[i]);
+                let tracker = parts.tracker(i, &model, &s.solver)?;
+                Ok(AgentRuntime::new(s, start.states[i], model, start.ranges[i], start.weights[i], tracker))
             })
             .collect::<Result<Vec<_>, ConfigError>>()?;
+        // a team of members takes the trackers over
+        let controller = parts.controller(&start, &mut agents)?;
+        let TeamStart { scenario: resolved, replay, targets, partition, .. } = start;
+        let s = &resolved;
+        let n = agents.len();
+        let tparams = s.targets.params();
         Ok(Simulation {
             scenario: resolved.clone(),
             k: 0,
@@ -402,6 +431,11 @@ impl Simulation {
     /// before the first step for a run that is the new algorithm's from
     /// the start ([`Simulation::builder`] does this at construction).
     pub fn set_assignment(&mut self, algorithm: Box<dyn AssignmentAlgorithm>) {
+        // the trackers a team of members held plan for the two-layer team
+        let trackers = self.controller.hand_back_trackers();
+        for (a, tracker) in self.agents.iter_mut().zip(trackers) {
+            a.tracker = tracker;
+        }
         self.controller = Box::new(crate::controller::TwoLayer::new(algorithm));
     }
 
@@ -1159,25 +1193,29 @@ impl AgentRuntime {
         self.estimates.clear();
     }
 
-    /// Takes what the world sensed and decided for this agent at the step
-    /// (its state, observations and their estimates, its collision command,
-    /// the targets it covered last step), for a member that plans it
-    /// ([`crate::member_team::MemberTeam`]).
-    pub(crate) fn sense_as(&mut self, world: &AgentRuntime) {
+    /// Agent `i`'s tracking step planned by this runtime's tracker (a
+    /// member's, [`crate::member_team::MemberTeam`]) on what the world's
+    /// runtime `world` of the agent holds: its state and collision command
+    /// are copied in, and the world's buffers (observations and their
+    /// estimates, the targets covered, the problem, the plan) are lent for
+    /// the step and given back with the plan in them. Nothing is copied
+    /// and only one set of buffers per agent exists, so a team of members
+    /// costs no memory of the size of what its agents sense.
+    pub(crate) fn plan_for(&mut self, i: usize, x: &TrackingInputs<'_>, world: &mut AgentRuntime) {
         self.state = world.state;
-        self.observations.clone_from(&world.observations);
-        self.estimates.clone_from(&world.estimates);
-        self.covered_ids.clone_from(&world.covered_ids);
         self.vertical = world.vertical;
+        self.swap_buffers(world);
+        self.plan_step(i, x);
+        self.swap_buffers(world);
     }
 
-    /// Takes the plan `planner` made for this agent and what it covered
-    /// with it (the world's side of [`AgentRuntime::sense_as`]).
-    pub(crate) fn take_plan_of(&mut self, planner: &AgentRuntime) {
-        self.plan.clone_from(&planner.plan);
-        self.problem.targets.clone_from(&planner.problem.targets);
-        self.problem.escort.clone_from(&planner.problem.escort);
-        self.covered_ids.clone_from(&planner.covered_ids);
+    fn swap_buffers(&mut self, other: &mut AgentRuntime) {
+        std::mem::swap(&mut self.plan, &mut other.plan);
+        std::mem::swap(&mut self.problem, &mut other.problem);
+        std::mem::swap(&mut self.observations, &mut other.observations);
+        std::mem::swap(&mut self.estimates, &mut other.estimates);
+        std::mem::swap(&mut self.covered_ids, &mut other.covered_ids);
+        std::mem::swap(&mut self.covering, &mut other.covering);
     }
 
     /// Agent `i`'s tracking step (step 3): its problem from the targets it
