@@ -142,8 +142,18 @@ fn gossip_algorithm_5_runs_in_a_fleet_as_in_process() {
 #[test]
 fn gossip_algorithm_2_runs_in_a_fleet_as_in_process() {
     let (fleet, _) = parity(&five(100, "[gossip]\nvariant = \"pairwise\"\n"), "gossip-2", &[]);
-    // one pair a step at most (the pair every process draws alike)
-    assert!(fleet.iter().all(|r| r.exchanges <= 1), "{:?}", fleet.iter().map(|r| r.exchanges).collect::<Vec<_>>());
+    // one pair a step at most (the pair every process draws alike): the
+    // world counts an agent's completed exchanges from the counter its
+    // reply carries, so after a missed deadline (a loaded machine) the
+    // next reply brings two steps' worth; the sum never runs ahead
+    let counts: Vec<usize> = fleet.iter().map(|r| r.exchanges).collect();
+    let missed = |r: &StepRecord| r.events.iter().any(|e| e.kind == TraceEventKind::MissedDeadline);
+    let mut sum = 0;
+    for (k, r) in fleet.iter().enumerate() {
+        sum += r.exchanges;
+        assert!(sum <= k + 1, "more exchanges than steps by step {k}: {counts:?}");
+        assert!(r.exchanges <= 1 || fleet[..k].iter().any(missed), "two pairs at step {k} unexplained: {counts:?}");
+    }
     assert!(fleet.iter().map(|r| r.exchanges).sum::<usize>() > 30);
 }
 
