@@ -30,7 +30,7 @@ impl PlanStatus {
 }
 
 /// A plan over the horizon.
-#[derive(Debug, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Plan {
     /// How the problem ended.
     pub status: PlanStatus,
@@ -61,46 +61,6 @@ pub struct Plan {
     /// (status `Failed`; the plan then only brakes the agent). The record of
     /// the step carries it, so a failure is never silent.
     pub failure: Option<String>,
-}
-
-// `clone_from` copies into the buffers the plan already has: a plan taken
-// at every step (a simulator's member hands its plan to the world) then
-// allocates nothing in steady state.
-impl Clone for Plan {
-    fn clone(&self) -> Self {
-        let mut plan = Plan::default();
-        plan.clone_from(self);
-        plan
-    }
-
-    fn clone_from(&mut self, source: &Self) {
-        let Plan {
-            status,
-            solver_status,
-            inputs,
-            input_dim,
-            positions,
-            objective,
-            coverage_ok,
-            solve_time_s,
-            iterations,
-            coverage_constraints,
-            solved_by,
-            failure,
-        } = source;
-        self.status = *status;
-        self.solver_status = *solver_status;
-        self.inputs.clone_from(inputs);
-        self.input_dim = *input_dim;
-        self.positions.clone_from(positions);
-        self.objective = *objective;
-        self.coverage_ok = *coverage_ok;
-        self.solve_time_s = *solve_time_s;
-        self.iterations = *iterations;
-        self.coverage_constraints = *coverage_constraints;
-        self.solved_by = solved_by;
-        self.failure.clone_from(failure);
-    }
 }
 
 impl Plan {
