@@ -213,8 +213,8 @@ impl Member {
         &self.agent
     }
 
-    /// Its runtime, for the simulator's team to give it what the world
-    /// sensed and to take its plan.
+    /// Its runtime, for the simulator's team to plan with its tracker on
+    /// the world's buffers of the agent (`AgentRuntime::plan_for`).
     pub(crate) fn agent_mut(&mut self) -> &mut AgentRuntime {
         &mut self.agent
     }
