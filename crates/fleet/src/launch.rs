@@ -54,7 +54,32 @@ pub fn free_port() -> Result<u16, FleetError> {
     Err(FleetError::Process("no port free for both TCP and UDP on 127.0.0.1".into()))
 }
 
+/// Zenoh's runtimes in a process `fleet launch` starts, unless the caller
+/// set `ZENOH_RUNTIME` itself (then the children inherit the caller's):
+/// `app`, `acc` and `tx` handed over to `net` on one worker thread, and
+/// `rx` on a thread of its own (Zenoh's default: five runtimes, six
+/// threads). A tick is a chain of small messages, each waiting on the one
+/// before, and every message passed between Zenoh's threads wakes another
+/// thread; on this two-core machine with six processes, QUIC pays most
+/// for it. In one sitting of sixteen alternating launches of fleet-5
+/// (docs/fleet.md, "The cost of authentication") the QUIC tick went from
+/// 3.81 to 3.08 ms with the plain tick unchanged (2.26 and 2.29 ms).
+///
+/// `rx` keeps its own thread because Zenoh's receiving side can block on
+/// a full sending queue (congestion control `Block`): with `rx` and `tx`
+/// on one thread, the fuzzing test of tests/fleet_security.rs hung, every
+/// process idle, the world waiting for replies and the agents for ticks.
+/// With `tx` on a thread of its own instead, the QUIC tick lost most of
+/// its gain (3.17 against 2.70 ms).
+///
+/// A process started by hand (`fleet world`, `fleet agent`) runs with
+/// Zenoh's defaults unless given the same variable.
+pub const FLEET_ZENOH_RUNTIME: &str = "(app: (handover: net), acc: (handover: net), tx: (handover: net), net: (worker_threads: 1), rx: (worker_threads: 1))";
+
 fn common_args(cmd: &mut Command, settings: &FleetSettings) {
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        cmd.env("ZENOH_RUNTIME", FLEET_ZENOH_RUNTIME);
+    }
     cmd.arg("--run").arg(&settings.run).arg("--endpoint").arg(&settings.endpoint);
     cmd.arg("--tick-timeout-ms").arg(settings.tick_timeout.as_millis().to_string());
     cmd.arg("--lease-ms").arg(settings.lease_ms.to_string());

@@ -130,7 +130,7 @@ pub mod wire;
 mod world;
 
 pub use agent::{check_scenario, run_agent};
-pub use launch::{AgentAt, endpoint_host, free_port, launch};
+pub use launch::{AgentAt, FLEET_ZENOH_RUNTIME, endpoint_host, free_port, launch};
 pub use network::ZenohNetwork;
 pub use world::run_world;
 
