@@ -62,8 +62,8 @@ pub fn free_port() -> Result<u16, FleetError> {
 /// before, and every message passed between Zenoh's threads wakes another
 /// thread; on this two-core machine with six processes, QUIC pays most
 /// for it. In one sitting of sixteen alternating launches of fleet-5
-/// (docs/fleet.md, "The cost of authentication") the QUIC tick went from
-/// 3.81 to 3.08 ms with the plain tick unchanged (2.26 and 2.29 ms).
+/// (docs/fleet.md, "Zenoh's threads") the QUIC tick went from 3.21 to
+/// 2.60 ms with the plain tick unchanged (1.82 and 1.83 ms).
 ///
 /// `rx` keeps its own thread because Zenoh's receiving side can block on
 /// a full sending queue (congestion control `Block`): with `rx` and `tx`
