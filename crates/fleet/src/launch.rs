@@ -65,15 +65,20 @@ pub fn free_port() -> Result<u16, FleetError> {
 /// (docs/fleet.md, "Zenoh's threads") the QUIC tick went from 3.21 to
 /// 2.60 ms with the plain tick unchanged (1.82 and 1.83 ms).
 ///
-/// `rx` keeps its own thread because Zenoh's receiving side can block on
-/// a full sending queue (congestion control `Block`): with `rx` and `tx`
-/// on one thread, the fuzzing test of tests/fleet_security.rs hung, every
-/// process idle, the world waiting for replies and the agents for ticks.
+/// `rx` keeps its own thread: with `rx` and `tx` on one thread, the
+/// fuzzing test of tests/fleet_security.rs hung, every process idle, the
+/// world waiting for replies and the agents for ticks. The likely cause
+/// (not traced into Zenoh) is its receiving side blocking on a full
+/// sending queue (congestion control `Block`) that nothing else empties.
 /// With `tx` on a thread of its own instead, the QUIC tick lost most of
 /// its gain (3.17 against 2.70 ms).
 ///
 /// A process started by hand (`fleet world`, `fleet agent`) runs with
-/// Zenoh's defaults unless given the same variable.
+/// Zenoh's defaults unless given the same variable. The setting is made
+/// here and not by each process because Zenoh reads the variable once, at
+/// its first use, and a process can only set its own environment with
+/// `std::env::set_var`, unsound once other threads run (OpenBLAS starts
+/// one when the library loads).
 pub const FLEET_ZENOH_RUNTIME: &str = "(app: (handover: net), acc: (handover: net), tx: (handover: net), net: (worker_threads: 1), rx: (worker_threads: 1))";
 
 fn common_args(cmd: &mut Command, settings: &FleetSettings) {
