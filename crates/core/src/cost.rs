@@ -65,6 +65,115 @@ impl<'a> ClosestIndex<'a> {
     }
 }
 
+/// Closest-agent queries of one team at several instants (frames) whose
+/// positions stay near those of the first, from one grid of the first:
+/// frame 0 the positions now, frame `h` the plans' `h`-th positions, as
+/// (2.7) and (2.8) ask them for each target. Per cell, the agents of the
+/// 3 x 3 block around it are packed with their positions in every frame
+/// ([`crate::PointGrid::block_runs`]), so one scan of that run gives every
+/// frame's best among them. An agent outside the block is at least a cell
+/// from the target now, and at most `D_h` (the team's largest ground
+/// displacement from frame 0 to `h`) from where it is now, so when a
+/// frame's best is below `(cell - D_h)^2` that best is the minimum over
+/// the whole team; otherwise the frame is left undecided for the caller
+/// to ask its own [`ClosestIndex`]. A decided frame gets the same squared
+/// distance, `de^2 + dn^2 + h^2` by the same arithmetic as
+/// [`PointGrid::nearest_plus`](crate::PointGrid::nearest_plus), as the
+/// index would: the minimum of the same numbers.
+#[derive(Debug, Clone)]
+pub struct FramesClosest {
+    grid: crate::PointGrid,
+    frames: usize,
+    /// Per cell, its block's run of `entries`, in units of agents.
+    start: Vec<usize>,
+    /// Per block agent, per frame, `(e, n, h^2)`; an agent absent from a
+    /// frame has `h^2 = +inf` there.
+    entries: Vec<[f64; 3]>,
+    /// Per frame, the bound below which a best decides it (0: never).
+    decides_below: Vec<f64>,
+}
+
+impl FramesClosest {
+    /// The queries for `agents.len()` agents in `frames` frames, agent
+    /// `i`'s position in frame `h` being `at(h, i)` (`None`: not in that
+    /// frame; frame 0 takes every agent, from `agents`). `None` when there
+    /// are at most [`SMALL_TEAM`] agents (a scan is cheaper, as for
+    /// [`ClosestIndex`]), no frames, or a coordinate that is not finite
+    /// (the indices' own answers are then the rule).
+    pub fn new(
+        agents: &[Vec3],
+        frames: usize,
+        at: impl Fn(usize, usize) -> Option<Vec3>,
+        area: &crate::Area,
+    ) -> Option<Self> {
+        let n = agents.len();
+        if n <= SMALL_TEAM || frames == 0 {
+            return None;
+        }
+        let finite = |x: &Vec3| x.iter().all(|v| v.is_finite());
+        let mut positions: Vec<[f64; 3]> = Vec::with_capacity(n * frames);
+        let mut reach = vec![0.0_f64; frames];
+        for (i, x) in agents.iter().enumerate() {
+            if !finite(x) {
+                return None;
+            }
+            positions.push([x.x, x.y, x.z * x.z]);
+            for (h, r) in reach.iter_mut().enumerate().skip(1) {
+                match at(h, i) {
+                    Some(p) if !finite(&p) => return None,
+                    Some(p) => {
+                        *r = r.max((Vec2::new(p.x, p.y) - Vec2::new(x.x, x.y)).norm());
+                        positions.push([p.x, p.y, p.z * p.z]);
+                    }
+                    None => positions.push([0.0, 0.0, f64::INFINITY]),
+                }
+            }
+        }
+        let ground: Vec<Vec2> = agents.iter().map(|x| Vec2::new(x.x, x.y)).collect();
+        let grid = crate::PointGrid::build(area, (area.measure() / n as f64).sqrt(), &ground);
+        let cell = grid.frame().cell;
+        let mut entries = Vec::new();
+        let start = grid.block_runs(|i, _| entries.extend_from_slice(&positions[i * frames..(i + 1) * frames]));
+        // room for rounding in the distances compared
+        let decides_below = reach
+            .iter()
+            .map(|d| {
+                let gap = (cell - d) * (1.0 - 1e-9);
+                if gap > 0.0 { gap * gap } else { 0.0 }
+            })
+            .collect();
+        Some(FramesClosest { grid, frames, start, entries, decides_below })
+    }
+
+    /// Number of frames.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// Per frame `h`, `out[h]` the squared distance from `t` to the
+    /// closest agent in frame `h`, or NaN where the block does not decide
+    /// it. `out` holds [`FramesClosest::frames`] numbers.
+    #[inline]
+    pub fn closest(&self, t: &Vec2, out: &mut [f64]) {
+        let f = self.frames;
+        let out = &mut out[..f];
+        out.fill(f64::INFINITY);
+        let c = self.grid.frame().cell_of(t);
+        for agent in self.entries[self.start[c] * f..self.start[c + 1] * f].chunks_exact(f) {
+            for (best, &[e, n, h2]) in out.iter_mut().zip(agent) {
+                // finite numbers (checked when built): `min` is the
+                // smaller, branch-free
+                *best = best.min((Vec2::new(e, n) - t).norm_squared() + h2);
+            }
+        }
+        for (best, &bound) in out.iter_mut().zip(&self.decides_below) {
+            if *best >= bound {
+                *best = f64::NAN;
+            }
+        }
+    }
+}
+
 /// [`closest_agent_sum`] with the agents in a [`ClosestIndex`]: the same
 /// minimum for every target (exact, not approximate) and the same
 /// summation order, in `O(m)` grid queries instead of `O(m n)`.
@@ -224,6 +333,66 @@ mod tests {
         let targets: Vec<Vec2> =
             (0..500).map(|_| Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0))).collect();
         assert_eq!(closest_agent_sum(&agents, &targets), closest_agent_sum_indexed(&agents, &targets, &area));
+    }
+
+    #[test]
+    fn every_decided_frame_is_the_frame_s_own_minimum() {
+        use rand::Rng;
+        let mut rng = crate::rng::stream_rng(8, crate::rng::RngStream::Study);
+        let area = crate::Area::default();
+        // small moves (most frames decided), moves near a cell (some
+        // not), and moves beyond a cell (none but frame 0)
+        for (n, step) in [(SMALL_TEAM + 1, 0.5), (200, 2.0), (200, 5.0), (400, 40.0)] {
+            let now: Vec<Vec3> = (0..n)
+                .map(|_| {
+                    Vec3::new(rng.random_range(-5.0..105.0), rng.random_range(0.0..100.0), rng.random_range(1.0..9.0))
+                })
+                .collect();
+            // three frames ahead; every fifth agent has no plan in frame 2
+            let frames: Vec<Vec<Option<Vec3>>> = (1..4)
+                .map(|h| {
+                    now.iter()
+                        .enumerate()
+                        .map(|(i, x)| {
+                            let d = Vec3::new(rng.random_range(-step..step), rng.random_range(-step..step), 0.0);
+                            (h != 2 || i % 5 != 0).then(|| x + d * h as f64)
+                        })
+                        .collect()
+                })
+                .collect();
+            let f = FramesClosest::new(&now, 4, |h, i| frames[h - 1][i], &area).expect("a large team");
+            let sets: Vec<Vec<Vec3>> = std::iter::once(now.clone())
+                .chain(frames.iter().map(|fr| fr.iter().flatten().copied().collect()))
+                .collect();
+            let indices: Vec<ClosestIndex<'_>> = sets.iter().map(|x| ClosestIndex::new(x, &area)).collect();
+            let mut out = [0.0; 4];
+            let mut decided = [0usize; 4];
+            for _ in 0..2000 {
+                let t = Vec2::new(rng.random_range(-10.0..110.0), rng.random_range(-10.0..110.0));
+                f.closest(&t, &mut out);
+                for h in 0..4 {
+                    if !out[h].is_nan() {
+                        decided[h] += 1;
+                        assert_eq!(out[h], indices[h].closest(&t).unwrap().1, "n = {n}, frame {h}");
+                    }
+                }
+            }
+            assert!(decided[0] > 500, "{decided:?}");
+            if step < 1.0 {
+                assert!(decided.iter().all(|d| *d > 1000), "{decided:?}");
+            }
+            if step > 30.0 {
+                assert_eq!(decided[1..], [0, 0, 0]);
+            }
+        }
+        // not for a small team, nor with a coordinate that is not finite
+        let few = vec![Vec3::new(1.0, 1.0, 1.0); SMALL_TEAM];
+        assert!(FramesClosest::new(&few, 2, |_, i| Some(few[i]), &area).is_none());
+        let mut many = vec![Vec3::new(1.0, 1.0, 1.0); 50];
+        assert!(FramesClosest::new(&many, 2, |_, i| Some(many[i]), &area).is_some());
+        assert!(FramesClosest::new(&many, 2, |_, _| Some(Vec3::new(f64::NAN, 0.0, 1.0)), &area).is_none());
+        many[3].x = f64::INFINITY;
+        assert!(FramesClosest::new(&many, 1, |_, i| Some(many[i]), &area).is_none());
     }
 
     #[test]

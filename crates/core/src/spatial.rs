@@ -86,6 +86,8 @@ pub struct PointGrid {
     start: Vec<usize>,
     /// Point indices, grouped by cell, increasing within a cell.
     items: Vec<usize>,
+    /// The points in the order of `items`: a run of cells reads its
+    /// points in sequence.
     points: Vec<Vec2>,
 }
 
@@ -118,8 +120,6 @@ impl PointGrid {
         let n_cells = self.frame.len();
         self.start.clear();
         self.start.resize(n_cells + 1, 0);
-        self.points.clear();
-        self.points.extend_from_slice(points);
         for p in points {
             let c = self.frame.cell_of(p);
             self.start[c + 1] += 1;
@@ -129,10 +129,13 @@ impl PointGrid {
         }
         self.items.clear();
         self.items.resize(points.len(), 0);
+        self.points.clear();
+        self.points.resize(points.len(), Vec2::zeros());
         let mut fill = self.start.clone();
         for (i, p) in points.iter().enumerate() {
             let c = self.frame.cell_of(p);
             self.items[fill[c]] = i;
+            self.points[fill[c]] = *p;
             fill[c] += 1;
         }
     }
@@ -183,10 +186,11 @@ impl PointGrid {
         };
         let rows = y0..y1 + 1;
         rows.flat_map(move |cy| {
-            &self.items[self.start[self.frame.index(x0, cy)]..self.start[self.frame.index(x1, cy) + 1]]
+            let run = self.start[self.frame.index(x0, cy)]..self.start[self.frame.index(x1, cy) + 1];
+            self.items[run.clone()].iter().zip(&self.points[run])
         })
-        .copied()
-        .filter(move |&i| (self.points[i] - centre).norm_squared() <= r2)
+        .filter(move |(_, p)| (*p - centre).norm_squared() <= r2)
+        .map(|(&i, _)| i)
     }
 
     /// The point minimising `cost(i, ground distance^2)` where `cost` is at
@@ -243,27 +247,44 @@ impl PointGrid {
     /// first two rings of [`PointGrid::nearest_by`], clipped to the grid)
     /// packed with `extra(i)`, for [`PointGrid::nearest_plus`].
     pub fn blocks(&self, extra: impl Fn(usize) -> f64) -> Blocks {
+        let mut entries = Vec::new();
+        let start = self.block_runs(|i, point| entries.push(BlockEntry { point: *point, extra: extra(i), index: i }));
+        Blocks { start, entries }
+    }
+
+    /// Walks the cells row by row and, for each, the points of the 3 x 3
+    /// block of cells around it (clipped to the grid) in the order
+    /// [`PointGrid::nearest_by`] scans its first two rings, calling
+    /// `visit(point index, point)` for each; returns per cell `c` the count of
+    /// visits before it, with the total at the end (`cells + 1` numbers),
+    /// so that whatever `visit` packs per point, cell `c`'s run is
+    /// `start[c]..start[c + 1]` of it. With no points, `[0]`.
+    pub fn block_runs(&self, mut visit: impl FnMut(usize, &Vec2)) -> Vec<usize> {
         let (cols, rows) = (self.frame.cols, self.frame.rows);
         let mut start = Vec::with_capacity(self.frame.len() + 1);
-        let mut entries = Vec::new();
         start.push(0);
+        let mut count = 0;
         if !self.points.is_empty() {
             for cy in 0..rows {
                 for cx in 0..cols {
                     let (x0, x1) = (cx.saturating_sub(1), (cx + 1).min(cols - 1));
                     for y in cy.saturating_sub(1)..=(cy + 1).min(rows - 1) {
                         let run = self.start[self.frame.index(x0, y)]..self.start[self.frame.index(x1, y) + 1];
-                        entries.extend(self.items[run].iter().map(|&i| BlockEntry {
-                            point: self.points[i],
-                            extra: extra(i),
-                            index: i,
-                        }));
+                        for (&i, p) in self.items[run.clone()].iter().zip(&self.points[run]) {
+                            visit(i, p);
+                            count += 1;
+                        }
                     }
-                    start.push(entries.len());
+                    start.push(count);
                 }
             }
         }
-        Blocks { start, entries }
+        start
+    }
+
+    /// The grid's cells.
+    pub fn frame(&self) -> &GridFrame {
+        &self.frame
     }
 
     /// [`PointGrid::nearest_by`] for the cost `ground distance^2 +
@@ -303,8 +324,8 @@ impl PointGrid {
         best: &mut Option<(usize, f64)>,
     ) {
         let run = self.start[self.frame.index(x0, y)]..self.start[self.frame.index(x1, y) + 1];
-        for &i in &self.items[run] {
-            offer(best, i, cost(i, (self.points[i] - centre).norm_squared()));
+        for (&i, p) in self.items[run.clone()].iter().zip(&self.points[run]) {
+            offer(best, i, cost(i, (p - centre).norm_squared()));
         }
     }
 }

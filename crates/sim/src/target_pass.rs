@@ -12,8 +12,9 @@
 
 use rayon::iter::{IndexedParallelIterator, ParallelIterator};
 use rayon::slice::{ParallelSlice, ParallelSliceMut};
+use std::sync::OnceLock;
 use swarmtrack_assign::{Partition, RegionIndex};
-use swarmtrack_core::cost::{ClosestIndex, PlannedPath};
+use swarmtrack_core::cost::{ClosestIndex, FramesClosest, PlannedPath};
 use swarmtrack_core::coverage::CoverIndex;
 use swarmtrack_core::{Area, GridFrame, Vec2, Vec3};
 
@@ -62,8 +63,21 @@ pub(crate) fn measure(team: &TeamView<'_>, truth: &[Vec2], pool: Option<&rayon::
     let at: Vec<Vec<Vec3>> = (0..horizon)
         .map(|t| team.paths.iter().filter_map(|p| p.positions.get(t).or(p.positions.last()).copied()).collect())
         .collect();
-    let now = ClosestIndex::new(team.positions, team.area);
-    let ahead: Vec<ClosestIndex<'_>> = at.iter().map(|x| ClosestIndex::new(x, team.area)).collect();
+    // Every frame (now, then each horizon step) from one scan of the
+    // target's block in `frames` where it decides; each frame's own index
+    // (built at its first use) where it does not, and for every query of a
+    // small team. Either way the same squared distances.
+    let frames = FramesClosest::new(
+        team.positions,
+        horizon + 1,
+        |h, i| team.paths.get(i).and_then(|p| p.positions.get(h - 1).or(p.positions.last()).copied()),
+        team.area,
+    )
+    .filter(|_| team.paths.len() == team.positions.len());
+    let now = OnceLock::new();
+    let now = || now.get_or_init(|| ClosestIndex::new(team.positions, team.area));
+    let ahead: Vec<OnceLock<ClosestIndex<'_>>> = at.iter().map(|_| OnceLock::new()).collect();
+    let ahead = |h: usize| ahead[h].get_or_init(|| ClosestIndex::new(&at[h], team.area));
     let cover = CoverIndex::new(team.with_range, team.area);
     let stride = horizon.max(1);
 
@@ -72,24 +86,32 @@ pub(crate) fn measure(team: &TeamView<'_>, truth: &[Vec2], pool: Option<&rayon::
     // same few cells of every index; what a target gets is written at its
     // place in that order and put back at its own index afterwards.
     let order = spatial_order(truth, team.area, team.positions.len());
+    // the targets themselves in that order: one gathering pass, whose
+    // loads do not wait on each other, instead of a scattered load at the
+    // head of every target's chain of queries
+    let sorted: Vec<Vec2> = order.iter().map(|&o| truth[o as usize]).collect();
     let mut single_o = vec![0.0; m];
     let mut terms_o = vec![0.0; m * stride];
     let mut covered_o = vec![false; m];
     let mut owners_o = vec![None; m];
     // one chunk of the order into its slices of the buffers; returns how
     // many of its targets lie in two regions
-    let chunk = |order: &[u32],
+    let chunk = |order: &[Vec2],
                  single: &mut [f64],
                  terms: &mut [f64],
                  covered: &mut [bool],
                  owners: &mut [Option<usize>]|
      -> usize {
         let mut overlap = 0;
-        for (q, &o) in order.iter().enumerate() {
-            let t = &truth[o as usize];
-            single[q] = now.closest(t).map_or(f64::INFINITY, |(_, d)| d);
-            for (h, index) in ahead.iter().enumerate() {
-                terms[q * stride + h] = index.closest(t).map_or(f64::INFINITY, |(_, d)| d);
+        let mut found = vec![f64::NAN; horizon + 1];
+        for (q, t) in order.iter().enumerate() {
+            if let Some(f) = &frames {
+                f.closest(t, &mut found);
+            }
+            let d = |index: &ClosestIndex<'_>| index.closest(t).map_or(f64::INFINITY, |(_, d)| d);
+            single[q] = if found[0].is_nan() { d(now()) } else { found[0] };
+            for h in 0..horizon {
+                terms[q * stride + h] = if found[h + 1].is_nan() { d(ahead(h)) } else { found[h + 1] };
             }
             covered[q] = cover.covers(t);
             let (owner, count) = team.index.owner_and_count(team.partition, t);
@@ -100,7 +122,7 @@ pub(crate) fn measure(team: &TeamView<'_>, truth: &[Vec2], pool: Option<&rayon::
     };
     let in_overlap = match pool {
         Some(pool) => pool.install(|| {
-            order
+            sorted
                 .par_chunks(CHUNK)
                 .zip(single_o.par_chunks_mut(CHUNK))
                 .zip(terms_o.par_chunks_mut(CHUNK * stride))
@@ -109,7 +131,7 @@ pub(crate) fn measure(team: &TeamView<'_>, truth: &[Vec2], pool: Option<&rayon::
                 .map(|((((t, s), h), c), o)| chunk(t, s, h, c, o))
                 .sum()
         }),
-        None => chunk(&order, &mut single_o, &mut terms_o, &mut covered_o, &mut owners_o),
+        None => chunk(&sorted, &mut single_o, &mut terms_o, &mut covered_o, &mut owners_o),
     };
     let mut single = vec![0.0; m];
     let mut terms = vec![0.0; m * stride];
