@@ -318,6 +318,7 @@ pub struct Simulation {
     weights: Vec<f64>,
     target_grid: PointGrid,
     candidates: Vec<usize>,
+    pass_buffers: crate::target_pass::PassBuffers,
     pool: Option<rayon::ThreadPool>,
     /// Whether each agent is in the team.
     pub active: Vec<bool>,
@@ -395,6 +396,7 @@ impl Simulation {
             rng_assign: stream_rng(s.seed, RngStream::Assignment),
             target_grid: PointGrid::default(),
             candidates: Vec::new(),
+            pass_buffers: Default::default(),
             pool: match s.threads {
                 1 => None,
                 t => rayon::ThreadPoolBuilder::new().num_threads(t).build().ok(),
@@ -941,7 +943,7 @@ impl Simulation {
                 partition,
                 index,
             };
-            let t = crate::target_pass::measure(&team, truth, pool);
+            let t = crate::target_pass::measure(&team, truth, pool, &mut self.pass_buffers);
             (t.cost, t.single, t.covered, t.owners, t.in_overlap)
         };
         let cost_single_step = single + s.tracking.rho * first_sq;

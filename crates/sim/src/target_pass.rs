@@ -52,10 +52,39 @@ pub(crate) struct TeamView<'a> {
     pub index: &'a RegionIndex,
 }
 
+/// The pass's working buffers, kept from one step to the next so that a
+/// steady step does not ask the allocator (and the kernel, for buffers
+/// this large) for them again.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct PassBuffers {
+    cells: Vec<u32>,
+    start: Vec<u32>,
+    order: Vec<u32>,
+    /// Per target, its place in `order`.
+    place: Vec<u32>,
+    sorted: Vec<Vec2>,
+    single: Vec<f64>,
+    terms: Vec<f64>,
+    covered: Vec<bool>,
+    owners: Vec<Option<usize>>,
+}
+
+/// `v` holding `len` copies of `value` (its old contents dropped, its
+/// capacity kept).
+fn refill<T: Clone>(v: &mut Vec<T>, len: usize, value: T) {
+    v.clear();
+    v.resize(len, value);
+}
+
 /// The pass over `truth` (non-empty, with a non-empty team; the callers
 /// keep the separate sums for the empty cases, whose conventions they
 /// define). With `pool`, chunks of targets run on its threads.
-pub(crate) fn measure(team: &TeamView<'_>, truth: &[Vec2], pool: Option<&rayon::ThreadPool>) -> TargetTerms {
+pub(crate) fn measure(
+    team: &TeamView<'_>,
+    truth: &[Vec2],
+    pool: Option<&rayon::ThreadPool>,
+    buffers: &mut PassBuffers,
+) -> TargetTerms {
     let m = truth.len();
     let horizon = team.paths.iter().map(|p| p.positions.len()).max().unwrap_or(0);
     // the team at each horizon step, as (2.8) pads it: an empty path is left
@@ -85,15 +114,27 @@ pub(crate) fn measure(team: &TeamView<'_>, truth: &[Vec2], pool: Option<&rayon::
     // grid of about one agent per cell), so that consecutive targets ask the
     // same few cells of every index; what a target gets is written at its
     // place in that order and put back at its own index afterwards.
-    let order = spatial_order(truth, team.area, team.positions.len());
+    let PassBuffers {
+        cells,
+        start,
+        order,
+        place,
+        sorted,
+        single: single_o,
+        terms: terms_o,
+        covered: covered_o,
+        owners: owners_o,
+    } = buffers;
+    spatial_order(truth, team.area, team.positions.len(), cells, start, order);
     // the targets themselves in that order: one gathering pass, whose
     // loads do not wait on each other, instead of a scattered load at the
     // head of every target's chain of queries
-    let sorted: Vec<Vec2> = order.iter().map(|&o| truth[o as usize]).collect();
-    let mut single_o = vec![0.0; m];
-    let mut terms_o = vec![0.0; m * stride];
-    let mut covered_o = vec![false; m];
-    let mut owners_o = vec![None; m];
+    sorted.clear();
+    sorted.extend(order.iter().map(|&o| truth[o as usize]));
+    refill(single_o, m, 0.0);
+    refill(terms_o, m * stride, 0.0);
+    refill(covered_o, m, false);
+    refill(owners_o, m, None);
     // one chunk of the order into its slices of the buffers; returns how
     // many of its targets lie in two regions
     let chunk = |order: &[Vec2],
@@ -131,50 +172,66 @@ pub(crate) fn measure(team: &TeamView<'_>, truth: &[Vec2], pool: Option<&rayon::
                 .map(|((((t, s), h), c), o)| chunk(t, s, h, c, o))
                 .sum()
         }),
-        None => chunk(&sorted, &mut single_o, &mut terms_o, &mut covered_o, &mut owners_o),
+        None => chunk(sorted, single_o, terms_o, covered_o, owners_o),
     };
-    let mut single = vec![0.0; m];
-    let mut terms = vec![0.0; m * stride];
     let mut covered = vec![false; m];
     let mut owners = vec![None; m];
+    refill(place, m, 0);
     for (p, &o) in order.iter().enumerate() {
         let q = o as usize;
-        single[q] = single_o[p];
-        terms[q * stride..(q + 1) * stride].copy_from_slice(&terms_o[p * stride..(p + 1) * stride]);
         covered[q] = covered_o[p];
         owners[q] = owners_o[p];
+        place[q] = p as u32;
     }
 
-    // the sums, in target order as the separate passes sum
+    // The sums in target order, as the separate passes sum: each one a
+    // sequential fold over the targets (the terms are non-negative, so
+    // starting at 0 is starting at `Sum`'s -0).
+    let mut single = 0.0;
+    let mut sums = vec![0.0; horizon];
+    for &p in place.iter() {
+        let p = p as usize;
+        single += single_o[p];
+        for (s, t) in sums.iter_mut().zip(&terms_o[p * stride..(p + 1) * stride]) {
+            *s += t;
+        }
+    }
     let mut cost = team.rho * team.paths.iter().map(|p| p.input_sq_sum).sum::<f64>();
-    for h in 0..horizon {
-        let s: f64 = (0..m).map(|q| terms[q * stride + h]).sum();
+    for (h, s) in sums.into_iter().enumerate() {
         cost += if h + 1 == horizon { (1.0 + team.phi) * s } else { s };
     }
-    TargetTerms { cost, single: single.iter().sum(), covered, owners, in_overlap }
+    TargetTerms { cost, single, covered, owners, in_overlap }
 }
 
 /// The targets' indices grouped by cell of a grid over `area` with about
 /// one cell per agent, cells row by row, indices increasing within a cell
-/// (a counting sort).
-fn spatial_order(truth: &[Vec2], area: &Area, agents: usize) -> Vec<u32> {
+/// (a counting sort), into `order`; `cells` and `start` are its working
+/// space.
+fn spatial_order(
+    truth: &[Vec2],
+    area: &Area,
+    agents: usize,
+    cells: &mut Vec<u32>,
+    start: &mut Vec<u32>,
+    order: &mut Vec<u32>,
+) {
     let cell = (area.measure() / agents.max(1) as f64).sqrt();
     let cols = ((area.width() / cell).ceil() as usize).clamp(1, 4096);
     let rows = ((area.height() / cell).ceil() as usize).clamp(1, 4096);
     let cell = (area.width() / cols as f64).max(area.height() / rows as f64);
     let frame = GridFrame { origin: Vec2::new(area.e_min, area.n_min), cell, cols, rows };
-    let mut start = vec![0u32; frame.len() + 1];
-    let cells: Vec<u32> = truth.iter().map(|t| frame.cell_of(t) as u32).collect();
-    for &c in &cells {
+    refill(start, frame.len() + 1, 0);
+    cells.clear();
+    cells.extend(truth.iter().map(|t| frame.cell_of(t) as u32));
+    for &c in cells.iter() {
         start[c as usize + 1] += 1;
     }
     for c in 0..frame.len() {
         start[c + 1] += start[c];
     }
-    let mut order = vec![0u32; truth.len()];
+    refill(order, truth.len(), 0);
     for (q, &c) in cells.iter().enumerate() {
         order[start[c as usize] as usize] = q as u32;
         start[c as usize] += 1;
     }
-    order
 }
