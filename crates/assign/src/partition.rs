@@ -23,6 +23,10 @@ pub struct RegionIndex {
     frame: GridFrame,
     start: Vec<usize>,
     items: Vec<(u32, u32)>,
+    /// The indexed partition's area and its [`Partition::eps`], so that a
+    /// query against it does not compute the tolerance again.
+    area: Area,
+    eps: f64,
 }
 
 impl RegionIndex {
@@ -35,7 +39,8 @@ impl RegionIndex {
         let rows = ((area.height() / cell).ceil() as usize).clamp(1, 4096);
         let cell = (area.width() / cols as f64).max(area.height() / rows as f64);
         let frame = GridFrame { origin: Vec2::new(area.e_min, area.n_min), cell, cols, rows };
-        let mut index = RegionIndex { frame, start: vec![0; frame.len() + 1], items: Vec::new() };
+        let eps = partition.eps();
+        let mut index = RegionIndex { frame, start: vec![0; frame.len() + 1], items: Vec::new(), area: *area, eps };
         let mut spans = Vec::with_capacity(pieces);
         for (i, r) in partition.regions.iter().enumerate() {
             for (j, piece) in r.pieces().iter().enumerate() {
@@ -46,7 +51,6 @@ impl RegionIndex {
                     lo = lo.inf(&Vec2::new(c.x, c.y));
                     hi = hi.sup(&Vec2::new(c.x, c.y));
                 }
-                let eps = partition.eps();
                 let (x0, y0) = index.frame.coords(&Vec2::new(lo.x - eps, lo.y - eps));
                 let (x1, y1) = index.frame.coords(&Vec2::new(hi.x + eps, hi.y + eps));
                 spans.push((i as u32, j as u32, x0, y0, x1, y1));
@@ -76,6 +80,12 @@ impl RegionIndex {
         index
     }
 
+    /// `partition`'s tolerance: the one kept for the indexed partition's
+    /// area.
+    fn eps(&self, partition: &Partition) -> f64 {
+        if partition.area == self.area { self.eps } else { partition.eps() }
+    }
+
     fn candidates(&self, p: &Vec2) -> &[(u32, u32)] {
         let c = self.frame.cell_of(p);
         &self.items[self.start[c]..self.start[c + 1]]
@@ -84,7 +94,7 @@ impl RegionIndex {
     /// [`Partition::owner_of`] through the index (the partition it was
     /// built from).
     pub fn owner_of(&self, partition: &Partition, p: &Vec2) -> Option<usize> {
-        let eps = partition.eps();
+        let eps = self.eps(partition);
         self.candidates(p)
             .iter()
             .find(|(i, j)| partition.regions[*i as usize].piece_contains(*j as usize, p, eps))
@@ -100,7 +110,7 @@ impl RegionIndex {
     /// `p` from one walk over its cell's pieces (the owner is the first
     /// region found, as the candidates are in region order).
     pub fn owner_and_count(&self, partition: &Partition, p: &Vec2) -> (Option<usize>, usize) {
-        let eps = partition.eps();
+        let eps = self.eps(partition);
         let (mut owner, mut count) = (None, 0);
         let mut last = u32::MAX;
         for (i, j) in self.candidates(p) {
