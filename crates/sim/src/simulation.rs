@@ -1252,6 +1252,20 @@ fn track_one(i: usize, a: &mut AgentRuntime, x: &TrackingInputs<'_>) {
     a.problem.margins.clear();
     let mut covered = std::mem::take(&mut a.covering);
     covered.clear();
+    // whether a target was covered at the last step: `covered_ids` is
+    // sorted and the observations come in increasing target order, so a
+    // cursor walks it once (and searches again should the order turn back)
+    let (mut cursor, mut last) = (0usize, 0usize);
+    let mut was_covered = |ids: &[usize], t: usize| {
+        if t < last {
+            cursor = ids.partition_point(|&c| c < t);
+        }
+        last = t;
+        while cursor < ids.len() && ids[cursor] < t {
+            cursor += 1;
+        }
+        ids.get(cursor) == Some(&t)
+    };
     for (q, o) in a.observations.iter().enumerate() {
         if region.contains(&o.position, eps) {
             a.problem.targets.push(o.position);
@@ -1266,7 +1280,7 @@ fn track_one(i: usize, a: &mut AgentRuntime, x: &TrackingInputs<'_>) {
                 let off = ((o.position.x - at.x).powi(2) + (o.position.y - at.y).powi(2)).sqrt();
                 a.problem.margins.push((kappa * sigma).min((edge - off).max(0.0)));
             }
-        } else if x.escort && a.covered_ids.binary_search(&o.target).is_ok() {
+        } else if x.escort && was_covered(&a.covered_ids, o.target) {
             // handed over: keep covering it until its new owner can
             let owner = x.index.owner_of(x.partition, &o.position);
             let owner_sees = owner.is_some_and(|j| {
