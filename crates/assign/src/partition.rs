@@ -519,10 +519,13 @@ impl Partition {
 /// `None` for an empty region.
 pub fn region_centroid(region: &Region, observed: &[Vec2], eps: f64) -> Option<Vec2> {
     let (mut sum, mut count) = (Vec2::zeros(), 0usize);
-    for p in observed {
-        if region.contains(p, eps) {
-            sum += p;
+    // in blocks of 64, in order: the same points summed in the same order
+    for block in observed.chunks(64) {
+        let mut inside = region.contains_mask(block.len(), |k| block[k], eps);
+        while inside != 0 {
+            sum += block[inside.trailing_zeros() as usize];
             count += 1;
+            inside &= inside - 1;
         }
     }
     if count > 0 { Some(sum / count as f64) } else { region.area_centroid() }

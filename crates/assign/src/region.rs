@@ -613,6 +613,35 @@ impl Region {
         (0..self.shape.0.len()).any(|j| self.piece_contains(j, p, eps))
     }
 
+    /// What [`Region::contains`] says of each of `len` points (at most
+    /// 64; `point(k)` the `k`-th), as bit `k` of the mask. The bounding-box
+    /// test that rejects most points near a region is taken for all of
+    /// them without a branch per point (which the processor could not
+    /// predict), and only the points inside the box go on to the pieces.
+    pub fn contains_mask(&self, len: usize, point: impl Fn(usize) -> Vec2, eps: f64) -> u64 {
+        let len = len.min(64);
+        let (b, slack) = (&self.bounds, BOX_SLACK * eps);
+        let (x0, y0, x1, y1) = (b[0] - slack, b[1] - slack, b[2] + slack, b[3] + slack);
+        let mut boxed = 0u64;
+        for k in 0..len {
+            let p = point(k);
+            // the complement of `contains`'s rejection (false for NaN too)
+            let inside = (p.x >= x0) & (p.y >= y0) & (p.x <= x1) & (p.y <= y1);
+            boxed |= u64::from(inside) << k;
+        }
+        let mut mask = 0u64;
+        let mut rest = boxed;
+        while rest != 0 {
+            let k = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            let p = point(k);
+            if (0..self.shape.0.len()).any(|j| self.piece_contains(j, &p, eps)) {
+                mask |= 1 << k;
+            }
+        }
+        mask
+    }
+
     /// Whether piece `j` contains `p` (within `eps`).
     pub fn piece_contains(&self, j: usize, p: &Vec2, eps: f64) -> bool {
         let (Some(piece), Some(b)) = (self.shape.0.get(j), self.boxes.get(j)) else { return false };
@@ -945,6 +974,35 @@ mod tests {
         assert!(b.contains(&Vec2::new(70.0, 55.0), 0.0));
         assert!((a.shape().unsigned_area() - a.area()).abs() < 1e-9);
         assert!(a.touches(&b, 1e-9));
+    }
+
+    #[test]
+    fn the_mask_says_what_contains_says_of_each_point() {
+        use rand::Rng;
+        let q = Area::default();
+        let mut rng = swarmtrack_core::stream_rng(3, swarmtrack_core::RngStream::Study);
+        // a convex region, and one of two pieces (a split put together)
+        let h = HalfPlane::bisector(&Vec2::new(20.0, 30.0), &Vec2::new(70.0, 55.0)).unwrap();
+        let (a, b) = Region::rectangle(&q).split(&h, 1e-12, 1e-12);
+        let g = HalfPlane::new(Vec2::new(0.2, 1.0), 60.0).unwrap();
+        let (c, _) = b.split(&g, 1e-12, 1e-12);
+        let two = a.union_disjoint(&c);
+        assert_eq!(two.piece_count(), 2);
+        for region in [&a, &c, &two] {
+            for len in [1, 17, 64] {
+                let mut points: Vec<Vec2> = (0..len)
+                    .map(|_| Vec2::new(rng.random_range(-20.0..120.0), rng.random_range(-20.0..120.0)))
+                    .collect();
+                points[0] = Vec2::new(f64::NAN, 50.0);
+                let mask = region.contains_mask(len, |k| points[k], 1e-9);
+                for (k, p) in points.iter().enumerate() {
+                    assert_eq!(mask >> k & 1 == 1, region.contains(p, 1e-9), "point {k} of {len}");
+                }
+                if len < 64 {
+                    assert_eq!(mask >> len, 0, "no bit beyond the points");
+                }
+            }
+        }
     }
 
     #[test]

@@ -154,7 +154,20 @@ impl PointGrid {
     /// increasing, appended to `out` after clearing it.
     pub fn within(&self, centre: &Vec2, radius: f64, out: &mut Vec<usize>) {
         out.clear();
-        out.extend(self.in_disc(centre, radius));
+        // the points of in_disc's rows, each written and kept or not by the
+        // count alone (a branch per point that the processor could not
+        // predict costs more than the write)
+        let r2 = radius * radius;
+        for run in self.disc_rows(centre, radius) {
+            let (items, points) = (&self.items[run.clone()], &self.points[run]);
+            let mut kept = out.len();
+            out.resize(kept + items.len(), 0);
+            for (&i, p) in items.iter().zip(points) {
+                out[kept] = i;
+                kept += usize::from((p - centre).norm_squared() <= r2);
+            }
+            out.truncate(kept);
+        }
         out.sort_unstable();
     }
 
@@ -174,6 +187,15 @@ impl PointGrid {
     /// points.
     fn in_disc<'a>(&'a self, centre: &'a Vec2, radius: f64) -> impl Iterator<Item = usize> + 'a {
         let r2 = radius * radius;
+        self.disc_rows(centre, radius)
+            .flat_map(move |run| self.items[run.clone()].iter().zip(&self.points[run]))
+            .filter(move |(_, p)| (*p - centre).norm_squared() <= r2)
+            .map(|(&i, _)| i)
+    }
+
+    /// The runs of `items` (and `points`) of the rows of cells that the
+    /// disc's box meets, one run per row, in row order.
+    fn disc_rows(&self, centre: &Vec2, radius: f64) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
         // no rows to visit (1..1) for an empty grid, which may have no
         // cell to take coordinates in, or a NaN or negative radius
         let ((x0, y0), (x1, y1)) = if !self.points.is_empty() && radius >= 0.0 {
@@ -184,13 +206,7 @@ impl PointGrid {
         } else {
             ((0, 1), (0, 0))
         };
-        let rows = y0..y1 + 1;
-        rows.flat_map(move |cy| {
-            let run = self.start[self.frame.index(x0, cy)]..self.start[self.frame.index(x1, cy) + 1];
-            self.items[run.clone()].iter().zip(&self.points[run])
-        })
-        .filter(move |(_, p)| (*p - centre).norm_squared() <= r2)
-        .map(|(&i, _)| i)
+        (y0..y1 + 1).map(move |cy| self.start[self.frame.index(x0, cy)]..self.start[self.frame.index(x1, cy) + 1])
     }
 
     /// The point minimising `cost(i, ground distance^2)` where `cost` is at

@@ -1266,11 +1266,21 @@ fn track_one(i: usize, a: &mut AgentRuntime, x: &TrackingInputs<'_>) {
         }
         ids.get(cursor) == Some(&t)
     };
-    for (q, o) in a.observations.iter().enumerate() {
-        if region.contains(&o.position, eps) {
+    // In blocks of 64 observations: first those in the region, in order,
+    // then the others, in order, for the escort. The targets and escorts
+    // are gathered in observation order as one walk would; `covered` is
+    // sorted below.
+    for (block, chunk) in a.observations.chunks(64).enumerate() {
+        let inside = region.contains_mask(chunk.len(), |k| chunk[k].position, eps);
+        let mut bits = inside;
+        while bits != 0 {
+            let k = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            let o = &chunk[k];
             a.problem.targets.push(o.position);
             covered.push(o.target);
             if let Some(kappa) = x.prediction {
+                let q = 64 * block + k;
                 let (v, sigma) = a.estimates.get(q).copied().flatten().unwrap_or((Vec2::zeros(), 0.0));
                 a.problem.velocities.push(v);
                 // the target was seen, so it is no farther than the sensed
@@ -1280,7 +1290,17 @@ fn track_one(i: usize, a: &mut AgentRuntime, x: &TrackingInputs<'_>) {
                 let off = ((o.position.x - at.x).powi(2) + (o.position.y - at.y).powi(2)).sqrt();
                 a.problem.margins.push((kappa * sigma).min((edge - off).max(0.0)));
             }
-        } else if x.escort && was_covered(&a.covered_ids, o.target) {
+        }
+        if !x.escort {
+            continue;
+        }
+        let mut outside = !inside & (u64::MAX >> (64 - chunk.len()));
+        while outside != 0 {
+            let o = &chunk[outside.trailing_zeros() as usize];
+            outside &= outside - 1;
+            if !was_covered(&a.covered_ids, o.target) {
+                continue;
+            }
             // handed over: keep covering it until its new owner can
             let owner = x.index.owner_of(x.partition, &o.position);
             let owner_sees = owner.is_some_and(|j| {
