@@ -10,7 +10,7 @@
 //! The targets are walked in the order of their cells, so consecutive
 //! targets ask the same few cells of every index.
 
-use rayon::iter::{IndexedParallelIterator, ParallelIterator};
+use rayon::iter::{IndexedParallelIterator, IntoParallelRefIterator, IntoParallelRefMutIterator, ParallelIterator};
 use rayon::slice::{ParallelSlice, ParallelSliceMut};
 use std::sync::OnceLock;
 use swarmtrack_assign::{Partition, RegionIndex};
@@ -67,6 +67,9 @@ pub(crate) struct PassBuffers {
     terms: Vec<f64>,
     covered: Vec<bool>,
     owners: Vec<Option<usize>>,
+    /// With a pool: `single` and `terms` back in target order.
+    single_by_target: Vec<f64>,
+    terms_by_target: Vec<f64>,
 }
 
 /// `v` holding `len` copies of `value` (its old contents dropped, its
@@ -124,17 +127,21 @@ pub(crate) fn measure(
         terms: terms_o,
         covered: covered_o,
         owners: owners_o,
+        single_by_target,
+        terms_by_target,
     } = buffers;
-    spatial_order(truth, team.area, team.positions.len(), cells, start, order);
+    spatial_order(truth, team.area, team.positions.len(), cells, start, order, place);
     // the targets themselves in that order: one gathering pass, whose
     // loads do not wait on each other, instead of a scattered load at the
     // head of every target's chain of queries
     sorted.clear();
     sorted.extend(order.iter().map(|&o| truth[o as usize]));
-    refill(single_o, m, 0.0);
-    refill(terms_o, m * stride, 0.0);
-    refill(covered_o, m, false);
-    refill(owners_o, m, None);
+    // every slot is written by the walk below (a term only where it is
+    // read), so the buffers need their lengths, not their contents
+    single_o.resize(m, 0.0);
+    terms_o.resize(m * stride, 0.0);
+    covered_o.resize(m, false);
+    owners_o.resize(m, None);
     // one chunk of the order into its slices of the buffers; returns how
     // many of its targets lie in two regions
     let chunk = |order: &[Vec2],
@@ -174,26 +181,53 @@ pub(crate) fn measure(
         }),
         None => chunk(sorted, single_o, terms_o, covered_o, owners_o),
     };
-    let mut covered = vec![false; m];
-    let mut owners = vec![None; m];
-    refill(place, m, 0);
-    for (p, &o) in order.iter().enumerate() {
-        let q = o as usize;
-        covered[q] = covered_o[p];
-        owners[q] = owners_o[p];
-        place[q] = p as u32;
-    }
+    // back in target order, each target from its place
+    let (covered, owners): (Vec<bool>, Vec<Option<usize>>) = match pool {
+        Some(pool) => pool.install(|| {
+            (
+                place.par_iter().map(|&p| covered_o[p as usize]).collect(),
+                place.par_iter().map(|&p| owners_o[p as usize]).collect(),
+            )
+        }),
+        None => (
+            place.iter().map(|&p| covered_o[p as usize]).collect(),
+            place.iter().map(|&p| owners_o[p as usize]).collect(),
+        ),
+    };
 
     // The sums in target order, as the separate passes sum: each one a
     // sequential fold over the targets (the terms are non-negative, so
     // starting at 0 is starting at `Sum`'s -0).
     let mut single = 0.0;
     let mut sums = vec![0.0; horizon];
-    for &p in place.iter() {
-        let p = p as usize;
-        single += single_o[p];
-        for (s, t) in sums.iter_mut().zip(&terms_o[p * stride..(p + 1) * stride]) {
-            *s += t;
+    match pool {
+        // the terms gathered back in target order on the pool's threads
+        // (random reads), the folds then read them in sequence
+        Some(pool) => {
+            single_by_target.resize(m, 0.0);
+            terms_by_target.resize(m * stride, 0.0);
+            pool.install(|| {
+                single_by_target.par_iter_mut().zip(place.par_iter()).for_each(|(s, &p)| *s = single_o[p as usize]);
+                terms_by_target.par_chunks_mut(stride).zip(place.par_iter()).for_each(|(t, &p)| {
+                    let p = p as usize;
+                    t.copy_from_slice(&terms_o[p * stride..(p + 1) * stride]);
+                });
+            });
+            for (s1, terms) in single_by_target.iter().zip(terms_by_target.chunks_exact(stride)) {
+                single += s1;
+                for (s, t) in sums.iter_mut().zip(terms) {
+                    *s += t;
+                }
+            }
+        }
+        None => {
+            for &p in place.iter() {
+                let p = p as usize;
+                single += single_o[p];
+                for (s, t) in sums.iter_mut().zip(&terms_o[p * stride..(p + 1) * stride]) {
+                    *s += t;
+                }
+            }
         }
     }
     let mut cost = team.rho * team.paths.iter().map(|p| p.input_sq_sum).sum::<f64>();
@@ -205,8 +239,8 @@ pub(crate) fn measure(
 
 /// The targets' indices grouped by cell of a grid over `area` with about
 /// one cell per agent, cells row by row, indices increasing within a cell
-/// (a counting sort), into `order`; `cells` and `start` are its working
-/// space.
+/// (a counting sort), into `order`, and each target's place in it into
+/// `place`; `cells` and `start` are its working space.
 fn spatial_order(
     truth: &[Vec2],
     area: &Area,
@@ -214,6 +248,7 @@ fn spatial_order(
     cells: &mut Vec<u32>,
     start: &mut Vec<u32>,
     order: &mut Vec<u32>,
+    place: &mut Vec<u32>,
 ) {
     let cell = (area.measure() / agents.max(1) as f64).sqrt();
     let cols = ((area.width() / cell).ceil() as usize).clamp(1, 4096);
@@ -229,9 +264,12 @@ fn spatial_order(
     for c in 0..frame.len() {
         start[c + 1] += start[c];
     }
-    refill(order, truth.len(), 0);
+    order.resize(truth.len(), 0);
+    place.resize(truth.len(), 0);
     for (q, &c) in cells.iter().enumerate() {
-        order[start[c as usize] as usize] = q as u32;
+        let p = start[c as usize];
+        order[p as usize] = q as u32;
+        place[q] = p;
         start[c as usize] += 1;
     }
 }
