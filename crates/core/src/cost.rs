@@ -145,14 +145,9 @@ impl FramesClosest {
         Some(FramesClosest { grid, frames, start, entries, decides_below })
     }
 
-    /// Number of frames.
-    pub fn frames(&self) -> usize {
-        self.frames
-    }
-
     /// Per frame `h`, `out[h]` the squared distance from `t` to the
     /// closest agent in frame `h`, or NaN where the block does not decide
-    /// it. `out` holds [`FramesClosest::frames`] numbers.
+    /// it. `out` holds at least as many numbers as there are frames.
     #[inline]
     pub fn closest(&self, t: &Vec2, out: &mut [f64]) {
         let f = self.frames;

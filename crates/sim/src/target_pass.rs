@@ -10,7 +10,9 @@
 //! The targets are walked in the order of their cells, so consecutive
 //! targets ask the same few cells of every index.
 
-use rayon::iter::{IndexedParallelIterator, IntoParallelRefIterator, IntoParallelRefMutIterator, ParallelIterator};
+use rayon::iter::{
+    IndexedParallelIterator, IntoParallelRefIterator, IntoParallelRefMutIterator, ParallelExtend, ParallelIterator,
+};
 use rayon::slice::{ParallelSlice, ParallelSliceMut};
 use std::sync::OnceLock;
 use swarmtrack_assign::{Partition, RegionIndex};
@@ -67,7 +69,7 @@ pub(crate) struct PassBuffers {
     terms: Vec<f64>,
     covered: Vec<bool>,
     owners: Vec<Option<usize>>,
-    /// With a pool: `single` and `terms` back in target order.
+    /// `single` and `terms` back in target order.
     single_by_target: Vec<f64>,
     terms_by_target: Vec<f64>,
 }
@@ -99,13 +101,16 @@ pub(crate) fn measure(
     // target's block in `frames` where it decides; each frame's own index
     // (built at its first use) where it does not, and for every query of a
     // small team. Either way the same squared distances.
-    let frames = FramesClosest::new(
-        team.positions,
-        horizon + 1,
-        |h, i| team.paths.get(i).and_then(|p| p.positions.get(h - 1).or(p.positions.last()).copied()),
-        team.area,
-    )
-    .filter(|_| team.paths.len() == team.positions.len());
+    let frames = (team.paths.len() == team.positions.len())
+        .then(|| {
+            FramesClosest::new(
+                team.positions,
+                horizon + 1,
+                |h, i| team.paths[i].positions.get(h - 1).or(team.paths[i].positions.last()).copied(),
+                team.area,
+            )
+        })
+        .flatten();
     let now = OnceLock::new();
     let now = || now.get_or_init(|| ClosestIndex::new(team.positions, team.area));
     let ahead: Vec<OnceLock<ClosestIndex<'_>>> = at.iter().map(|_| OnceLock::new()).collect();
@@ -181,53 +186,46 @@ pub(crate) fn measure(
         }),
         None => chunk(sorted, single_o, terms_o, covered_o, owners_o),
     };
-    // back in target order, each target from its place
-    let (covered, owners): (Vec<bool>, Vec<Option<usize>>) = match pool {
-        Some(pool) => pool.install(|| {
-            (
-                place.par_iter().map(|&p| covered_o[p as usize]).collect(),
-                place.par_iter().map(|&p| owners_o[p as usize]).collect(),
-            )
-        }),
-        None => (
-            place.iter().map(|&p| covered_o[p as usize]).collect(),
-            place.iter().map(|&p| owners_o[p as usize]).collect(),
-        ),
+    // Back in target order, each target reading its place (random reads,
+    // on the pool's threads when there is one) ...
+    let mut covered = Vec::with_capacity(m);
+    let mut owners = Vec::with_capacity(m);
+    single_by_target.resize(m, 0.0);
+    terms_by_target.resize(m * stride, 0.0);
+    let gather_terms = |(s, t): (&mut f64, &mut [f64]), p: u32| {
+        let p = p as usize;
+        *s = single_o[p];
+        t.copy_from_slice(&terms_o[p * stride..(p + 1) * stride]);
     };
-
-    // The sums in target order, as the separate passes sum: each one a
-    // sequential fold over the targets (the terms are non-negative, so
-    // starting at 0 is starting at `Sum`'s -0).
+    match pool {
+        Some(pool) => pool.install(|| {
+            covered.par_extend(place.par_iter().map(|&p| covered_o[p as usize]));
+            owners.par_extend(place.par_iter().map(|&p| owners_o[p as usize]));
+            single_by_target
+                .par_iter_mut()
+                .zip(terms_by_target.par_chunks_mut(stride))
+                .zip(place.par_iter())
+                .for_each(|(st, &p)| gather_terms(st, p));
+        }),
+        None => {
+            covered.extend(place.iter().map(|&p| covered_o[p as usize]));
+            owners.extend(place.iter().map(|&p| owners_o[p as usize]));
+            single_by_target
+                .iter_mut()
+                .zip(terms_by_target.chunks_exact_mut(stride))
+                .zip(place.iter())
+                .for_each(|(st, &p)| gather_terms(st, p));
+        }
+    }
+    // ... then the sums in target order, as the separate passes sum: each
+    // one a sequential fold over the targets (the terms are non-negative,
+    // so starting at 0 is starting at `Sum`'s -0).
     let mut single = 0.0;
     let mut sums = vec![0.0; horizon];
-    match pool {
-        // the terms gathered back in target order on the pool's threads
-        // (random reads), the folds then read them in sequence
-        Some(pool) => {
-            single_by_target.resize(m, 0.0);
-            terms_by_target.resize(m * stride, 0.0);
-            pool.install(|| {
-                single_by_target.par_iter_mut().zip(place.par_iter()).for_each(|(s, &p)| *s = single_o[p as usize]);
-                terms_by_target.par_chunks_mut(stride).zip(place.par_iter()).for_each(|(t, &p)| {
-                    let p = p as usize;
-                    t.copy_from_slice(&terms_o[p * stride..(p + 1) * stride]);
-                });
-            });
-            for (s1, terms) in single_by_target.iter().zip(terms_by_target.chunks_exact(stride)) {
-                single += s1;
-                for (s, t) in sums.iter_mut().zip(terms) {
-                    *s += t;
-                }
-            }
-        }
-        None => {
-            for &p in place.iter() {
-                let p = p as usize;
-                single += single_o[p];
-                for (s, t) in sums.iter_mut().zip(&terms_o[p * stride..(p + 1) * stride]) {
-                    *s += t;
-                }
-            }
+    for (s1, terms) in single_by_target.iter().zip(terms_by_target.chunks_exact(stride)) {
+        single += s1;
+        for (s, t) in sums.iter_mut().zip(terms) {
+            *s += t;
         }
     }
     let mut cost = team.rho * team.paths.iter().map(|p| p.input_sq_sum).sum::<f64>();
