@@ -614,29 +614,44 @@ impl Region {
     }
 
     /// What [`Region::contains`] says of each of `len` points (at most
-    /// 64; `point(k)` the `k`-th), as bit `k` of the mask. The bounding-box
-    /// test that rejects most points near a region is taken for all of
-    /// them without a branch per point (which the processor could not
-    /// predict), and only the points inside the box go on to the pieces.
+    /// 64; `point(k)` the `k`-th), as bit `k` of the mask. The box tests
+    /// (the region's, then each piece's) are taken for all the points at
+    /// once without a branch per point (which the processor could not
+    /// predict); a piece's edges are tested only for the points in its box
+    /// that no earlier piece holds. A point is in the mask when some piece
+    /// holds it, as in `contains`, whatever the order the pieces are asked.
     pub fn contains_mask(&self, len: usize, point: impl Fn(usize) -> Vec2, eps: f64) -> u64 {
         let len = len.min(64);
-        let (b, slack) = (&self.bounds, BOX_SLACK * eps);
-        let (x0, y0, x1, y1) = (b[0] - slack, b[1] - slack, b[2] + slack, b[3] + slack);
-        let mut boxed = 0u64;
-        for k in 0..len {
-            let p = point(k);
-            // the complement of `contains`'s rejection (false for NaN too)
-            let inside = (p.x >= x0) & (p.y >= y0) & (p.x <= x1) & (p.y <= y1);
-            boxed |= u64::from(inside) << k;
-        }
+        let slack = BOX_SLACK * eps;
+        // the points inside box `b` widened by the slack: the complement of
+        // `contains`'s and `piece_contains`'s rejections (false for NaN)
+        let in_box = |b: &[f64; 4]| {
+            let (x0, y0, x1, y1) = (b[0] - slack, b[1] - slack, b[2] + slack, b[3] + slack);
+            let mut boxed = 0u64;
+            for k in 0..len {
+                let p = point(k);
+                let inside = (p.x >= x0) & (p.y >= y0) & (p.x <= x1) & (p.y <= y1);
+                boxed |= u64::from(inside) << k;
+            }
+            boxed
+        };
+        let mut open = in_box(&self.bounds);
         let mut mask = 0u64;
-        let mut rest = boxed;
-        while rest != 0 {
-            let k = rest.trailing_zeros() as usize;
-            rest &= rest - 1;
-            let p = point(k);
-            if (0..self.shape.0.len()).any(|j| self.piece_contains(j, &p, eps)) {
-                mask |= 1 << k;
+        let single = self.shape.0.len() == 1;
+        for (piece, b) in self.shape.0.iter().zip(&self.boxes) {
+            if open == 0 {
+                break;
+            }
+            // one piece: its box is the region's
+            let mut candidates = if single { open } else { open & in_box(b) };
+            while candidates != 0 {
+                let k = candidates.trailing_zeros() as usize;
+                candidates &= candidates - 1;
+                let p = point(k);
+                if ring_contains(ring(piece), &Coord { x: p.x, y: p.y }, eps) {
+                    mask |= 1 << k;
+                    open &= !(1 << k);
+                }
             }
         }
         mask
