@@ -13,7 +13,6 @@
 
 use crate::region::{edge_box, merge_greedily, ring_is_convex, ring_signed_area};
 use geo::{Coord, LineString, Polygon, TriangulateEarcut};
-use std::collections::HashMap;
 
 /// The convex pieces of the region whose pieces are `rings`, or `None` when
 /// the outline cannot be rebuilt reliably (then keep the old pieces).
@@ -124,7 +123,8 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
     let mut signed: Vec<((usize, usize), i32)> =
         directed.iter().map(|&(u, w)| if u < w { ((u, w), 1) } else { ((w, u), -1) }).collect();
     signed.sort_unstable_by_key(|e| e.0);
-    let mut out_edges: HashMap<usize, Vec<usize>> = HashMap::new();
+    // per vertex (an index into `pts`), the ends of its boundary edges
+    let mut out_edges: Vec<Vec<usize>> = vec![Vec::new(); pts.len()];
     let mut n_edges = 0;
     let mut k = 0;
     while k < signed.len() {
@@ -136,7 +136,7 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
         }
         let (from, to) = if net > 0 { (u, w) } else { (w, u) };
         for _ in 0..net.unsigned_abs() {
-            out_edges.entry(from).or_default().push(to);
+            out_edges[from].push(to);
             n_edges += 1;
         }
     }
@@ -148,16 +148,12 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
     // clockwise turn so pinched lobes close separately
     let mut loops: Vec<Vec<usize>> = Vec::new();
     let mut used = 0;
-    let starts: Vec<usize> = {
-        let mut s: Vec<usize> = out_edges.keys().copied().collect();
-        s.sort_unstable();
-        s
-    };
+    let starts: Vec<usize> = (0..out_edges.len()).filter(|&v| !out_edges[v].is_empty()).collect();
     for &s in &starts {
-        while out_edges.get(&s).is_some_and(|v| !v.is_empty()) {
+        while !out_edges[s].is_empty() {
             let mut lp = vec![s];
             let mut prev = s;
-            let mut cur = out_edges.get_mut(&s)?.pop()?;
+            let mut cur = out_edges[s].pop()?;
             used += 1;
             let mut guard = 0;
             while cur != s {
@@ -166,23 +162,29 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
                 if guard > n_edges {
                     return None;
                 }
-                let outs = out_edges.get_mut(&cur)?;
+                let outs = &mut out_edges[cur];
                 if outs.is_empty() {
                     return None;
                 }
                 let (ip, ic) = (pts[prev], pts[cur]);
                 let (inx, iny) = (ic.x - ip.x, ic.y - ip.y);
                 // turn angle in (-pi, pi]: most negative = most clockwise
-                let pick = (0..outs.len())
-                    .min_by(|&x, &y| {
-                        let ang = |w: usize| {
-                            let pw = pts[w];
-                            let (ox, oy) = (pw.x - ic.x, pw.y - ic.y);
-                            (inx * oy - iny * ox).atan2(inx * ox + iny * oy)
-                        };
-                        ang(outs[x]).total_cmp(&ang(outs[y]))
-                    })
-                    .expect("non-empty");
+                // (the first of equal ones), each edge's angle once
+                let ang = |w: usize| {
+                    let pw = pts[w];
+                    let (ox, oy) = (pw.x - ic.x, pw.y - ic.y);
+                    (inx * oy - iny * ox).atan2(inx * ox + iny * oy)
+                };
+                let mut pick = 0;
+                if outs.len() > 1 {
+                    let mut best = ang(outs[0]);
+                    for (k, &w) in outs.iter().enumerate().skip(1) {
+                        let a = ang(w);
+                        if a.total_cmp(&best).is_lt() {
+                            (pick, best) = (k, a);
+                        }
+                    }
+                }
                 let next = outs.swap_remove(pick);
                 used += 1;
                 prev = cur;
