@@ -1003,11 +1003,23 @@ mod tests {
         let (c, _) = b.split(&g, 1e-12, 1e-12);
         let two = a.union_disjoint(&c);
         assert_eq!(two.piece_count(), 2);
-        for region in [&a, &c, &two] {
+        // four pieces, the whole of Q, whose shared borders and corners lie
+        // in two or more pieces (each piece's box is asked)
+        let (c, d) = b.split(&g, 1e-12, 1e-12);
+        let f = HalfPlane::new(Vec2::new(1.0, -0.4), 50.0).unwrap();
+        let (e, d) = d.split(&f, 1e-12, 1e-12);
+        let four = a.union_disjoint(&c).union_disjoint(&e).union_disjoint(&d);
+        assert_eq!(four.piece_count(), 4);
+        let corners: Vec<Vec2> = four.to_rings().iter().flatten().map(|p| Vec2::new(p[0], p[1])).collect();
+        for region in [&a, &c, &two, &four] {
             for len in [1, 17, 64] {
                 let mut points: Vec<Vec2> = (0..len)
                     .map(|_| Vec2::new(rng.random_range(-20.0..120.0), rng.random_range(-20.0..120.0)))
                     .collect();
+                // corners of the pieces, on the borders they share
+                for (p, corner) in points.iter_mut().skip(1).step_by(3).zip(&corners) {
+                    *p = *corner;
+                }
                 points[0] = Vec2::new(f64::NAN, 50.0);
                 let mask = region.contains_mask(len, |k| points[k], 1e-9);
                 for (k, p) in points.iter().enumerate() {
