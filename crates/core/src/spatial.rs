@@ -168,7 +168,7 @@ impl PointGrid {
             }
             out.truncate(kept);
         }
-        out.sort_unstable();
+        sort_distinct(out);
     }
 
     /// Whether some point within `radius` of `centre` (closed disc)
@@ -355,6 +355,47 @@ fn offer(best: &mut Option<(usize, f64)>, i: usize, d: f64) {
     }
 }
 
+/// Sorts `v`, whose values are distinct, increasing. Distinct values
+/// have one sorted order, so any sort gives the same result; from a few
+/// hundred values a least-significant-digit radix sort (8 bits a pass,
+/// as many passes as the largest value has bytes, the upper half of `v`
+/// as its second buffer, kept with `v`'s capacity) costs less than a
+/// comparison sort, whose branches the processor cannot predict.
+fn sort_distinct(v: &mut Vec<usize>) {
+    const RADIX_FROM: usize = 192;
+    let n = v.len();
+    if n < RADIX_FROM {
+        v.sort_unstable();
+        return;
+    }
+    let max = v.iter().copied().max().unwrap_or(0);
+    let bits = usize::BITS - max.leading_zeros();
+    v.resize(2 * n, 0);
+    let (mut from, mut to) = v.split_at_mut(n);
+    let mut in_upper = false;
+    for shift in (0..bits).step_by(8) {
+        let mut start = [0usize; 256];
+        for &x in from.iter() {
+            start[(x >> shift) & 0xff] += 1;
+        }
+        let mut sum = 0;
+        for c in start.iter_mut() {
+            (*c, sum) = (sum, sum + *c);
+        }
+        for &x in from.iter() {
+            let d = (x >> shift) & 0xff;
+            to[start[d]] = x;
+            start[d] += 1;
+        }
+        std::mem::swap(&mut from, &mut to);
+        in_upper = !in_upper;
+    }
+    if in_upper {
+        v.copy_within(n.., 0);
+    }
+    v.truncate(n);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -373,6 +414,31 @@ mod tests {
         assert_eq!(f.coords(&Vec2::new(-1e9, 1e9)), (0, 2));
         assert_eq!(f.coords(&Vec2::new(1e300, -1e300)), (3, 0));
         assert_eq!(f.coords(&Vec2::new(f64::NAN, f64::INFINITY)), (0, 0));
+    }
+
+    #[test]
+    fn distinct_values_sort_as_a_comparison_sort_sorts_them() {
+        let mut rng = stream_rng(4, RngStream::Study);
+        for (n, bound) in [(0, 10), (5, 10), (191, 1 << 17), (192, 1 << 17), (700, 1 << 8), (1000, 1 << 20)]
+            .into_iter()
+            .chain([(300, usize::MAX), (257, 1 << 40)])
+        {
+            let mut seen = std::collections::BTreeSet::new();
+            while seen.len() < n.min(bound) {
+                seen.insert(rng.random_range(0..bound));
+            }
+            // shuffled, as the grid's rows give them
+            let mut v: Vec<usize> = seen.iter().copied().collect();
+            for k in (1..v.len()).rev() {
+                v.swap(k, rng.random_range(0..=k));
+            }
+            let capacity = v.capacity();
+            sort_distinct(&mut v);
+            assert_eq!(v, seen.iter().copied().collect::<Vec<_>>(), "{n} values below {bound}");
+            if n >= 192 {
+                assert!(v.capacity() >= capacity);
+            }
+        }
     }
 
     #[test]
