@@ -115,7 +115,20 @@ pub(crate) fn measure(
     let now = || now.get_or_init(|| ClosestIndex::new(team.positions, team.area));
     let ahead: Vec<OnceLock<ClosestIndex<'_>>> = at.iter().map(|_| OnceLock::new()).collect();
     let ahead = |h: usize| ahead[h].get_or_init(|| ClosestIndex::new(&at[h], team.area));
-    let cover = CoverIndex::new(team.with_range, team.area);
+    // Coverage (2.17) from the closest agent now when every agent has the
+    // same range `R`: some agent covers the target exactly when the
+    // smallest of the squared distances `de^2 + dn^2 + h^2` is at most
+    // `R^2`. Where the smallest is within a relative 1e-9 of `R^2` (where
+    // the two computations' rounding could disagree) the index asks every
+    // agent in reach, as it does for a team of different ranges.
+    let same_range = team.with_range.first().map(|(_, r)| *r).filter(|r| team.with_range.iter().all(|(_, s)| s == r));
+    let cover = OnceLock::new();
+    let cover = || cover.get_or_init(|| CoverIndex::new(team.with_range, team.area));
+    let covers = |t: &Vec2, closest: f64| match same_range {
+        Some(r) if closest < r * r * (1.0 - 1e-9) => true,
+        Some(r) if closest > r * r * (1.0 + 1e-9) => false,
+        _ => cover().covers(t),
+    };
     let stride = horizon.max(1);
 
     // The targets are walked in the order of their cells (row by row over a
@@ -166,7 +179,7 @@ pub(crate) fn measure(
             for h in 0..horizon {
                 terms[q * stride + h] = if found[h + 1].is_nan() { d(ahead(h)) } else { found[h + 1] };
             }
-            covered[q] = cover.covers(t);
+            covered[q] = covers(t, single[q]);
             let (owner, count) = team.index.owner_and_count(team.partition, t);
             owners[q] = owner;
             overlap += usize::from(count > 1);
@@ -269,5 +282,76 @@ fn spatial_order(
         order[p as usize] = q as u32;
         place[q] = p;
         start[c as usize] += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng;
+    use swarmtrack_core::cost::{closest_agent_sum_indexed, horizon_cost_indexed};
+    use swarmtrack_core::coverage::covered_mask;
+    use swarmtrack_core::{RngStream, stream_rng};
+
+    /// The pass gives what the separate sums give: every term, the
+    /// coverage of each target (targets at exactly the range, just inside
+    /// and just outside, where the closest agent's distance decides or the
+    /// index must), owners and overlap; one thread or a pool; one range for
+    /// the team or several.
+    #[test]
+    fn the_pass_is_the_separate_sums() {
+        let area = Area { e_min: 0.0, e_max: 400.0, n_min: 0.0, n_max: 400.0 };
+        let mut rng = stream_rng(11, RngStream::Study);
+        let n = 60;
+        let positions: Vec<Vec3> = (0..n)
+            .map(|_| Vec3::new(rng.random_range(0.0..400.0), rng.random_range(0.0..400.0), rng.random_range(5.0..15.0)))
+            .collect();
+        let plans: Vec<Vec<Vec3>> = positions
+            .iter()
+            .map(|x| (1..=3).map(|t| x + Vec3::new(t as f64 * rng.random_range(-2.0..2.0), 1.0, 0.0)).collect())
+            .collect();
+        let paths: Vec<PlannedPath<'_>> =
+            plans.iter().map(|p| PlannedPath { positions: p, input_sq_sum: 2.5 }).collect();
+        let ground: Vec<Vec2> = positions.iter().map(|x| Vec2::new(x.x, x.y)).collect();
+        let partition = Partition::voronoi(&area, &ground);
+        let index = partition.index();
+        let r = 30.0;
+        let mut truth: Vec<Vec2> =
+            (0..6000).map(|_| Vec2::new(rng.random_range(0.0..400.0), rng.random_range(0.0..400.0))).collect();
+        // targets at the range of agent 0 (ground distance sqrt(R^2 - h^2)),
+        // and a hair inside and outside it
+        let x0 = positions[0];
+        let ground_r = (r * r - x0.z * x0.z).sqrt();
+        for (k, scale) in [1.0, 1.0 - 1e-12, 1.0 + 1e-12, 1.0 - 1e-6, 1.0 + 1e-6].iter().enumerate() {
+            let a = k as f64;
+            truth.push(Vec2::new(x0.x + ground_r * scale * a.cos(), x0.y + ground_r * scale * a.sin()));
+        }
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("a pool");
+        let ranges: [Vec<f64>; 2] = [vec![r; n], (0..n).map(|i| if i % 2 == 0 { r } else { 0.8 * r }).collect()];
+        for ranges in &ranges {
+            let with_range: Vec<(Vec3, f64)> = positions.iter().zip(ranges).map(|(x, r)| (*x, *r)).collect();
+            let team = TeamView {
+                paths: &paths,
+                positions: &positions,
+                with_range: &with_range,
+                rho: 0.01,
+                phi: 0.5,
+                area: &area,
+                partition: &partition,
+                index: &index,
+            };
+            let covered = covered_mask(&with_range, &truth);
+            assert!(covered.iter().any(|c| !c) && covered.iter().any(|c| *c));
+            for pool in [None, Some(&pool)] {
+                let t = measure(&team, &truth, pool, &mut PassBuffers::default());
+                assert_eq!(t.covered, covered);
+                assert_eq!(t.single.to_bits(), closest_agent_sum_indexed(&positions, &truth, &area).to_bits());
+                assert_eq!(t.cost.to_bits(), horizon_cost_indexed(&paths, &truth, 0.01, 0.5, &area).to_bits());
+                let owners: Vec<Option<usize>> = truth.iter().map(|p| index.owner_of(&partition, p)).collect();
+                assert_eq!(t.owners, owners);
+                let overlap = truth.iter().filter(|p| index.containing_count(&partition, p) > 1).count();
+                assert_eq!(t.in_overlap, overlap);
+            }
+        }
     }
 }
