@@ -156,9 +156,12 @@ impl FramesClosest {
         let c = self.grid.frame().cell_of(t);
         for agent in self.entries[self.start[c] * f..self.start[c + 1] * f].chunks_exact(f) {
             for (best, &[e, n, h2]) in out.iter_mut().zip(agent) {
-                // finite numbers (checked when built): `min` is the
-                // smaller, branch-free
-                *best = best.min((Vec2::new(e, n) - t).norm_squared() + h2);
+                // the smaller, by a comparison the processor's `min`
+                // instruction makes without a branch; as `f64::min` here,
+                // where `best` is never NaN (a NaN `d`, from a NaN target,
+                // keeps `best` either way), without its steps for NaN
+                let d = (Vec2::new(e, n) - t).norm_squared() + h2;
+                *best = if d < *best { d } else { *best };
             }
         }
         for (best, &bound) in out.iter_mut().zip(&self.decides_below) {
