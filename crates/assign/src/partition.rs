@@ -518,10 +518,17 @@ impl Partition {
 /// of those inside it (within `eps`); its area centroid when none is;
 /// `None` for an empty region.
 pub fn region_centroid(region: &Region, observed: &[Vec2], eps: f64) -> Option<Vec2> {
+    let masks = observed.chunks(64).map(|block| region.contains_mask(block.len(), |k| block[k], eps));
+    centroid_of_inside(region, observed, masks)
+}
+
+/// [`region_centroid`] from the masks that say which of `observed` lie in
+/// `region`: `masks` yields [`Region::contains_mask`] of each block of 64
+/// points in order (a caller that needs the masks for more than the
+/// centroid computes them once). The same points summed in the same order.
+pub fn centroid_of_inside(region: &Region, observed: &[Vec2], masks: impl IntoIterator<Item = u64>) -> Option<Vec2> {
     let (mut sum, mut count) = (Vec2::zeros(), 0usize);
-    // in blocks of 64, in order: the same points summed in the same order
-    for block in observed.chunks(64) {
-        let mut inside = region.contains_mask(block.len(), |k| block[k], eps);
+    for (block, mut inside) in observed.chunks(64).zip(masks) {
         while inside != 0 {
             sum += block[inside.trailing_zeros() as usize];
             count += 1;

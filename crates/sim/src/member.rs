@@ -616,6 +616,7 @@ impl Member {
             active: &self.view.alive,
             prediction: (s.estimation.mode == EstimationMode::Predicted).then_some(s.estimation.margin_sigmas),
             velocity_decay: self.filter.as_ref().map_or(1.0, |f| f.model().decay),
+            inside: None,
         };
         self.agent.plan_step(me, &inputs);
         (&self.agent.plan, centroid)

@@ -27,6 +27,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rayon::iter::{IndexedParallelIterator, IntoParallelRefIterator, IntoParallelRefMutIterator, ParallelIterator};
 use std::time::Instant;
+use swarmtrack_assign::partition::centroid_of_inside;
 use swarmtrack_assign::{AssignContext, AssignmentAlgorithm, ExchangeStats, Partition, RegionIndex, membership};
 use swarmtrack_core::buffer::keep_room;
 use swarmtrack_core::cost::{PlannedPath, closest_agent_sum_indexed, horizon_cost_indexed};
@@ -319,6 +320,11 @@ pub struct Simulation {
     target_grid: PointGrid,
     candidates: Vec<usize>,
     pass_buffers: crate::target_pass::PassBuffers,
+    /// Per agent, which of its observations lie in its region after the
+    /// step's assignment, in blocks of 64
+    /// ([`swarmtrack_assign::Region::contains_mask`]): the
+    /// centroids (6.13) and the tracking problems read them.
+    inside: Vec<Vec<u64>>,
     pool: Option<rayon::ThreadPool>,
     /// Whether each agent is in the team.
     pub active: Vec<bool>,
@@ -397,6 +403,7 @@ impl Simulation {
             target_grid: PointGrid::default(),
             candidates: Vec::new(),
             pass_buffers: Default::default(),
+            inside: Vec::new(),
             pool: match s.threads {
                 1 => None,
                 t => rayon::ThreadPoolBuilder::new().num_threads(t).build().ok(),
@@ -691,17 +698,28 @@ impl Simulation {
         let dt = s.tracking.dt;
 
         // 2. assignment
+        // Without an estimator the observations the centroids read are the
+        // tracking problems' (an estimator's hand-over, after the
+        // assignment, changes them): which lie in each region is found once
+        // for both.
+        let share_inside = self.estimator.is_none();
         let (stats, centroids) = {
             let mut ctx =
                 AssignContext { observations: &self.observed, weights: &self.weights, rng: &mut self.rng_assign };
             // on the pool when there is one: an algorithm that works in
             // parallel (sync's levels of pairs) finds it there, any other
             // runs as it would on this thread
-            let (controller, partition) = (&mut self.controller, &mut self.partition);
+            let (controller, partition, inside) = (&mut self.controller, &mut self.partition, &mut self.inside);
             let on_pool = partition.len() >= PARALLEL_ASSIGNMENT_FROM;
             let mut assign = || {
                 let stats = controller.assign(partition, &mut ctx);
-                (stats, ctx.centroids(partition))
+                let centroids = if share_inside {
+                    inside_and_centroids(partition, ctx.observations, inside)
+                } else {
+                    inside.clear();
+                    ctx.centroids(partition)
+                };
+                (stats, centroids)
             };
             match &self.pool {
                 Some(pool) if on_pool => pool.install(assign),
@@ -750,6 +768,7 @@ impl Simulation {
             prediction: (s.estimation.mode == crate::estimation::EstimationMode::Predicted)
                 .then_some(s.estimation.margin_sigmas),
             velocity_decay: self.estimator.as_ref().map_or(1.0, |e| e.model().decay),
+            inside: (!self.inside.is_empty()).then_some(self.inside.as_slice()),
         };
         if plan {
             let truth = self.targets.present_positions();
@@ -1124,6 +1143,37 @@ pub struct TrackingInputs<'a> {
     /// How the tracks' predicted velocities decay from one horizon step to
     /// the next (their model's `a`; 1 at constant velocity).
     pub velocity_decay: f64,
+    /// Per agent, which of its observations (`AgentRuntime::observations`
+    /// as sensed this step, in order) lie in its region, in blocks of 64 as
+    /// [`swarmtrack_assign::Region::contains_mask`] gives them, when the
+    /// caller found them already (the simulator does, for the centroids);
+    /// `None`, or an agent whose count of blocks does not match its
+    /// observations, has them computed. A controller that changes an
+    /// agent's observations before planning it clears this.
+    pub inside: Option<&'a [Vec<u64>]>,
+}
+
+/// Per agent `i`, which of `observed[i]` lie in region `i`, into
+/// `inside[i]` (blocks of 64, [`swarmtrack_assign::Region::contains_mask`]), and the centroids
+/// (6.13) from them: [`AssignContext::centroids`]'s, the same points summed
+/// in the same order. On the pool's threads when called inside a pool of
+/// more than one thread and the team is large, as that function does.
+fn inside_and_centroids(partition: &Partition, observed: &[Vec<Vec2>], inside: &mut Vec<Vec<u64>>) -> Vec<Vec2> {
+    let eps = partition.eps();
+    inside.resize_with(partition.len(), Vec::new);
+    let one = |(i, masks): (usize, &mut Vec<u64>)| {
+        let (region, points) = (&partition.regions[i], observed.get(i).map_or(&[][..], |o| o.as_slice()));
+        masks.clear();
+        masks.extend(points.chunks(64).map(|block| region.contains_mask(block.len(), |k| block[k], eps)));
+        centroid_of_inside(region, points, masks.iter().copied()).unwrap_or_else(|| partition.area.centre())
+    };
+    if partition.len() >= swarmtrack_assign::PARALLEL_CENTROIDS_FROM
+        && rayon::current_thread_index().is_some()
+        && rayon::current_num_threads() > 1
+    {
+        return inside.par_iter_mut().enumerate().map(one).collect();
+    }
+    inside.iter_mut().enumerate().map(one).collect()
 }
 
 /// The ground distance within which an agent of sensing range `range` and
@@ -1270,8 +1320,13 @@ fn track_one(i: usize, a: &mut AgentRuntime, x: &TrackingInputs<'_>) {
     // then the others, in order, for the escort. The targets and escorts
     // are gathered in observation order as one walk would; `covered` is
     // sorted below.
+    let blocks = a.observations.len().div_ceil(64);
+    let known = x.inside.and_then(|m| m.get(i)).filter(|m| m.len() == blocks);
     for (block, chunk) in a.observations.chunks(64).enumerate() {
-        let inside = region.contains_mask(chunk.len(), |k| chunk[k].position, eps);
+        let inside = match known.and_then(|m| m.get(block)) {
+            Some(mask) => *mask,
+            None => region.contains_mask(chunk.len(), |k| chunk[k].position, eps),
+        };
         let mut bits = inside;
         while bits != 0 {
             let k = bits.trailing_zeros() as usize;
