@@ -7,7 +7,7 @@
 OLD_DIR and NEW_DIR hold the bench executables of the two builds, named
 after their bench target (`tp_quadrotor`, `closed_loop_step`,
 `solver_comparison`: copy them from target/release/deps/ after
-`cargo bench --no-run`). For every benchmark both builds list, the two
+`cargo bench --no-run`; a target missing from either is skipped). For every benchmark both builds list, the two
 executables run that benchmark alone (`--exact`), alternating
 old, new, new, old, ... for R rounds, each run a fresh process with its
 own warm-up; the ratio new/old of every adjacent pair is taken, and the
@@ -74,6 +74,10 @@ def main() -> int:
     rows = []
     for target in TARGETS:
         old_exe, new_exe = args.old / target, args.new / target
+        if not (old_exe.exists() and new_exe.exists()):
+            # a sitting of some targets only: copy just those
+            print(f"{target}: not in both directories, skipped", file=sys.stderr)
+            continue
         names = [n for n in listed(old_exe) if n in set(listed(new_exe)) and args.filter in n]
         for name in names:
             old, new, ratios = [], [], []
