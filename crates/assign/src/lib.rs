@@ -131,15 +131,43 @@ impl AssignContext<'_> {
     pub fn centroids(&self, partition: &Partition) -> Vec<Vec2> {
         let centroid =
             |i: usize| partition.centroid(i, &self.observations[i]).unwrap_or_else(|| partition.area.centre());
-        if partition.len() >= PARALLEL_CENTROIDS_FROM
-            && rayon::current_thread_index().is_some()
-            && rayon::current_num_threads() > 1
-        {
+        if partition.len() >= PARALLEL_CENTROIDS_FROM && on_several_threads() {
             use rayon::prelude::*;
             return (0..partition.len()).into_par_iter().map(centroid).collect();
         }
         (0..partition.len()).map(centroid).collect()
     }
+
+    /// [`AssignContext::centroids`], keeping per region which of its
+    /// agent's observations lie in it: `inside[i]` holds
+    /// [`Region::contains_mask`] of each block of 64 of `observations[i]`,
+    /// for a caller that tests the same observations against the same
+    /// regions again (the simulator's tracking problems). The same
+    /// centroids, the same points summed in the same order
+    /// ([`partition::centroid_of_inside`]); `inside` keeps its capacity.
+    pub fn centroids_keeping_inside(&self, partition: &Partition, inside: &mut Vec<Vec<u64>>) -> Vec<Vec2> {
+        let eps = partition.eps();
+        inside.resize_with(partition.len(), Vec::new);
+        let one = |(i, masks): (usize, &mut Vec<u64>)| {
+            let (region, points) = (&partition.regions[i], self.observations[i].as_slice());
+            masks.clear();
+            masks.extend(points.chunks(64).map(|block| region.contains_mask(block.len(), |k| block[k], eps)));
+            partition::centroid_of_inside(region, points, masks.iter().copied())
+                .unwrap_or_else(|| partition.area.centre())
+        };
+        if partition.len() >= PARALLEL_CENTROIDS_FROM && on_several_threads() {
+            use rayon::prelude::*;
+            return inside.par_iter_mut().enumerate().map(one).collect();
+        }
+        inside.iter_mut().enumerate().map(one).collect()
+    }
+}
+
+/// Whether the caller runs inside a thread pool of more than one thread
+/// (the simulator installs its own when `threads` is not 1), where work
+/// shared among the pool's threads runs at once.
+pub(crate) fn on_several_threads() -> bool {
+    rayon::current_thread_index().is_some() && rayon::current_num_threads() > 1
 }
 
 /// One step of an assignment algorithm: updates the partition in place and

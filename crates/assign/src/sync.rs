@@ -21,10 +21,7 @@ impl AssignmentAlgorithm for SyncAssignment {
         // inside a pool of more than one thread (the simulator installs its
         // own when `threads` is not 1) and with enough pairs, the pairs run
         // level by level: the same updates from the same inputs
-        if pairs.len() >= PARALLEL_SYNC_FROM
-            && rayon::current_thread_index().is_some()
-            && rayon::current_num_threads() > 1
-        {
+        if pairs.len() >= PARALLEL_SYNC_FROM && crate::on_several_threads() {
             return step_in_levels(partition, ctx, &pairs);
         }
         let mut stats = ExchangeStats::default();

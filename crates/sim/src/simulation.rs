@@ -27,7 +27,6 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rayon::iter::{IndexedParallelIterator, IntoParallelRefIterator, IntoParallelRefMutIterator, ParallelIterator};
 use std::time::Instant;
-use swarmtrack_assign::partition::centroid_of_inside;
 use swarmtrack_assign::{AssignContext, AssignmentAlgorithm, ExchangeStats, Partition, RegionIndex, membership};
 use swarmtrack_core::buffer::keep_room;
 use swarmtrack_core::cost::{PlannedPath, closest_agent_sum_indexed, horizon_cost_indexed};
@@ -714,7 +713,7 @@ impl Simulation {
             let mut assign = || {
                 let stats = controller.assign(partition, &mut ctx);
                 let centroids = if share_inside {
-                    inside_and_centroids(partition, ctx.observations, inside)
+                    ctx.centroids_keeping_inside(partition, inside)
                 } else {
                     inside.clear();
                     ctx.centroids(partition)
@@ -1151,29 +1150,6 @@ pub struct TrackingInputs<'a> {
     /// observations, has them computed. A controller that changes an
     /// agent's observations before planning it clears this.
     pub inside: Option<&'a [Vec<u64>]>,
-}
-
-/// Per agent `i`, which of `observed[i]` lie in region `i`, into
-/// `inside[i]` (blocks of 64, [`swarmtrack_assign::Region::contains_mask`]), and the centroids
-/// (6.13) from them: [`AssignContext::centroids`]'s, the same points summed
-/// in the same order. On the pool's threads when called inside a pool of
-/// more than one thread and the team is large, as that function does.
-fn inside_and_centroids(partition: &Partition, observed: &[Vec<Vec2>], inside: &mut Vec<Vec<u64>>) -> Vec<Vec2> {
-    let eps = partition.eps();
-    inside.resize_with(partition.len(), Vec::new);
-    let one = |(i, masks): (usize, &mut Vec<u64>)| {
-        let (region, points) = (&partition.regions[i], observed.get(i).map_or(&[][..], |o| o.as_slice()));
-        masks.clear();
-        masks.extend(points.chunks(64).map(|block| region.contains_mask(block.len(), |k| block[k], eps)));
-        centroid_of_inside(region, points, masks.iter().copied()).unwrap_or_else(|| partition.area.centre())
-    };
-    if partition.len() >= swarmtrack_assign::PARALLEL_CENTROIDS_FROM
-        && rayon::current_thread_index().is_some()
-        && rayon::current_num_threads() > 1
-    {
-        return inside.par_iter_mut().enumerate().map(one).collect();
-    }
-    inside.iter_mut().enumerate().map(one).collect()
 }
 
 /// The ground distance within which an agent of sensing range `range` and
