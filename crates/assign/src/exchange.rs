@@ -29,7 +29,7 @@
 //!
 //! The same agent code runs over any [`Network`].
 
-use crate::partition::{ExchangeSplit, eps_for, exchange_split, region_centroid};
+use crate::partition::{eps_for, region_centroid, responder_split, split_pair};
 use crate::region::Region;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -406,13 +406,14 @@ impl ExchangeAgent {
         let mine = Region::from_rings(&mine_rings);
         let ci = self.centroid(observed);
         // the initiator is `i` in (6.14): same argument order on both sides
-        let split = exchange_split(&theirs, &cj, weight, &mine, &ci, self.weight, &self.area);
+        // only the responder's half and gains: the initiator computes its own
+        let split = responder_split(&theirs, &cj, weight, &mine, &ci, self.weight, &self.area);
         let answer = ExchangeMessage::Answer { id, centroid: [ci.x, ci.y], weight: self.weight, region: mine_rings };
         let payload = answer.encode();
         net.send(self.id, from, payload.clone());
         self.served.insert(from, id);
         let (held, new) = match split {
-            Some(ExchangeSplit { vj, gains_j, .. }) => (mine.union_disjoint(&gains_j), vj),
+            Some((vj, gains_j)) => (mine.union_disjoint(&gains_j), vj),
             None => (mine.clone(), mine.clone()),
         };
         self.state = State::Answering { peer: from, id, old: mine, held, new, payload, since: step };
@@ -433,9 +434,10 @@ impl ExchangeAgent {
         {
             let theirs = Region::from_rings(rings);
             let cj = Vec2::new(centroid[0], centroid[1]);
-            if let Some(split) = exchange_split(region, ci, *wi, &theirs, &cj, weight, &self.area) {
-                self.region = split.vi;
-                self.known.insert(from, split.vj);
+            // the two new regions of the split; the gains are the responder's
+            if let Some((vi, vj)) = split_pair(region, &theirs, ci, *wi, &cj, weight, &self.area) {
+                self.region = vi;
+                self.known.insert(from, vj);
             } else {
                 self.known.insert(from, theirs);
             }

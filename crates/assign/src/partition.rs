@@ -555,7 +555,10 @@ pub struct ExchangeSplit {
 /// (6.14) for `v_i`, `v_j` with their gains; `None` when the update does not
 /// apply (see [`Partition::pairwise_update`]). Both sides of an exchange
 /// compute it from the same inputs (the regions as sent over the network),
-/// so they get the same result bit for bit.
+/// so they get the same result bit for bit. A side that needs only part of
+/// it computes that part alone, with the same arithmetic: the initiator
+/// `v_i'` and `v_j'` ([`split_pair`]), the responder `v_j'` and its gains
+/// ([`responder_split`]).
 pub fn exchange_split(
     vi: &Region,
     ci: &Vec2,
@@ -565,14 +568,40 @@ pub fn exchange_split(
     wj: f64,
     area: &Area,
 ) -> Option<ExchangeSplit> {
-    let (new_i, new_j) = split_pair(vi, vj, ci, wi, cj, wj, area)?;
-    let (eps, snap) = (eps_for(area), snap_for(area));
-    let h = HalfPlane::power_bisector(ci, wi, cj, wj)?;
-    let mut gains_i = vj.clip(&h, snap, eps);
-    let mut gains_j = vi.clip(&h.complement(), snap, eps);
-    gains_i.merge_pieces(eps);
-    gains_j.merge_pieces(eps);
-    Some(ExchangeSplit { vi: new_i, vj: new_j, gains_i, gains_j })
+    let (h, mut new_i, mut new_j) = split_unmerged(vi, vj, ci, wi, cj, wj, area)?;
+    let eps = eps_for(area);
+    new_i.merge_pieces(eps);
+    new_j.merge_pieces(eps);
+    Some(ExchangeSplit {
+        vi: new_i,
+        vj: new_j,
+        gains_i: gains(vj, &h, area),
+        gains_j: gains(vi, &h.complement(), area),
+    })
+}
+
+/// The responder's part of [`exchange_split`]: `(v_j', gains_j)`, equal to
+/// those fields of the whole split, without the initiator's half and gains.
+pub fn responder_split(
+    vi: &Region,
+    ci: &Vec2,
+    wi: f64,
+    vj: &Region,
+    cj: &Vec2,
+    wj: f64,
+    area: &Area,
+) -> Option<(Region, Region)> {
+    let (h, _, mut new_j) = split_unmerged(vi, vj, ci, wi, cj, wj, area)?;
+    new_j.merge_pieces(eps_for(area));
+    Some((new_j, gains(vi, &h.complement(), area)))
+}
+
+/// What the side of `h` takes of `from`: its clip by `h`, pieces merged.
+fn gains(from: &Region, h: &HalfPlane, area: &Area) -> Region {
+    let eps = eps_for(area);
+    let mut g = from.clip(h, snap_for(area), eps);
+    g.merge_pieces(eps);
+    g
 }
 
 /// The split (6.14) of `v_i ∪ v_j` by the (power) bisector of the centres;
@@ -586,17 +615,33 @@ pub fn split_pair(
     wj: f64,
     area: &Area,
 ) -> Option<(Region, Region)> {
+    let (_, mut a, mut b) = split_unmerged(vi, vj, ci, wi, cj, wj, area)?;
+    let eps = eps_for(area);
+    a.merge_pieces(eps);
+    b.merge_pieces(eps);
+    Some((a, b))
+}
+
+/// The bisector and the two sides of [`split_pair`] before their pieces
+/// are merged (each side's merging depends on that side alone).
+fn split_unmerged(
+    vi: &Region,
+    vj: &Region,
+    ci: &Vec2,
+    wi: f64,
+    cj: &Vec2,
+    wj: f64,
+    area: &Area,
+) -> Option<(HalfPlane, Region, Region)> {
     let eps = eps_for(area);
     let h = HalfPlane::power_bisector(ci, wi, cj, wj)?;
     let union = vi.union_disjoint(vj);
-    let (mut a, mut b) = union.split(&h, snap_for(area), eps);
+    let (a, b) = union.split(&h, snap_for(area), eps);
     let tiny = 1e-14 * area.measure();
     if a.area() <= tiny || b.area() <= tiny {
         return None;
     }
-    a.merge_pieces(eps);
-    b.merge_pieces(eps);
-    Some((a, b))
+    Some((h, a, b))
 }
 
 /// Distance along an edge below which a cut is moved onto the edge's end:
@@ -657,5 +702,33 @@ mod tests {
         let (i, j) = p.neighbours()[0];
         assert!(p.pairwise_update(i, j, &Vec2::new(30.0, 60.0), 0.0, &Vec2::new(20.0, 10.0), 0.0));
         assert!(p.check().is_valid(1e-12));
+    }
+
+    #[test]
+    fn each_side_of_an_exchange_computes_its_part_of_the_whole_split() {
+        let q = Area::default();
+        let g: Vec<Vec2> = (0..9).map(|i| Vec2::new(8.0 + 10.0 * i as f64, 15.0 + 23.0 * (i % 4) as f64)).collect();
+        let p = Partition::voronoi(&q, &g);
+        let mut applied = 0;
+        for &(i, j) in &p.neighbours() {
+            // centres off the generators, so the bisector moves the border
+            // and the regions gain and lose pieces of each other
+            let ci = g[i] + Vec2::new(3.0, -2.0);
+            let cj = g[j] + Vec2::new(-1.5, 4.0);
+            let (vi, vj) = (&p.regions[i], &p.regions[j]);
+            let whole = exchange_split(vi, &ci, 0.5, vj, &cj, 0.0, &q);
+            let initiator = split_pair(vi, vj, &ci, 0.5, &cj, 0.0, &q);
+            let responder = responder_split(vi, &ci, 0.5, vj, &cj, 0.0, &q);
+            match whole {
+                Some(w) => {
+                    assert_eq!(initiator, Some((w.vi.clone(), w.vj.clone())), "pair {i}, {j}");
+                    assert_eq!(responder, Some((w.vj.clone(), w.gains_j.clone())), "pair {i}, {j}");
+                    assert!(w.gains_j.area() > 0.0 || w.gains_i.area() > 0.0, "pair {i}, {j} moved no border");
+                    applied += 1;
+                }
+                None => assert!(initiator.is_none() && responder.is_none(), "pair {i}, {j}"),
+            }
+        }
+        assert!(applied >= 5, "{applied} of the pairs' splits applied");
     }
 }
