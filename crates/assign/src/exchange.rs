@@ -29,7 +29,7 @@
 //!
 //! The same agent code runs over any [`Network`].
 
-use crate::partition::{eps_for, region_centroid, responder_split, split_pair};
+use crate::partition::{eps_for, initiator_split, region_centroid, responder_split};
 use crate::region::Region;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -183,9 +183,11 @@ pub struct ExchangeAgent {
     area: Area,
     /// Counters.
     pub counters: ExchangeCounters,
-    /// The peer of the last completed exchange and the peer's region after
-    /// it (what this agent knows of its neighbours).
-    pub known: HashMap<AgentId, Region>,
+    /// Per peer of an exchange this agent completed as initiator, the
+    /// peer's region after it, and whether its pieces are still to be
+    /// merged ([`ExchangeAgent::known`] merges them when asked: the agent
+    /// itself never reads it).
+    known: HashMap<AgentId, (Region, bool)>,
 }
 
 // so that a step of gossip runs on protocol states kept alone or inside
@@ -218,6 +220,19 @@ impl ExchangeAgent {
             counters: ExchangeCounters::default(),
             known: HashMap::new(),
         }
+    }
+
+    /// What this agent knows of `peer`'s region: the region the peer took
+    /// in their last exchange that this agent completed as initiator (as
+    /// the peer computed it), or the one it sent when the split did not
+    /// apply; `None` before any.
+    pub fn known(&self, peer: AgentId) -> Option<Region> {
+        let (region, unmerged) = self.known.get(&peer)?;
+        let mut region = region.clone();
+        if *unmerged {
+            region.merge_pieces(eps_for(&self.area));
+        }
+        Some(region)
     }
 
     /// The region the agent holds now (its own plus, while it answers an
@@ -434,12 +449,13 @@ impl ExchangeAgent {
         {
             let theirs = Region::from_rings(rings);
             let cj = Vec2::new(centroid[0], centroid[1]);
-            // the two new regions of the split; the gains are the responder's
-            if let Some((vi, vj)) = split_pair(region, &theirs, ci, *wi, &cj, weight, &self.area) {
+            // the new region; the peer's only as far as `known` needs it,
+            // the gains are the responder's
+            if let Some((vi, vj)) = initiator_split(region, ci, *wi, &theirs, &cj, weight, &self.area) {
                 self.region = vi;
-                self.known.insert(from, vj);
+                self.known.insert(from, (vj, true));
             } else {
-                self.known.insert(from, theirs);
+                self.known.insert(from, (theirs, false));
             }
             self.completed.insert(from, id);
             self.counters.completed += 1;
@@ -452,5 +468,50 @@ impl ExchangeAgent {
         } else {
             self.send(net, from, &ExchangeMessage::Cancel { id });
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::partition::Partition;
+    use rand::SeedableRng;
+    use swarmtrack_core::SimulatedNetwork;
+
+    #[test]
+    fn the_initiator_knows_the_region_its_peer_took() {
+        let q = Area::default();
+        let g: Vec<Vec2> =
+            (0..9).map(|k| Vec2::new(15.0 + 35.0 * (k % 3) as f64, 15.0 + 35.0 * (k / 3) as f64)).collect();
+        let p = Partition::voronoi(&q, &g);
+        let mut agents: Vec<ExchangeAgent> =
+            (0..9).map(|i| ExchangeAgent::new(i, p.regions[i].clone(), 0.0, q, ProtocolSettings::default())).collect();
+        // the centre's targets lie left of its generator, its right
+        // neighbour's right of its own: the border between them moves left
+        // and the neighbour takes a strip of the centre's cell
+        let mut observed = vec![Vec::new(); 9];
+        observed[4] = vec![Vec2::new(38.0, 45.0), Vec2::new(42.0, 55.0)];
+        observed[5] = vec![Vec2::new(90.0, 50.0)];
+        let mut net = SimulatedNetwork::perfect(rand_chacha::ChaCha8Rng::seed_from_u64(3));
+        assert!(agents[4].known(5).is_none());
+        assert!(agents[4].start(5, &observed[4], 0, &mut net));
+        let mut inbox = Vec::new();
+        for round in 0..8 {
+            net.end_round();
+            for i in 0..9 {
+                inbox.clear();
+                net.receive(i, &mut inbox);
+                for env in &inbox {
+                    agents[i].handle(env, &observed[i], round, &mut net);
+                }
+            }
+        }
+        assert!(agents.iter().all(|a| !a.busy()), "{} / {}", agents[4].describe(), agents[5].describe());
+        assert_eq!(agents[4].counters.completed, 1);
+        assert_ne!(agents[5].held(), &p.regions[5], "the border moved");
+        // the split left the peer's region in pieces that it merged
+        let (unmerged, _) = &agents[4].known[&5];
+        assert!(unmerged.piece_count() > agents[5].held().piece_count(), "{}", unmerged.piece_count());
+        assert_eq!(agents[4].known(5).as_ref(), Some(agents[5].held()));
     }
 }

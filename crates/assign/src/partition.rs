@@ -557,7 +557,7 @@ pub struct ExchangeSplit {
 /// compute it from the same inputs (the regions as sent over the network),
 /// so they get the same result bit for bit. A side that needs only part of
 /// it computes that part alone, with the same arithmetic: the initiator
-/// `v_i'` and `v_j'` ([`split_pair`]), the responder `v_j'` and its gains
+/// `v_i'` ([`initiator_split`]), the responder `v_j'` and its gains
 /// ([`responder_split`]).
 pub fn exchange_split(
     vi: &Region,
@@ -594,6 +594,24 @@ pub fn responder_split(
     let (h, _, mut new_j) = split_unmerged(vi, vj, ci, wi, cj, wj, area)?;
     new_j.merge_pieces(eps_for(area));
     Some((new_j, gains(vi, &h.complement(), area)))
+}
+
+/// The initiator's part of [`exchange_split`]: `v_i'`, and `v_j'` with its
+/// pieces as the split left them (the responder merges them in its own
+/// copy; [`Region::merge_pieces`] with [`eps_for`] gives the whole split's
+/// `v_j'`).
+pub fn initiator_split(
+    vi: &Region,
+    ci: &Vec2,
+    wi: f64,
+    vj: &Region,
+    cj: &Vec2,
+    wj: f64,
+    area: &Area,
+) -> Option<(Region, Region)> {
+    let (_, mut new_i, new_j) = split_unmerged(vi, vj, ci, wi, cj, wj, area)?;
+    new_i.merge_pieces(eps_for(area));
+    Some((new_i, new_j))
 }
 
 /// What the side of `h` takes of `from`: its clip by `h`, pieces merged.
@@ -717,16 +735,21 @@ mod tests {
             let cj = g[j] + Vec2::new(-1.5, 4.0);
             let (vi, vj) = (&p.regions[i], &p.regions[j]);
             let whole = exchange_split(vi, &ci, 0.5, vj, &cj, 0.0, &q);
-            let initiator = split_pair(vi, vj, &ci, 0.5, &cj, 0.0, &q);
+            let pair = split_pair(vi, vj, &ci, 0.5, &cj, 0.0, &q);
+            let initiator = initiator_split(vi, &ci, 0.5, vj, &cj, 0.0, &q).map(|(a, mut b)| {
+                b.merge_pieces(eps_for(&q));
+                (a, b)
+            });
             let responder = responder_split(vi, &ci, 0.5, vj, &cj, 0.0, &q);
             match whole {
                 Some(w) => {
+                    assert_eq!(pair, Some((w.vi.clone(), w.vj.clone())), "pair {i}, {j}");
                     assert_eq!(initiator, Some((w.vi.clone(), w.vj.clone())), "pair {i}, {j}");
                     assert_eq!(responder, Some((w.vj.clone(), w.gains_j.clone())), "pair {i}, {j}");
                     assert!(w.gains_j.area() > 0.0 || w.gains_i.area() > 0.0, "pair {i}, {j} moved no border");
                     applied += 1;
                 }
-                None => assert!(initiator.is_none() && responder.is_none(), "pair {i}, {j}"),
+                None => assert!(pair.is_none() && initiator.is_none() && responder.is_none(), "pair {i}, {j}"),
             }
         }
         assert!(applied >= 5, "{applied} of the pairs' splits applied");
