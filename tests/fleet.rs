@@ -17,9 +17,15 @@ fn scenario_file() -> PathBuf {
 }
 
 fn launch(scenario: &Path, out: &Path, run: &str, extra: &[&str]) -> Vec<StepRecord> {
+    launch_with(scenario, out, run, extra, &[])
+}
+
+/// [`launch`] with `envs` set for the launcher (and so for its processes).
+fn launch_with(scenario: &Path, out: &Path, run: &str, extra: &[&str], envs: &[(&str, &Path)]) -> Vec<StepRecord> {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let _ = std::fs::remove_dir_all(out);
     let status = Command::new(env!("CARGO_BIN_EXE_swarmtrack"))
+        .envs(envs.iter().copied())
         .args(["fleet", "launch"])
         .arg(scenario)
         .arg("--out")
@@ -104,6 +110,58 @@ fn five_agents_on_loopback_keep_a_valid_partition_and_full_coverage() {
     // the agents did talk: exchanges happened and moved the regions
     assert!(records.iter().map(|r| r.exchanges).sum::<usize>() > 5);
     assert!(records.last().unwrap().energy < records[0].energy);
+}
+
+#[test]
+fn the_timeline_marks_every_stage_of_every_tick_in_order() {
+    let scratch = out_dir("timeline");
+    let dir = scratch.path().join("timeline");
+    std::fs::create_dir_all(&dir).expect("timeline directory");
+    let records = launch_with(
+        &scenario_file(),
+        &scratch.path().join("out"),
+        "timeline",
+        &[],
+        &[(swarmtrack::fleet::timeline::TIMELINE_VAR, dir.as_path())],
+    );
+    assert_eq!(records.len(), 30);
+    // (stage, agent, step) -> micros, from every process's file
+    let mut marks = std::collections::HashMap::new();
+    let files: Vec<_> = std::fs::read_dir(&dir).expect("read").map(|e| e.expect("entry").path()).collect();
+    assert_eq!(files.len(), 6, "the world and five agents each wrote a file: {files:?}");
+    for f in &files {
+        for line in std::fs::read_to_string(f).expect("read").lines() {
+            let v: Vec<&str> = line.split(' ').collect();
+            assert_eq!(v.len(), 4, "{line}");
+            let agent = (v[1] != "-").then(|| v[1].parse::<usize>().expect("agent"));
+            let k: usize = v[2].parse().expect("step");
+            let t: u128 = v[3].parse().expect("micros");
+            marks.entry((v[0].to_string(), agent, k)).or_insert(t);
+        }
+    }
+    let at = |stage: &str, agent: Option<usize>, k: usize| -> u128 {
+        *marks.get(&(stage.to_string(), agent, k)).unwrap_or_else(|| panic!("no {stage} of {agent:?} at k = {k}"))
+    };
+    let agent_stages =
+        ["tick_in", "beacons_in", "exchange_started", "first_round", "window_closed", "planned", "replied"];
+    for k in 0..30 {
+        let start = at("tick_start", None, k);
+        assert!(start <= at("ticks_sent", None, k), "k = {k}");
+        for i in 0..5 {
+            // within a process, in the order they happen; across processes
+            // only what causes what (a reply can be taken in before its
+            // sender marks it put)
+            let mut last = start;
+            for stage in agent_stages {
+                let t = at(stage, Some(i), k);
+                assert!(t >= last, "k = {k}, agent {i}: {stage} at {t} before {last}");
+                last = t;
+            }
+            let taken = at("reply", Some(i), k);
+            assert!(taken >= at("planned", Some(i), k) && taken <= at("replies_in", None, k), "k = {k}, agent {i}");
+        }
+        assert!(at("replies_in", None, k) <= at("step_end", None, k), "k = {k}");
+    }
 }
 
 #[test]

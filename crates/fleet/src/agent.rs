@@ -1,5 +1,6 @@
 //! `swarmtrack fleet agent --id I SCENARIO`: one agent as its own process.
 
+use crate::timeline::{Stage, mark};
 use crate::{
     Beacon, FleetError, FleetSettings, Grant, Reply, TeamChange, Tick, ZenohNetwork, id_in_key, initial_team,
     shared_pick, wire, zerr,
@@ -268,6 +269,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         let checked = wire::json::<Tick>(&sample.payload().to_bytes()).and_then(|t| check_tick(t, n));
         let Some(tick) = links.rejected.pass(checked) else { continue };
         current_k = tick.k;
+        mark(Stage::TickIn, Some(id), tick.k);
         // the team's changes at this step, before anything else (as the
         // simulator applies its events); they and the step's draws are
         // decided on the members' beacons of the step before, which may
@@ -367,6 +369,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         }
         let k = tick.k as u64;
         net.set_tick(k);
+        mark(Stage::BeaconsIn, Some(id), tick.k);
         // sensing and estimation: its own tracks, the simulator's filter
         // step
         let observations = tick
@@ -409,6 +412,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         } else {
             member.start_gossip(k, &mut net)
         };
+        mark(Stage::ExchangeStarted, Some(id), tick.k);
         let mut offered: Vec<usize> = Vec::new();
         // Over a network that loses nothing and delays nothing, an offer
         // this agent's view expects comes unless its sender is still in an
@@ -446,6 +450,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
                 member.handle(env, k, &mut net);
             }
         }
+        mark(Stage::FirstRound, Some(id), tick.k);
         // an exchange still in flight when the window closes holds an
         // overlap (the responder has taken in, not yet given up): it gets
         // up to a quarter of the tick's deadline more, so that the replies
@@ -469,6 +474,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
             net.wait_until(if busy { settle } else { until })?;
         }
 
+        mark(Stage::WindowClosed, Some(id), tick.k);
         // hand-overs: the tracks of its targets whose estimate left its
         // region go to their new owners; it takes in what its neighbours
         // hand it
@@ -488,6 +494,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         // tracking: the simulator's own step, on what this agent knows
         member.avoid(tick.k, &tick.traffic, |i, j| tick.ties.iter().find(|t| t.0 == i && t.1 == j).map(|t| t.2));
         let (plan, centroid) = member.plan();
+        mark(Stage::Planned, Some(id), tick.k);
         let (status, inputs, input_dim, solve_time_s, failure) =
             (plan.status, plan.inputs.clone(), plan.input_dim, plan.solve_time_s, plan.failure.clone());
         let positions = plan.positions.iter().map(|p| [p.x, p.y, p.z]).collect();
@@ -517,6 +524,7 @@ pub fn run_agent(scenario: &Scenario, id: usize, settings: &FleetSettings) -> Re
         };
         let bytes = serde_json::to_vec(&reply).unwrap_or_default();
         session.put(settings.key(&format!("agent/{id}/reply")), bytes).wait().map_err(zerr)?;
+        mark(Stage::Replied, Some(id), tick.k);
         last_reply = Some(reply);
     }
 }

@@ -126,6 +126,7 @@ mod launch;
 mod network;
 pub mod probe;
 pub mod relay;
+pub mod timeline;
 pub mod wire;
 mod world;
 

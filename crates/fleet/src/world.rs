@@ -1,6 +1,7 @@
 //! `swarmtrack fleet world SCENARIO`: the physical world of a fleet run.
 
 use crate::agent::check_scenario;
+use crate::timeline::{Stage, mark};
 use crate::{FleetError, FleetSettings, Reply, TeamChange, Tick, denials, id_in_key, initial_team, zerr};
 use rand::Rng;
 use std::io::Write;
@@ -284,6 +285,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
         let mut step = |sim: &mut Simulation| -> StepRecord {
             let start = Instant::now();
             let k = sim.k;
+            mark(Stage::TickStart, None, k);
             let mut events = Vec::new();
             let mut bytes = 0usize;
             let changes = membership_changes(sim, &mut ledger, &mut events);
@@ -334,6 +336,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
             for i in (0..n).filter(|&i| ledger.alive[i] || changes.iter().any(|c| c.agent() == i)) {
                 bytes += send_tick(sim, &ledger.alive, i);
             }
+            mark(Stage::TicksSent, None, k);
             let mut got: Vec<Option<Reply>> = vec![None; n];
             let deadline = start + settings.tick_timeout;
             loop {
@@ -378,6 +381,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                     let from = id_in_key(s.key_expr().as_str(), "agent");
                     let checked = check_reply(&payload, from, n);
                     let Some(r) = replies_rejected.pass(checked) else { continue };
+                    mark(Stage::Reply, Some(r.id), k);
                     if r.k == k && r.refused_arrival {
                         bytes += payload.len();
                         if ledger.unsplit.contains(&r.id) {
@@ -402,6 +406,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                     }
                 }
             }
+            mark(Stage::RepliesIn, None, k);
             let mut stats = ExchangeStats::default();
             let mut counts = swarmtrack_sim::estimation::EstimationStep::default();
             for i in 0..n {
@@ -478,6 +483,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
             record.messages_rejected = ledger.rejected.iter().map(crate::wire::Rejections::total).collect();
             last_rejected.clone_from(&ledger.rejected);
             wire.push((record.step_time_s, bytes));
+            mark(Stage::StepEnd, None, k);
             println!("tick {k}");
             let _ = std::io::stdout().flush();
             record
