@@ -23,7 +23,8 @@ pub enum Stage {
     TickStart,
     /// World: every tick of the step is put.
     TicksSent,
-    /// World: agent's reply taken in (checked).
+    /// World: an agent's reply taken in (checked), under the step it
+    /// answers (a late one under its own, not the step in progress).
     Reply,
     /// World: the step's replies are in (or the deadline passed).
     RepliesIn,

@@ -381,7 +381,7 @@ pub fn run_world(scenario: &Scenario, out: &Path, settings: &FleetSettings) -> R
                     let from = id_in_key(s.key_expr().as_str(), "agent");
                     let checked = check_reply(&payload, from, n);
                     let Some(r) = replies_rejected.pass(checked) else { continue };
-                    mark(Stage::Reply, Some(r.id), k);
+                    mark(Stage::Reply, Some(r.id), r.k);
                     if r.k == k && r.refused_arrival {
                         bytes += payload.len();
                         if ledger.unsplit.contains(&r.id) {
