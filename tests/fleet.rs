@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Mutex;
 use swarmtrack::assign::{Partition, Region};
+use swarmtrack::fleet::timeline::{Stage, TIMELINE_VAR};
 use swarmtrack::sim::{Scenario, StepRecord, TraceEventCause, TraceEventKind};
 
 /// One fleet at a time: two cores, and each run is six processes.
@@ -117,13 +118,8 @@ fn the_timeline_marks_every_stage_of_every_tick_in_order() {
     let scratch = out_dir("timeline");
     let dir = scratch.path().join("timeline");
     std::fs::create_dir_all(&dir).expect("timeline directory");
-    let records = launch_with(
-        &scenario_file(),
-        &scratch.path().join("out"),
-        "timeline",
-        &[],
-        &[(swarmtrack::fleet::timeline::TIMELINE_VAR, dir.as_path())],
-    );
+    let records =
+        launch_with(&scenario_file(), &scratch.path().join("out"), "timeline", &[], &[(TIMELINE_VAR, dir.as_path())]);
     assert_eq!(records.len(), 30);
     // (stage, agent, step) -> micros, from every process's file
     let mut marks = std::collections::HashMap::new();
@@ -142,8 +138,6 @@ fn the_timeline_marks_every_stage_of_every_tick_in_order() {
     let at = |stage: &str, agent: Option<usize>, k: usize| -> u128 {
         *marks.get(&(stage.to_string(), agent, k)).unwrap_or_else(|| panic!("no {stage} of {agent:?} at k = {k}"))
     };
-    let agent_stages =
-        ["tick_in", "beacons_in", "exchange_started", "first_round", "window_closed", "planned", "replied"];
     for k in 0..30 {
         let start = at("tick_start", None, k);
         assert!(start <= at("ticks_sent", None, k), "k = {k}");
@@ -152,7 +146,7 @@ fn the_timeline_marks_every_stage_of_every_tick_in_order() {
             // only what causes what (a reply can be taken in before its
             // sender marks it put)
             let mut last = start;
-            for stage in agent_stages {
+            for stage in Stage::AGENT.map(Stage::name) {
                 let t = at(stage, Some(i), k);
                 assert!(t >= last, "k = {k}, agent {i}: {stage} at {t} before {last}");
                 last = t;

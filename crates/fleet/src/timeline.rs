@@ -51,6 +51,34 @@ pub enum Stage {
 }
 
 impl Stage {
+    /// Every stage, the world's then an agent's, each in the order it
+    /// happens within its process.
+    pub const ALL: [Stage; 12] = [
+        Self::TickStart,
+        Self::TicksSent,
+        Self::Reply,
+        Self::RepliesIn,
+        Self::StepEnd,
+        Self::TickIn,
+        Self::BeaconsIn,
+        Self::ExchangeStarted,
+        Self::FirstRound,
+        Self::WindowClosed,
+        Self::Planned,
+        Self::Replied,
+    ];
+
+    /// An agent's stages, in the order it reaches them in a tick.
+    pub const AGENT: [Stage; 7] = [
+        Self::TickIn,
+        Self::BeaconsIn,
+        Self::ExchangeStarted,
+        Self::FirstRound,
+        Self::WindowClosed,
+        Self::Planned,
+        Self::Replied,
+    ];
+
     /// The name the timeline's lines carry.
     pub fn name(self) -> &'static str {
         match self {
@@ -100,24 +128,11 @@ mod tests {
 
     #[test]
     fn every_stage_has_its_own_name() {
-        let all = [
-            Stage::TickStart,
-            Stage::TicksSent,
-            Stage::Reply,
-            Stage::RepliesIn,
-            Stage::StepEnd,
-            Stage::TickIn,
-            Stage::BeaconsIn,
-            Stage::ExchangeStarted,
-            Stage::FirstRound,
-            Stage::WindowClosed,
-            Stage::Planned,
-            Stage::Replied,
-        ];
-        let mut names: Vec<&str> = all.iter().map(|s| s.name()).collect();
+        let mut names: Vec<&str> = Stage::ALL.iter().map(|s| s.name()).collect();
         names.sort_unstable();
         names.dedup();
-        assert_eq!(names.len(), all.len());
+        assert_eq!(names.len(), Stage::ALL.len());
+        assert!(Stage::AGENT.iter().all(|s| Stage::ALL.contains(s)));
         assert!(names.iter().all(|n| !n.contains(' ')));
     }
 }
