@@ -7,6 +7,16 @@ use std::process::ExitCode;
 use swarmtrack::sim::{Scenario, run_to_dir};
 use swarmtrack::track::request::parse_request;
 
+/// mimalloc instead of the system's allocator: the assignment's geometry
+/// allocates many small vectors per exchange (pieces, rings, outlines),
+/// and glibc's allocator was about a fifth of its instructions. The
+/// results do not change (no arithmetic does); docs/performance.md has the
+/// measurements. Built without transparent huge pages (`no_thp`): with
+/// them the n = 10,000 step was slower and larger (the kernel zeroing huge
+/// pages the allocator had handed back).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// swarmtrack: collaborative multi-UAV multi-target tracking with the
 /// two-layer method (Voronoi/Lloyd assignment + receding-horizon convex
 /// tracking).
