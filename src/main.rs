@@ -14,6 +14,7 @@ use swarmtrack::track::request::parse_request;
 /// measurements. Built without transparent huge pages (`no_thp`): with
 /// them the n = 10,000 step was slower and larger (the kernel zeroing huge
 /// pages the allocator had handed back).
+#[cfg(feature = "mimalloc")]
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
