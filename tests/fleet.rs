@@ -146,7 +146,7 @@ fn the_timeline_marks_every_stage_of_every_tick_in_order() {
             // only what causes what (a reply can be taken in before its
             // sender marks it put)
             let mut last = start;
-            for stage in Stage::AGENT.map(Stage::name) {
+            for stage in Stage::AGENT.iter().map(|s| s.name()) {
                 let t = at(stage, Some(i), k);
                 assert!(t >= last, "k = {k}, agent {i}: {stage} at {t} before {last}");
                 last = t;

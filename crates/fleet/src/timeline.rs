@@ -68,16 +68,9 @@ impl Stage {
         Self::Replied,
     ];
 
-    /// An agent's stages, in the order it reaches them in a tick.
-    pub const AGENT: [Stage; 7] = [
-        Self::TickIn,
-        Self::BeaconsIn,
-        Self::ExchangeStarted,
-        Self::FirstRound,
-        Self::WindowClosed,
-        Self::Planned,
-        Self::Replied,
-    ];
+    /// An agent's stages, in the order it reaches them in a tick: those of
+    /// [`Stage::ALL`] after the world's five.
+    pub const AGENT: &'static [Stage] = Self::ALL.as_slice().split_at(5).1;
 
     /// The name the timeline's lines carry.
     pub fn name(self) -> &'static str {
@@ -132,7 +125,9 @@ mod tests {
         names.sort_unstable();
         names.dedup();
         assert_eq!(names.len(), Stage::ALL.len());
-        assert!(Stage::AGENT.iter().all(|s| Stage::ALL.contains(s)));
+        // the split falls between the world's last stage and an agent's first
+        assert_eq!((Stage::ALL[4], Stage::AGENT[0]), (Stage::StepEnd, Stage::TickIn));
+        assert_eq!(Stage::AGENT.len(), 7);
         assert!(names.iter().all(|n| !n.contains(' ')));
     }
 }
