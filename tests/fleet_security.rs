@@ -269,9 +269,12 @@ fn a_fuzzing_insider_is_rejected_and_changes_nothing() {
     let dir = scratch.path();
     let run_certs = dir.join("certs");
     certs(&run_certs);
-    // long enough (about 10 s in a debug build) for the fuzzing and what
-    // follows it, which the test checks
-    let steps = 1000;
+    // long enough for the fuzzing and the twenty steps after it, which the
+    // test checks, with room for a loaded machine: 1000 steps (about 10 s
+    // in a debug build) ran out before them once in a clean clone's
+    // `make test` (2026-12-25), the capture after the fuzzing finding no
+    // beacon
+    let steps = 3000;
     let (file, s) = scenario_file(dir, "fuzzed", steps);
 
     let out = dir.join("fuzzed");
