@@ -503,6 +503,30 @@ pub struct Region {
 /// (vertex angles above about 0.1 degree are unaffected).
 const BOX_SLACK: f64 = 1e3;
 
+/// Box `b` widened by `slack` on every side.
+fn widen(b: &[f64; 4], slack: f64) -> [f64; 4] {
+    [b[0] - slack, b[1] - slack, b[2] + slack, b[3] + slack]
+}
+
+/// Whether `p` lies in the closed box `b` (`[e_lo, n_lo, e_hi, n_hi]`);
+/// false for NaN: the complement of the box rejections of
+/// [`Region::contains`] and [`Region::piece_contains`] (with `b` widened).
+#[inline]
+fn in_box(b: &[f64; 4], p: &Vec2) -> bool {
+    (p.x >= b[0]) & (p.y >= b[1]) & (p.x <= b[2]) & (p.y <= b[3])
+}
+
+/// Bit `k` set for each of the `len` points `point(k)` inside `b` widened
+/// by `slack`, without a branch per point.
+fn boxed_mask(b: &[f64; 4], slack: f64, len: usize, point: &impl Fn(usize) -> Vec2) -> u64 {
+    let b = widen(b, slack);
+    let mut boxed = 0u64;
+    for k in 0..len {
+        boxed |= u64::from(in_box(&b, &point(k))) << k;
+    }
+    boxed
+}
+
 impl Default for Region {
     fn default() -> Self {
         Self::empty()
@@ -622,37 +646,76 @@ impl Region {
     /// holds it, as in `contains`, whatever the order the pieces are asked.
     pub fn contains_mask(&self, len: usize, point: impl Fn(usize) -> Vec2, eps: f64) -> u64 {
         let len = len.min(64);
+        let open = boxed_mask(&self.bounds, BOX_SLACK * eps, len, &point);
+        self.contains_boxed(open, point, eps)
+    }
+
+    /// [`Region::contains_mask`] of the points of `open` (bits `k` of up
+    /// to 64 points `point(k)`), each of which lies in the region's box
+    /// widened by the slack: the bits of those that some piece holds.
+    ///
+    /// Piece by piece, the points in its box that no earlier piece holds
+    /// are gathered into arrays and every edge is tested against all of
+    /// them in one loop without a branch, which the compiler can run on
+    /// several points at once; a point's verdict is that of
+    /// [`ring_contains`] (the same products, the same comparisons, only
+    /// not stopped at the first failing edge).
+    fn contains_boxed(&self, open: u64, point: impl Fn(usize) -> Vec2, eps: f64) -> u64 {
         let slack = BOX_SLACK * eps;
-        // the points inside box `b` widened by the slack: the complement of
-        // `contains`'s and `piece_contains`'s rejections (false for NaN)
-        let in_box = |b: &[f64; 4]| {
-            let (x0, y0, x1, y1) = (b[0] - slack, b[1] - slack, b[2] + slack, b[3] + slack);
-            let mut boxed = 0u64;
-            for k in 0..len {
-                let p = point(k);
-                let inside = (p.x >= x0) & (p.y >= y0) & (p.x <= x1) & (p.y <= y1);
-                boxed |= u64::from(inside) << k;
-            }
-            boxed
-        };
-        let mut open = in_box(&self.bounds);
-        let mut mask = 0u64;
+        let e2 = eps * eps;
+        // the open points, gathered
+        let (mut xs, mut ys, mut ks) = ([0.0f64; 64], [0.0f64; 64], [0u8; 64]);
+        let mut count = 0;
+        let mut bits = open;
+        while bits != 0 {
+            let k = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            let p = point(k);
+            (xs[count], ys[count], ks[count]) = (p.x, p.y, k as u8);
+            count += 1;
+        }
+        let mut held = [false; 64];
+        let mut left = count;
+        // per piece, those of them in its box and not yet held
+        let (mut px, mut py, mut at) = ([0.0f64; 64], [0.0f64; 64], [0u8; 64]);
+        let mut ok = [0u64; 64];
         let single = self.shape.0.len() == 1;
         for (piece, b) in self.shape.0.iter().zip(&self.boxes) {
-            if open == 0 {
+            if left == 0 {
                 break;
             }
-            // one piece: its box is the region's
-            let mut candidates = if single { open } else { open & in_box(b) };
-            while candidates != 0 {
-                let k = candidates.trailing_zeros() as usize;
-                candidates &= candidates - 1;
-                let p = point(k);
-                if ring_contains(ring(piece), &Coord { x: p.x, y: p.y }, eps) {
-                    mask |= 1 << k;
-                    open &= !(1 << k);
+            let b = widen(b, slack);
+            let mut n = 0;
+            for q in 0..count {
+                // one piece: its box is the region's, which every open point is in
+                let take = !held[q] & (single || in_box(&b, &Vec2::new(xs[q], ys[q])));
+                (px[n], py[n], at[n]) = (xs[q], ys[q], q as u8);
+                n += usize::from(take);
+            }
+            if n == 0 {
+                continue;
+            }
+            let (px, py, ok) = (&px[..n], &py[..n], &mut ok[..n]);
+            ok.fill(1);
+            let r = ring(piece);
+            for (e, a) in r.iter().enumerate() {
+                let b = &r[if e + 1 == r.len() { 0 } else { e + 1 }];
+                let (dx, dy) = (b.x - a.x, b.y - a.y);
+                let reach = e2 * (dx.powi(2) + dy.powi(2));
+                for ((o, x), y) in ok.iter_mut().zip(px).zip(py) {
+                    // cross(a, b, p), as ring_contains takes it
+                    let c = dx * (y - a.y) - dy * (x - a.x);
+                    *o &= u64::from(c >= 0.0) | u64::from(c * c <= reach);
                 }
             }
+            for (o, &q) in ok.iter().zip(&at[..n]) {
+                held[q as usize] |= *o != 0;
+                left -= *o as usize;
+            }
+        }
+        let mut mask = 0u64;
+        for q in 0..count {
+            mask |= u64::from(held[q]) << ks[q];
         }
         mask
     }
