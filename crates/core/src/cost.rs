@@ -80,9 +80,15 @@ impl<'a> ClosestIndex<'a> {
 /// distance, `de^2 + dn^2 + h^2` by the same arithmetic as
 /// [`PointGrid::nearest_plus`](crate::PointGrid::nearest_plus), as the
 /// index would: the minimum of the same numbers.
+///
+/// A team of at most [`SMALL_TEAM`] agents has no grid: its one run holds
+/// every agent, and a frame is decided whenever its best is finite (the
+/// scan then is over the whole team); only a target whose distances are
+/// all NaN or infinite is left to the index.
 #[derive(Debug, Clone)]
 pub struct FramesClosest {
-    grid: crate::PointGrid,
+    /// `None` for a small team (one run of every agent).
+    grid: Option<crate::PointGrid>,
     frames: usize,
     /// Per cell, its block's run of `entries`, in units of agents.
     start: Vec<usize>,
@@ -97,9 +103,8 @@ impl FramesClosest {
     /// The queries for `agents.len()` agents in `frames` frames, agent
     /// `i`'s position in frame `h` being `at(h, i)` (`None`: not in that
     /// frame; frame 0 takes every agent, from `agents`). `None` when there
-    /// are at most [`SMALL_TEAM`] agents (a scan is cheaper, as for
-    /// [`ClosestIndex`]), no frames, or a coordinate that is not finite
-    /// (the indices' own answers are then the rule).
+    /// are no agents, no frames, or a coordinate that is not finite (the
+    /// indices' own answers are then the rule).
     pub fn new(
         agents: &[Vec3],
         frames: usize,
@@ -107,7 +112,7 @@ impl FramesClosest {
         area: &crate::Area,
     ) -> Option<Self> {
         let n = agents.len();
-        if n <= SMALL_TEAM || frames == 0 {
+        if n == 0 || frames == 0 {
             return None;
         }
         let finite = |x: &Vec3| x.iter().all(|v| v.is_finite());
@@ -129,6 +134,11 @@ impl FramesClosest {
                 }
             }
         }
+        if n <= SMALL_TEAM {
+            // one run, in agent order; the whole team is always scanned
+            let decides_below = vec![f64::INFINITY; frames];
+            return Some(FramesClosest { grid: None, frames, start: vec![0, n], entries: positions, decides_below });
+        }
         let ground: Vec<Vec2> = agents.iter().map(|x| Vec2::new(x.x, x.y)).collect();
         let grid = crate::PointGrid::build(area, (area.measure() / n as f64).sqrt(), &ground);
         let cell = grid.frame().cell;
@@ -142,6 +152,7 @@ impl FramesClosest {
                 if gap > 0.0 { gap * gap } else { 0.0 }
             })
             .collect();
+        let grid = Some(grid);
         Some(FramesClosest { grid, frames, start, entries, decides_below })
     }
 
@@ -153,7 +164,7 @@ impl FramesClosest {
         let f = self.frames;
         let out = &mut out[..f];
         out.fill(f64::INFINITY);
-        let c = self.grid.frame().cell_of(t);
+        let c = self.grid.as_ref().map_or(0, |g| g.frame().cell_of(t));
         for agent in self.entries[self.start[c] * f..self.start[c + 1] * f].chunks_exact(f) {
             for (best, &[e, n, h2]) in out.iter_mut().zip(agent) {
                 // the smaller, by a comparison the processor's `min`
@@ -339,8 +350,11 @@ mod tests {
         let mut rng = crate::rng::stream_rng(8, crate::rng::RngStream::Study);
         let area = crate::Area::default();
         // small moves (most frames decided), moves near a cell (some
-        // not), and moves beyond a cell (none but frame 0)
-        for (n, step) in [(SMALL_TEAM + 1, 0.5), (200, 2.0), (200, 5.0), (400, 40.0)] {
+        // not), and moves beyond a cell (none but frame 0); small teams
+        // (every frame decided, whatever the moves)
+        for (n, step) in
+            [(SMALL_TEAM + 1, 0.5), (200, 2.0), (200, 5.0), (400, 40.0), (1, 3.0), (10, 40.0), (SMALL_TEAM, 5.0)]
+        {
             let now: Vec<Vec3> = (0..n)
                 .map(|_| {
                     Vec3::new(rng.random_range(-5.0..105.0), rng.random_range(0.0..100.0), rng.random_range(1.0..9.0))
@@ -358,7 +372,7 @@ mod tests {
                         .collect()
                 })
                 .collect();
-            let f = FramesClosest::new(&now, 4, |h, i| frames[h - 1][i], &area).expect("a large team");
+            let f = FramesClosest::new(&now, 4, |h, i| frames[h - 1][i], &area).expect("a team");
             let sets: Vec<Vec<Vec3>> = std::iter::once(now.clone())
                 .chain(frames.iter().map(|fr| fr.iter().flatten().copied().collect()))
                 .collect();
@@ -376,16 +390,29 @@ mod tests {
                 }
             }
             assert!(decided[0] > 500, "{decided:?}");
+            if n <= SMALL_TEAM {
+                // (a frame without agents has no closest one)
+                let all: Vec<usize> = sets.iter().map(|x| if x.is_empty() { 0 } else { 2000 }).collect();
+                assert_eq!(decided[..], all[..], "n = {n}");
+            }
             if step < 1.0 {
                 assert!(decided.iter().all(|d| *d > 1000), "{decided:?}");
             }
-            if step > 30.0 {
+            if step > 30.0 && n > SMALL_TEAM {
                 assert_eq!(decided[1..], [0, 0, 0]);
             }
         }
-        // not for a small team, nor with a coordinate that is not finite
+        // a target whose distances are not finite is left to the index
         let few = vec![Vec3::new(1.0, 1.0, 1.0); SMALL_TEAM];
-        assert!(FramesClosest::new(&few, 2, |_, i| Some(few[i]), &area).is_none());
+        let f = FramesClosest::new(&few, 2, |_, i| Some(few[i]), &area).expect("a small team");
+        let mut out = [0.0; 2];
+        f.closest(&Vec2::new(f64::NAN, 3.0), &mut out);
+        assert!(out.iter().all(|d| d.is_nan()));
+        f.closest(&Vec2::new(1e300, 3.0), &mut out);
+        assert!(out.iter().all(|d| d.is_nan()));
+        // none with no agents, nor with a coordinate that is not finite
+        assert!(FramesClosest::new(&[], 2, |_, _| None, &area).is_none());
+        assert!(FramesClosest::new(&few, 2, |_, _| Some(Vec3::new(0.0, f64::NAN, 1.0)), &area).is_none());
         let mut many = vec![Vec3::new(1.0, 1.0, 1.0); 50];
         assert!(FramesClosest::new(&many, 2, |_, i| Some(many[i]), &area).is_some());
         assert!(FramesClosest::new(&many, 2, |_, _| Some(Vec3::new(f64::NAN, 0.0, 1.0)), &area).is_none());

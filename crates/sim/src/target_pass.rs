@@ -98,9 +98,9 @@ pub(crate) fn measure(
         .map(|t| team.paths.iter().filter_map(|p| p.positions.get(t).or(p.positions.last()).copied()).collect())
         .collect();
     // Every frame (now, then each horizon step) from one scan of the
-    // target's block in `frames` where it decides; each frame's own index
-    // (built at its first use) where it does not, and for every query of a
-    // small team. Either way the same squared distances.
+    // target's block in `frames` (of the whole team, for a small one)
+    // where it decides; each frame's own index (built at its first use)
+    // where it does not. Either way the same squared distances.
     let frames = (team.paths.len() == team.positions.len())
         .then(|| {
             FramesClosest::new(
