@@ -237,7 +237,12 @@ impl Partition {
     /// Distance below which two region boundaries touch (m): 1e-9 of the
     /// diagonal of `Q` (DESIGN.md, "Neighbours").
     pub fn touch_tolerance(&self) -> f64 {
-        1e-9 * self.area.diameter()
+        Self::touch_tolerance_for(&self.area)
+    }
+
+    /// [`Partition::touch_tolerance`] of a partition of `area`.
+    pub fn touch_tolerance_for(area: &Area) -> f64 {
+        1e-9 * area.diameter()
     }
 
     /// Number of regions `n`.

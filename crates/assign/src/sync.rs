@@ -1,7 +1,8 @@
 //! Algorithm 1: synchronous distributed coverage.
 
-use crate::partition::Partition;
-use crate::{AssignContext, AssignmentAlgorithm, ExchangeStats, RegionMessage};
+use crate::partition::{Partition, eps_for, region_centroid, split_pair};
+use crate::{AssignContext, AssignmentAlgorithm, ExchangeStats, Region, RegionMessage};
+use swarmtrack_core::Area;
 
 /// Each step, every pair of neighbours (6.11) of the step's neighbour graph
 /// exchanges once and applies (6.14). Pairs are taken in lexicographic
@@ -20,9 +21,10 @@ impl AssignmentAlgorithm for SyncAssignment {
         let pairs = partition.neighbours();
         // inside a pool of more than one thread (the simulator installs its
         // own when `threads` is not 1) and with enough pairs, the pairs run
-        // level by level: the same updates from the same inputs
+        // on its threads as they come free: the same updates from the same
+        // inputs
         if pairs.len() >= PARALLEL_SYNC_FROM && crate::on_several_threads() {
-            return step_in_levels(partition, ctx, &pairs);
+            return step_pipelined(partition, ctx, &pairs);
         }
         let mut stats = ExchangeStats::default();
         for (i, j) in pairs {
@@ -33,8 +35,8 @@ impl AssignmentAlgorithm for SyncAssignment {
     }
 }
 
-/// From this many neighbour pairs a step's exchanges run in parallel
-/// levels (when called inside a pool); below it the levels cost more than
+/// From this many neighbour pairs a step's exchanges run on the pool's
+/// threads (when called inside one); below it the waits cost more than
 /// they save.
 pub const PARALLEL_SYNC_FROM: usize = 64;
 
@@ -46,16 +48,31 @@ type Split = Option<Option<(crate::Region, crate::Region)>>;
 /// neighbours: its messages counted into `stats`, and the split (6.14) it
 /// computes (`None` when it does not apply).
 fn exchange(partition: &Partition, ctx: &AssignContext<'_>, i: usize, j: usize, stats: &mut ExchangeStats) -> Split {
-    if !partition.are_neighbours(i, j) {
+    let (vi, vj) = (&partition.regions[i], &partition.regions[j]);
+    exchange_of(&partition.area, ctx, (i, vi), (j, vj), stats)
+}
+
+/// [`exchange`] given the two regions `vi` of agent `i` and `vj` of `j`
+/// of a partition of `area` (the partition's own tests and tolerances).
+fn exchange_of(
+    area: &Area,
+    ctx: &AssignContext<'_>,
+    (i, vi): (usize, &Region),
+    (j, vj): (usize, &Region),
+    stats: &mut ExchangeStats,
+) -> Split {
+    // Partition::are_neighbours, Partition::centroid, Partition::pairwise_split
+    if !vi.touches(vj, Partition::touch_tolerance_for(area)) {
         return None;
     }
-    let centre = |k: usize| partition.centroid(k, &ctx.observations[k]).unwrap_or_else(|| partition.area.centre());
-    let (ci, cj) = (centre(i), centre(j));
+    let eps = eps_for(area);
+    let centre = |k: usize, v: &Region| region_centroid(v, &ctx.observations[k], eps).unwrap_or_else(|| area.centre());
+    let (ci, cj) = (centre(i, vi), centre(j, vj));
     stats.exchanges += 1;
     stats.messages += 2;
-    stats.bytes += RegionMessage::new(i, j, &ci, &partition.regions[i]).encoded_len();
-    stats.bytes += RegionMessage::new(j, i, &cj, &partition.regions[j]).encoded_len();
-    Some(partition.pairwise_split(i, j, &ci, ctx.weights[i], &cj, ctx.weights[j]))
+    stats.bytes += RegionMessage::new(i, j, &ci, vi).encoded_len();
+    stats.bytes += RegionMessage::new(j, i, &cj, vj).encoded_len();
+    Some(split_pair(vi, vj, &ci, ctx.weights[i], &cj, ctx.weights[j], area))
 }
 
 /// Applies an exchange's split as [`Partition::pairwise_update`] does.
@@ -66,44 +83,76 @@ fn apply(partition: &mut Partition, i: usize, j: usize, split: Split) {
     }
 }
 
-/// The step of [`SyncAssignment`] with the pairs in levels: a pair's level
-/// is one more than that of the last earlier pair sharing an agent with it,
-/// so the pairs of a level share no agent, and each pair finds the two
-/// regions it reads as the lexicographic order leaves them (the earlier
-/// pairs touching them are in lower levels, the later ones in higher).
-/// The pairs of a level run at once; their splits are applied before the
-/// next level. The regions, and the counts (sums of integers), are those
-/// of the sequential loop.
-fn step_in_levels(partition: &mut Partition, ctx: &mut AssignContext<'_>, pairs: &[(usize, usize)]) -> ExchangeStats {
-    use rayon::prelude::*;
-    let mut next = vec![0usize; partition.len()];
-    let mut levels: Vec<Vec<(usize, usize)>> = Vec::new();
-    for &(i, j) in pairs {
-        let level = next[i].max(next[j]);
-        if levels.len() <= level {
-            levels.resize(level + 1, Vec::new());
-        }
-        levels[level].push((i, j));
-        (next[i], next[j]) = (level + 1, level + 1);
+/// The step of [`SyncAssignment`] on the pool's threads. A pair's level is
+/// one more than that of the last earlier pair sharing an agent with it,
+/// so the pairs of a level share no agent; the threads take the pairs
+/// level by level (in order within each), and a pair waits only for the
+/// last earlier pair sharing each of its agents, not for its whole level.
+/// It then finds the two regions it reads as the lexicographic order
+/// leaves them (every earlier pair touching them is done, no later one
+/// has begun: a later one waits for this one). Each pair's predecessors
+/// come before it in the order the threads take, so the first pair not
+/// done is always held by a running thread, and every wait ends. The
+/// regions, and the counts (sums of integers), are those of the
+/// sequential loop.
+fn step_pipelined(partition: &mut Partition, ctx: &AssignContext<'_>, pairs: &[(usize, usize)]) -> ExchangeStats {
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    use std::sync::{Mutex, MutexGuard};
+    const NONE: usize = usize::MAX;
+    // per pair, the last earlier pair sharing each agent, and its level
+    let mut last = vec![NONE; partition.len()];
+    let mut level_of = vec![0usize; partition.len()];
+    let mut before: Vec<[usize; 2]> = Vec::with_capacity(pairs.len());
+    let mut order: Vec<(usize, usize)> = Vec::with_capacity(pairs.len());
+    for (p, &(i, j)) in pairs.iter().enumerate() {
+        before.push([last[i], last[j]]);
+        (last[i], last[j]) = (p, p);
+        let level = level_of[i].max(level_of[j]);
+        (level_of[i], level_of[j]) = (level + 1, level + 1);
+        order.push((level, p));
     }
-    let mut stats = ExchangeStats::default();
-    let ctx: &AssignContext<'_> = ctx;
-    for level in &levels {
-        let view: &Partition = partition;
-        let done: Vec<(ExchangeStats, Split)> = level
-            .par_iter()
-            .map(|&(i, j)| {
-                let mut s = ExchangeStats::default();
-                let split = exchange(view, ctx, i, j, &mut s);
-                (s, split)
-            })
-            .collect();
-        for (&(i, j), (s, split)) in level.iter().zip(done) {
-            stats += s;
-            apply(partition, i, j, split);
+    order.sort_unstable();
+    let area = partition.area;
+    // each region behind its own lock, which only the pair holding it
+    // takes (the waits keep any two pairs sharing a region apart)
+    let regions: Vec<Mutex<Region>> = std::mem::take(&mut partition.regions).into_iter().map(Mutex::new).collect();
+    let lock = |k: usize| -> MutexGuard<'_, Region> { regions[k].lock().unwrap_or_else(|e| e.into_inner()) };
+    let done: Vec<AtomicBool> = pairs.iter().map(|_| AtomicBool::new(false)).collect();
+    let next = AtomicUsize::new(0);
+    let totals = Mutex::new(ExchangeStats::default());
+    let work = || {
+        let mut stats = ExchangeStats::default();
+        loop {
+            let Some(&(_, p)) = order.get(next.fetch_add(1, Ordering::Relaxed)) else { break };
+            let (i, j) = pairs[p];
+            for &q in before[p].iter().filter(|&&q| q != NONE) {
+                let mut spins = 0u32;
+                while !done[q].load(Ordering::Acquire) {
+                    spins += 1;
+                    if spins < 1 << 12 {
+                        std::hint::spin_loop();
+                    } else {
+                        std::thread::yield_now();
+                    }
+                }
+            }
+            let (mut vi, mut vj) = (lock(i), lock(j));
+            if let Some(Some((a, b))) = exchange_of(&area, ctx, (i, &vi), (j, &vj), &mut stats) {
+                (*vi, *vj) = (a, b);
+            }
+            drop((vi, vj));
+            done[p].store(true, Ordering::Release);
         }
-    }
-    stats
+        *totals.lock().unwrap_or_else(|e| e.into_inner()) += stats;
+    };
+    rayon::scope(|s| {
+        for _ in 1..rayon::current_num_threads() {
+            s.spawn(|_| work());
+        }
+        work();
+    });
+    partition.regions = regions.into_iter().map(|r| r.into_inner().unwrap_or_else(|e| e.into_inner())).collect();
+    totals.into_inner().unwrap_or_else(|e| e.into_inner())
 }
 
 /// The network rounds in which a fleet runs Algorithm 1 for one step,
@@ -145,7 +194,7 @@ mod tests {
     use swarmtrack_core::{Area, Vec2};
 
     #[test]
-    fn the_levels_on_a_pool_give_the_sequential_step() {
+    fn the_pairs_on_a_pool_give_the_sequential_step() {
         // 64 agents at random (more than PARALLEL_SYNC_FROM pairs), targets
         // seen by everyone, five steps each way
         let area = Area::default();
