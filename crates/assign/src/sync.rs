@@ -122,8 +122,7 @@ fn step_pipelined(partition: &mut Partition, ctx: &AssignContext<'_>, pairs: &[(
     let totals = Mutex::new(ExchangeStats::default());
     let work = || {
         let mut stats = ExchangeStats::default();
-        loop {
-            let Some(&(_, p)) = order.get(next.fetch_add(1, Ordering::Relaxed)) else { break };
+        while let Some(&(_, p)) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
             let (i, j) = pairs[p];
             for &q in before[p].iter().filter(|&&q| q != NONE) {
                 let mut spins = 0u32;
@@ -136,12 +135,20 @@ fn step_pipelined(partition: &mut Partition, ctx: &AssignContext<'_>, pairs: &[(
                     }
                 }
             }
+            // marks the pair done when it ends, also by a panic (which the
+            // scope passes on once every thread has stopped), so that no
+            // thread waits for it forever
+            struct Done<'a>(&'a AtomicBool);
+            impl Drop for Done<'_> {
+                fn drop(&mut self) {
+                    self.0.store(true, Ordering::Release);
+                }
+            }
+            let _done = Done(&done[p]);
             let (mut vi, mut vj) = (lock(i), lock(j));
             if let Some(Some((a, b))) = exchange_of(&area, ctx, (i, &vi), (j, &vj), &mut stats) {
                 (*vi, *vj) = (a, b);
             }
-            drop((vi, vj));
-            done[p].store(true, Ordering::Release);
         }
         *totals.lock().unwrap_or_else(|e| e.into_inner()) += stats;
     };
