@@ -509,8 +509,8 @@ fn widen(b: &[f64; 4], slack: f64) -> [f64; 4] {
 }
 
 /// Whether `p` lies in the closed box `b` (`[e_lo, n_lo, e_hi, n_hi]`);
-/// false for NaN: the complement of the box rejections of
-/// [`Region::contains`] and [`Region::piece_contains`] (with `b` widened).
+/// false for NaN. Every containment test asks it first, of a box widened
+/// by [`BOX_SLACK`] `eps` (a NaN point is in no piece either way).
 #[inline]
 fn in_box(b: &[f64; 4], p: &Vec2) -> bool {
     (p.x >= b[0]) & (p.y >= b[1]) & (p.x <= b[2]) & (p.y <= b[3])
@@ -630,11 +630,8 @@ impl Region {
 
     /// Whether `p` lies in the closed region (within `eps` of a piece).
     pub fn contains(&self, p: &Vec2, eps: f64) -> bool {
-        let (b, slack) = (&self.bounds, BOX_SLACK * eps);
-        if p.x < b[0] - slack || p.y < b[1] - slack || p.x > b[2] + slack || p.y > b[3] + slack {
-            return false;
-        }
-        (0..self.shape.0.len()).any(|j| self.piece_contains(j, p, eps))
+        in_box(&widen(&self.bounds, BOX_SLACK * eps), p)
+            && (0..self.shape.0.len()).any(|j| self.piece_contains(j, p, eps))
     }
 
     /// What [`Region::contains`] says of each of `len` points (at most
@@ -664,14 +661,13 @@ impl Region {
         let slack = BOX_SLACK * eps;
         let e2 = eps * eps;
         // the open points, gathered
-        let (mut xs, mut ys, mut ks) = ([0.0f64; 64], [0.0f64; 64], [0u8; 64]);
+        let (mut xs, mut ys) = ([0.0f64; 64], [0.0f64; 64]);
         let mut count = 0;
         let mut bits = open;
         while bits != 0 {
-            let k = bits.trailing_zeros() as usize;
+            let p = point(bits.trailing_zeros() as usize);
             bits &= bits - 1;
-            let p = point(k);
-            (xs[count], ys[count], ks[count]) = (p.x, p.y, k as u8);
+            (xs[count], ys[count]) = (p.x, p.y);
             count += 1;
         }
         let mut held = [false; 64];
@@ -713,9 +709,13 @@ impl Region {
                 left -= *o as usize;
             }
         }
+        // the gathered points are `open`'s bits in increasing order
         let mut mask = 0u64;
-        for q in 0..count {
-            mask |= u64::from(held[q]) << ks[q];
+        let mut bits = open;
+        for held in &held[..count] {
+            let k = bits.trailing_zeros();
+            bits &= bits - 1;
+            mask |= u64::from(*held) << k;
         }
         mask
     }
@@ -723,11 +723,7 @@ impl Region {
     /// Whether piece `j` contains `p` (within `eps`).
     pub fn piece_contains(&self, j: usize, p: &Vec2, eps: f64) -> bool {
         let (Some(piece), Some(b)) = (self.shape.0.get(j), self.boxes.get(j)) else { return false };
-        let slack = BOX_SLACK * eps;
-        if p.x < b[0] - slack || p.y < b[1] - slack || p.x > b[2] + slack || p.y > b[3] + slack {
-            return false;
-        }
-        ring_contains(ring(piece), &Coord { x: p.x, y: p.y }, eps)
+        in_box(&widen(b, BOX_SLACK * eps), p) && ring_contains(ring(piece), &Coord { x: p.x, y: p.y }, eps)
     }
 
     /// Axis-aligned bounding box `(min, max)`, `None` when empty.
