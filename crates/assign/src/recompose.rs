@@ -11,7 +11,7 @@
 //! every neighbour is unchanged; the result is accepted only if its area
 //! matches the old one to rounding.
 
-use crate::region::{edge_box, merge_greedily, ring_is_convex, ring_signed_area};
+use crate::region::{edge_box, merge_greedily_ids, ring_is_convex, ring_signed_area};
 use geo::{Coord, LineString, Polygon, TriangulateEarcut};
 
 /// The convex pieces of the region whose pieces are `rings`, or `None` when
@@ -238,8 +238,12 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
     if (before - after).abs() > 1e-9 * before.abs().max(eps) {
         return None;
     }
-    merge_greedily(&mut pieces, eps);
-    pieces.iter().all(|p| ring_is_convex(p, 1000.0 * eps)).then_some(pieces)
+    let triangles = pieces.len();
+    let ids = merge_greedily_ids(&mut pieces, eps);
+    // a merged piece passed `ring_is_convex` within eps when it was made,
+    // so it passes within the wider 1000 eps too: only the triangles left
+    // as they came are asked
+    pieces.iter().zip(&ids).all(|(p, &id)| id >= triangles || ring_is_convex(p, 1000.0 * eps)).then_some(pieces)
 }
 
 /// Winding-number point-in-polygon for a closed ring (no repeat).

@@ -309,12 +309,18 @@ pub(crate) fn try_merge(a: &[Coord<f64>], b: &[Coord<f64>], eps: f64) -> Option<
 /// their order are those of trying every pair on every scan, at the cost of
 /// trying each new pair once. Returns whether any pair merged.
 pub(crate) fn merge_greedily(rings: &mut Vec<Vec<Coord<f64>>>, eps: f64) -> bool {
+    let start = rings.len();
+    merge_greedily_ids(rings, eps).iter().any(|&id| id >= start)
+}
+
+/// [`merge_greedily`], returning each ring's identity: below the starting
+/// count for a ring as it came, at least that for one that merged.
+pub(crate) fn merge_greedily_ids(rings: &mut Vec<Vec<Coord<f64>>>, eps: f64) -> Vec<usize> {
     // each ring's identity; a merged ring gets a new one. Identities stay
     // below twice the starting count (one per merge, fewer merges than rings)
     let mut ids: Vec<usize> = (0..rings.len()).collect();
     let mut next = rings.len();
     let mut failed = FailedPairs::new(2 * rings.len());
-    let mut merged_any = false;
     'scan: loop {
         for i in 0..rings.len() {
             for j in (i + 1)..rings.len() {
@@ -328,14 +334,13 @@ pub(crate) fn merge_greedily(rings: &mut Vec<Vec<Coord<f64>>>, eps: f64) -> bool
                         ids[i] = next;
                         ids.swap_remove(j);
                         next += 1;
-                        merged_any = true;
                         continue 'scan;
                     }
                     None => failed.insert(ids[i], ids[j]),
                 }
             }
         }
-        return merged_any;
+        return ids;
     }
 }
 
@@ -998,6 +1003,34 @@ mod tests {
             }
             return any;
         }
+    }
+
+    #[test]
+    fn a_ring_convex_within_a_tolerance_is_convex_within_a_wider_one() {
+        // what recompose leans on to skip asking merged pieces again:
+        // polygons on a circle with corners pushed in and out by about the
+        // tolerance, some of them convex within it and some not
+        use rand::Rng;
+        let mut rng = swarmtrack_core::stream_rng(5, swarmtrack_core::RngStream::Study);
+        let (mut convex, mut not) = (0, 0);
+        for _ in 0..4000 {
+            let n = rng.random_range(3..60);
+            let tol = 10f64.powi(rng.random_range(-6..-1));
+            let ring: Vec<Coord<f64>> = (0..n)
+                .map(|k| {
+                    let a = std::f64::consts::TAU * (k as f64 + rng.random_range(-0.3..0.3)) / n as f64;
+                    let r = 1.0 + tol * rng.random_range(-3.0..3.0) * f64::from(rng.random_range(0..2));
+                    Coord { x: r * a.cos(), y: r * a.sin() }
+                })
+                .collect();
+            if ring_is_convex(&ring, tol) {
+                convex += 1;
+                assert!(ring_is_convex(&ring, 1000.0 * tol), "{ring:?}");
+            } else {
+                not += 1;
+            }
+        }
+        assert!(convex > 100 && not > 100, "{convex} convex, {not} not");
     }
 
     #[test]
