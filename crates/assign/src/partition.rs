@@ -124,6 +124,67 @@ impl RegionIndex {
     }
 }
 
+impl RegionIndex {
+    /// The grid the pieces are bucketed in.
+    pub fn frame(&self) -> &GridFrame {
+        &self.frame
+    }
+
+    /// [`RegionIndex::owner_and_count`] of every point of `points`, given
+    /// to `found(k, owner, count)` for the `k`-th, in order. Consecutive
+    /// points in one cell of [`RegionIndex::frame`] (up to 64) are asked
+    /// together: each piece of the cell tests all of them at once
+    /// ([`Region::piece_mask`]), so points that come cell by cell cost
+    /// much less than one query each. The answers are those of the single
+    /// query whatever the order.
+    pub fn owners_and_counts(
+        &self,
+        partition: &Partition,
+        points: &[Vec2],
+        mut found: impl FnMut(usize, Option<usize>, usize),
+    ) {
+        let eps = self.eps(partition);
+        let (mut xs, mut ys) = ([0.0f64; 64], [0.0f64; 64]);
+        let mut from = 0;
+        while from < points.len() {
+            let cell = self.frame.cell_of(&points[from]);
+            let mut to = from + 1;
+            while to < points.len() && to - from < 64 && self.frame.cell_of(&points[to]) == cell {
+                to += 1;
+            }
+            let run = &points[from..to];
+            for (k, p) in run.iter().enumerate() {
+                (xs[k], ys[k]) = (p.x, p.y);
+            }
+            let (xs, ys) = (&xs[..run.len()], &ys[..run.len()]);
+            let mut owner = [u32::MAX; 64];
+            let mut count = [0usize; 64];
+            // per point, the region last found to hold it: the candidates
+            // are in region order, so a region's pieces come together and
+            // a region is counted once, as the single query counts it
+            let mut last = [u32::MAX; 64];
+            for &(i, j) in &self.items[self.start[cell]..self.start[cell + 1]] {
+                let mut held = partition.regions[i as usize].piece_mask(j as usize, xs, ys, eps);
+                while held != 0 {
+                    let k = held.trailing_zeros() as usize;
+                    held &= held - 1;
+                    if last[k] != i {
+                        if owner[k] == u32::MAX {
+                            owner[k] = i;
+                        }
+                        count[k] += 1;
+                        last[k] = i;
+                    }
+                }
+            }
+            for k in 0..run.len() {
+                found(from + k, (owner[k] != u32::MAX).then_some(owner[k] as usize), count[k]);
+            }
+            from = to;
+        }
+    }
+}
+
 /// The neighbour pairs (6.11) of a partition that changes a little from
 /// one call to the next: a pair of regions neither of which changed keeps
 /// what it was; every pair with a changed region is tested again, with the

@@ -521,6 +521,25 @@ fn in_box(b: &[f64; 4], p: &Vec2) -> bool {
     (p.x >= b[0]) & (p.y >= b[1]) & (p.x <= b[2]) & (p.y <= b[3])
 }
 
+/// Sets `ok[k]` to 1 when point `(px[k], py[k])` passes every edge test of
+/// [`ring_contains`] for ring `r` (`e2` the square of its `eps`), else 0:
+/// every edge against all the points in one loop without a branch, which
+/// the compiler can run on several points at once (the same products and
+/// comparisons, only not stopped at the first failing edge).
+fn edges_hold(r: &[Coord<f64>], px: &[f64], py: &[f64], e2: f64, ok: &mut [u64]) {
+    ok.fill(1);
+    for (e, a) in r.iter().enumerate() {
+        let b = &r[if e + 1 == r.len() { 0 } else { e + 1 }];
+        let (dx, dy) = (b.x - a.x, b.y - a.y);
+        let reach = e2 * (dx.powi(2) + dy.powi(2));
+        for ((o, x), y) in ok.iter_mut().zip(px).zip(py) {
+            // cross(a, b, p), as ring_contains takes it
+            let c = dx * (y - a.y) - dy * (x - a.x);
+            *o &= u64::from(c >= 0.0) | u64::from(c * c <= reach);
+        }
+    }
+}
+
 /// Bit `k` set for each of the `len` points `point(k)` inside `b` widened
 /// by `slack`, without a branch per point.
 fn boxed_mask(b: &[f64; 4], slack: f64, len: usize, point: &impl Fn(usize) -> Vec2) -> u64 {
@@ -696,19 +715,8 @@ impl Region {
             if n == 0 {
                 continue;
             }
-            let (px, py, ok) = (&px[..n], &py[..n], &mut ok[..n]);
-            ok.fill(1);
-            let r = ring(piece);
-            for (e, a) in r.iter().enumerate() {
-                let b = &r[if e + 1 == r.len() { 0 } else { e + 1 }];
-                let (dx, dy) = (b.x - a.x, b.y - a.y);
-                let reach = e2 * (dx.powi(2) + dy.powi(2));
-                for ((o, x), y) in ok.iter_mut().zip(px).zip(py) {
-                    // cross(a, b, p), as ring_contains takes it
-                    let c = dx * (y - a.y) - dy * (x - a.x);
-                    *o &= u64::from(c >= 0.0) | u64::from(c * c <= reach);
-                }
-            }
+            let ok = &mut ok[..n];
+            edges_hold(ring(piece), &px[..n], &py[..n], e2, ok);
             for (o, &q) in ok.iter().zip(&at[..n]) {
                 held[q as usize] |= *o != 0;
                 left -= *o as usize;
@@ -723,6 +731,30 @@ impl Region {
             mask |= u64::from(*held) << k;
         }
         mask
+    }
+
+    /// What [`Region::piece_contains`] says of piece `j` and each of the
+    /// points `(xs[k], ys[k])` (at most 64), as bit `k` of the mask: the box
+    /// test for all of them without a branch per point, then every edge
+    /// against those in the box in one loop (the products and comparisons
+    /// of [`ring_contains`], only not stopped at the first failing edge).
+    pub fn piece_mask(&self, j: usize, xs: &[f64], ys: &[f64], eps: f64) -> u64 {
+        let (Some(piece), Some(b)) = (self.shape.0.get(j), self.boxes.get(j)) else { return 0 };
+        let len = xs.len().min(ys.len()).min(64);
+        let b = widen(b, BOX_SLACK * eps);
+        let (mut px, mut py, mut at) = ([0.0f64; 64], [0.0f64; 64], [0u8; 64]);
+        let mut n = 0;
+        for (k, (&x, &y)) in xs[..len].iter().zip(&ys[..len]).enumerate() {
+            (px[n], py[n], at[n]) = (x, y, k as u8);
+            n += usize::from(in_box(&b, &Vec2::new(x, y)));
+        }
+        if n == 0 {
+            return 0;
+        }
+        let mut ok = [0u64; 64];
+        let ok = &mut ok[..n];
+        edges_hold(ring(piece), &px[..n], &py[..n], eps * eps, ok);
+        ok.iter().zip(&at[..n]).fold(0u64, |mask, (o, &k)| mask | o << k)
     }
 
     /// Whether piece `j` contains `p` (within `eps`).

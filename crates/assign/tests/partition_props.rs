@@ -126,6 +126,26 @@ proptest! {
             prop_assert_eq!(index.containing_count(&partition, p), partition.containing_count(p));
             prop_assert_eq!(index.owner_and_count(&partition, p), (partition.owner_of(p), partition.containing_count(p)));
         }
+        // the batched query, on the probes, the pieces' corners and edge
+        // midpoints (on shared borders, in two or more regions) and a NaN
+        // point; as they come, and cell by cell (long runs in one cell)
+        let mut asked = probes.clone();
+        for r in &partition.regions {
+            for piece in r.pieces() {
+                let c: Vec<Vec2> = piece.exterior().0.iter().map(|c| Vec2::new(c.x, c.y)).collect();
+                asked.extend(c.windows(2).flat_map(|w| [w[0], (w[0] + w[1]) * 0.5]));
+            }
+        }
+        asked.push(Vec2::new(f64::NAN, 50.0));
+        let mut by_cell = asked.clone();
+        by_cell.sort_by_key(|p| index.frame().cell_of(p));
+        for points in [&asked, &by_cell] {
+            let mut got = Vec::new();
+            index.owners_and_counts(&partition, points, |k, owner, count| got.push((k, owner, count)));
+            let want: Vec<_> = points.iter().enumerate().map(|(k, p)| { let (o, c) = index.owner_and_count(&partition, p); (k, o, c) }).collect();
+            prop_assert!(want.iter().any(|w| w.2 > 1) && want.iter().any(|w| w.2 == 0));
+            prop_assert_eq!(got, want);
+        }
         let tol = partition.touch_tolerance();
         let mut brute = Vec::new();
         for i in 0..partition.len() {

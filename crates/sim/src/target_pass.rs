@@ -131,9 +131,10 @@ pub(crate) fn measure(
     };
     let stride = horizon.max(1);
 
-    // The targets are walked in the order of their cells (row by row over a
-    // grid of about one agent per cell), so that consecutive targets ask the
-    // same few cells of every index; what a target gets is written at its
+    // The targets are walked in the order of their cells (row by row over
+    // the region index's grid, about one cell per piece), so that
+    // consecutive targets ask the same few cells of every index and whole
+    // runs of them the region index's same cell; what a target gets is written at its
     // place in that order and put back at its own index afterwards.
     let PassBuffers {
         cells,
@@ -148,7 +149,7 @@ pub(crate) fn measure(
         single_by_target,
         terms_by_target,
     } = buffers;
-    spatial_order(truth, team.area, team.positions.len(), cells, start, order, place);
+    spatial_order(truth, team.index.frame(), cells, start, order, place);
     // the targets themselves in that order: one gathering pass, whose
     // loads do not wait on each other, instead of a scattered load at the
     // head of every target's chain of queries
@@ -180,10 +181,13 @@ pub(crate) fn measure(
                 terms[q * stride + h] = if found[h + 1].is_nan() { d(ahead(h)) } else { found[h + 1] };
             }
             covered[q] = covers(t, single[q]);
-            let (owner, count) = team.index.owner_and_count(team.partition, t);
+        }
+        // owners and overlap cell by cell of the region index (the order's
+        // cells are its cells)
+        team.index.owners_and_counts(team.partition, order, |q, owner, count| {
             owners[q] = owner;
             overlap += usize::from(count > 1);
-        }
+        });
         overlap
     };
     let in_overlap = match pool {
@@ -248,24 +252,19 @@ pub(crate) fn measure(
     TargetTerms { cost, single, covered, owners, in_overlap }
 }
 
-/// The targets' indices grouped by cell of a grid over `area` with about
-/// one cell per agent, cells row by row, indices increasing within a cell
-/// (a counting sort), into `order`, and each target's place in it into
-/// `place`; `cells` and `start` are its working space.
+/// The targets' indices grouped by cell of `frame` (the region index's
+/// grid, about one cell per piece of the regions), cells row by row,
+/// indices increasing within a cell (a counting sort), into `order`, and
+/// each target's place in it into `place`; `cells` and `start` are its
+/// working space.
 fn spatial_order(
     truth: &[Vec2],
-    area: &Area,
-    agents: usize,
+    frame: &GridFrame,
     cells: &mut Vec<u32>,
     start: &mut Vec<u32>,
     order: &mut Vec<u32>,
     place: &mut Vec<u32>,
 ) {
-    let cell = (area.measure() / agents.max(1) as f64).sqrt();
-    let cols = ((area.width() / cell).ceil() as usize).clamp(1, 4096);
-    let rows = ((area.height() / cell).ceil() as usize).clamp(1, 4096);
-    let cell = (area.width() / cols as f64).max(area.height() / rows as f64);
-    let frame = GridFrame { origin: Vec2::new(area.e_min, area.n_min), cell, cols, rows };
     refill(start, frame.len() + 1, 0);
     cells.clear();
     cells.extend(truth.iter().map(|t| frame.cell_of(t) as u32));
