@@ -263,7 +263,8 @@ impl PointGrid {
     /// first two rings of [`PointGrid::nearest_by`], clipped to the grid)
     /// packed with `extra(i)`, for [`PointGrid::nearest_plus`].
     pub fn blocks(&self, extra: impl Fn(usize) -> f64) -> Blocks {
-        let mut entries = Vec::new();
+        // every point is visited from at most the 9 cells around its own
+        let mut entries = Vec::with_capacity(9 * self.points.len());
         let start = self.block_runs(|i, point| entries.push(BlockEntry { point: *point, extra: extra(i), index: i }));
         Blocks { start, entries }
     }
