@@ -31,6 +31,15 @@ pub struct DenseQpBackend {
     settings: SolverSettings,
     /// Cholesky factor `L` of `P` (row-major, lower).
     l: Vec<f64>,
+    /// Whether `l` factors the `P` kept in `p_colptr`, `p_rowval` and
+    /// `p_bits` (its column pointers, rows and the bits of its values): the
+    /// last factorisation succeeded, and a program with the same `P` (every
+    /// step of a tracking problem) reuses the factor, which is what
+    /// factorising again would give.
+    factored: bool,
+    p_colptr: Vec<usize>,
+    p_rowval: Vec<usize>,
+    p_bits: Vec<u64>,
     /// Constraint normals `n_i` (row-major, one row per constraint) and
     /// right-hand sides, as `n_i . x >= c_i` (inequalities) or `= c_i`.
     normals: Vec<f64>,
@@ -163,20 +172,42 @@ impl ConicBackend for DenseQpBackend {
         let n = problem.num_vars();
         let rows = problem.num_rows();
 
-        // P (dense, symmetric) and its Cholesky factor
-        self.l.clear();
-        self.l.resize(n * n, 0.0);
+        // P (dense, symmetric) and its Cholesky factor, unless `l` holds it
         let p = &problem.p;
-        for j in 0..n {
-            for k in p.colptr[j]..p.colptr[j + 1] {
-                let i = p.rowval[k];
-                self.l[i * n + j] += p.nzval[k];
-                if i != j {
-                    self.l[j * n + i] += p.nzval[k];
+        let same_p = self.factored
+            && p.ncols == n
+            && self.p_colptr == p.colptr
+            && self.p_rowval == p.rowval
+            && self.p_bits.len() == p.nzval.len()
+            && self.p_bits.iter().zip(&p.nzval).all(|(b, v)| *b == v.to_bits());
+        let factor = if same_p {
+            Factor::Done
+        } else {
+            self.factored = false;
+            self.l.clear();
+            self.l.resize(n * n, 0.0);
+            for j in 0..n {
+                for k in p.colptr[j]..p.colptr[j + 1] {
+                    let i = p.rowval[k];
+                    self.l[i * n + j] += p.nzval[k];
+                    if i != j {
+                        self.l[j * n + i] += p.nzval[k];
+                    }
                 }
             }
-        }
-        match if n > 0 { cholesky(&mut self.l, n, 1e-14) } else { Factor::Done } {
+            let factor = if n > 0 { cholesky(&mut self.l, n, 1e-14) } else { Factor::Done };
+            if factor == Factor::Done {
+                // kept in the buffers of the last one (no allocation for a
+                // P no larger than one seen before)
+                self.p_colptr.clone_from(&p.colptr);
+                self.p_rowval.clone_from(&p.rowval);
+                self.p_bits.clear();
+                self.p_bits.extend(p.nzval.iter().map(|v| v.to_bits()));
+                self.factored = true;
+            }
+            factor
+        };
+        match factor {
             Factor::Done => {}
             Factor::NotPositiveDefinite => {
                 return Err(SolverError::InvalidProblem(

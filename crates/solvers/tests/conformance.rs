@@ -114,6 +114,28 @@ mod random_qps {
             p.a.mul_transpose_add(&d.z, 1.0, &mut r);
             prop_assert!(r.iter().all(|v| v.abs() <= 1e-7 * scale), "dual residual {:?}", r);
         }
+
+        /// One back-end kept across programs (it reuses the factor of an
+        /// unchanged `P`) gives each program what a new back-end gives, to
+        /// the bit: the same `P` with another `q`, a `P` of the same
+        /// pattern with one value changed, and another program between.
+        #[test]
+        fn dense_qp_kept_across_programs_is_a_new_one(a in qp(), b in qp()) {
+            let mut same_p = a.clone();
+            same_p.q.iter_mut().for_each(|v| *v = -*v);
+            let mut other_value = a.clone();
+            other_value.p.nzval[0] *= 2.0;
+            let mut kept = BackendKind::DenseQp.create(SolverSettings::default());
+            for p in [&a, &same_p, &other_value, &b, &a] {
+                let fresh = BackendKind::DenseQp.create(SolverSettings::default()).solve(p).expect("well-formed");
+                let got = kept.solve(p).expect("well-formed");
+                let bits = |s: &swarmtrack_solvers::Solution| {
+                    (s.status, s.iterations, s.objective.to_bits(),
+                     [&s.x, &s.z, &s.s].map(|v| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>()))
+                };
+                prop_assert_eq!(bits(&got), bits(&fresh));
+            }
+        }
     }
 }
 
