@@ -110,10 +110,15 @@ impl RegionIndex {
     /// `p` from one walk over its cell's pieces (the owner is the first
     /// region found, as the candidates are in region order).
     pub fn owner_and_count(&self, partition: &Partition, p: &Vec2) -> (Option<usize>, usize) {
-        let eps = self.eps(partition);
+        self.owner_and_count_in(partition, self.eps(partition), self.frame.cell_of(p), p)
+    }
+
+    /// [`RegionIndex::owner_and_count`] of `p` in its cell `cell`, with
+    /// `partition`'s tolerance `eps`.
+    fn owner_and_count_in(&self, partition: &Partition, eps: f64, cell: usize, p: &Vec2) -> (Option<usize>, usize) {
         let (mut owner, mut count) = (None, 0);
         let mut last = u32::MAX;
-        for (i, j) in self.candidates(p) {
+        for (i, j) in &self.items[self.start[cell]..self.start[cell + 1]] {
             if *i != last && partition.regions[*i as usize].piece_contains(*j as usize, p, eps) {
                 owner.get_or_insert(*i as usize);
                 count += 1;
@@ -132,8 +137,8 @@ impl RegionIndex {
 
     /// [`RegionIndex::owner_and_count`] of every point of `points`, given
     /// to `found(k, owner, count)` for the `k`-th, in order. Consecutive
-    /// points in one cell of [`RegionIndex::frame`] (up to 64) are asked
-    /// together: each piece of the cell tests all of them at once
+    /// points in one cell of [`RegionIndex::frame`] (from 8 up to 64) are
+    /// asked together: each piece of the cell tests all of them at once
     /// ([`Region::piece_mask`]), so points that come cell by cell cost
     /// much less than one query each. The answers are those of the single
     /// query whatever the order.
@@ -153,6 +158,15 @@ impl RegionIndex {
                 to += 1;
             }
             let run = &points[from..to];
+            if run.len() < BATCH_FROM {
+                // too few for the batch's set-up to pay
+                for (k, p) in run.iter().enumerate() {
+                    let (owner, count) = self.owner_and_count_in(partition, eps, cell, p);
+                    found(from + k, owner, count);
+                }
+                from = to;
+                continue;
+            }
             for (k, p) in run.iter().enumerate() {
                 (xs[k], ys[k]) = (p.x, p.y);
             }
@@ -184,6 +198,11 @@ impl RegionIndex {
         }
     }
 }
+
+/// From this many consecutive points in one cell,
+/// [`RegionIndex::owners_and_counts`] asks them together; a shorter run
+/// asks [`RegionIndex::owner_and_count`] point by point.
+const BATCH_FROM: usize = 8;
 
 /// The neighbour pairs (6.11) of a partition that changes a little from
 /// one call to the next: a pair of regions neither of which changed keeps
