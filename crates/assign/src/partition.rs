@@ -86,9 +86,13 @@ impl RegionIndex {
         if partition.area == self.area { self.eps } else { partition.eps() }
     }
 
+    /// The `(region, piece)` pairs of cell `cell`, in region order.
+    fn cell_items(&self, cell: usize) -> &[(u32, u32)] {
+        &self.items[self.start[cell]..self.start[cell + 1]]
+    }
+
     fn candidates(&self, p: &Vec2) -> &[(u32, u32)] {
-        let c = self.frame.cell_of(p);
-        &self.items[self.start[c]..self.start[c + 1]]
+        self.cell_items(self.frame.cell_of(p))
     }
 
     /// [`Partition::owner_of`] through the index (the partition it was
@@ -118,7 +122,7 @@ impl RegionIndex {
     fn owner_and_count_in(&self, partition: &Partition, eps: f64, cell: usize, p: &Vec2) -> (Option<usize>, usize) {
         let (mut owner, mut count) = (None, 0);
         let mut last = u32::MAX;
-        for (i, j) in &self.items[self.start[cell]..self.start[cell + 1]] {
+        for (i, j) in self.cell_items(cell) {
             if *i != last && partition.regions[*i as usize].piece_contains(*j as usize, p, eps) {
                 owner.get_or_insert(*i as usize);
                 count += 1;
@@ -127,9 +131,7 @@ impl RegionIndex {
         }
         (owner, count)
     }
-}
 
-impl RegionIndex {
     /// The grid the pieces are bucketed in.
     pub fn frame(&self) -> &GridFrame {
         &self.frame
@@ -177,7 +179,7 @@ impl RegionIndex {
             // are in region order, so a region's pieces come together and
             // a region is counted once, as the single query counts it
             let mut last = [u32::MAX; 64];
-            for &(i, j) in &self.items[self.start[cell]..self.start[cell + 1]] {
+            for &(i, j) in self.cell_items(cell) {
                 let mut held = partition.regions[i as usize].piece_mask(j as usize, xs, ys, eps);
                 while held != 0 {
                     let k = held.trailing_zeros() as usize;

@@ -133,9 +133,10 @@ pub(crate) fn measure(
 
     // The targets are walked in the order of their cells (row by row over
     // the region index's grid, about one cell per piece), so that
-    // consecutive targets ask the same few cells of every index and whole
-    // runs of them the region index's same cell; what a target gets is written at its
-    // place in that order and put back at its own index afterwards.
+    // consecutive targets ask the same few cells of every index, and whole
+    // runs of them the same cell of the region index; what a target gets is
+    // written at its place in that order and put back at its own index
+    // afterwards.
     let PassBuffers {
         cells,
         start,

@@ -174,8 +174,8 @@ impl ConicBackend for DenseQpBackend {
 
         // P (dense, symmetric) and its Cholesky factor, unless `l` holds it
         let p = &problem.p;
+        // (validate saw P is n x n; equal column pointers give equal sizes)
         let same_p = self.factored
-            && p.ncols == n
             && self.p_colptr == p.colptr
             && self.p_rowval == p.rowval
             && self.p_bits.len() == p.nzval.len()
