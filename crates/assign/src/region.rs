@@ -73,6 +73,26 @@ fn cross(o: &Coord<f64>, a: &Coord<f64>, b: &Coord<f64>) -> f64 {
     (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
 }
 
+/// The edges of an open ring in order, `(r[i], r[i + 1])` for each `i`,
+/// the last closing back to `r[0]` (none for an empty ring).
+#[inline]
+fn ring_edges<T>(r: &[T]) -> impl Iterator<Item = (&T, &T)> {
+    let n = r.len();
+    (0..n).map(move |i| (&r[i], &r[if i + 1 == n { 0 } else { i + 1 }]))
+}
+
+/// The corners of an open ring in order, `(r[i], r[i + 1], r[i + 2])`
+/// for each `i`, wrapping round.
+#[inline]
+fn ring_corners<T>(r: &[T]) -> impl Iterator<Item = (&T, &T, &T)> {
+    let n = r.len();
+    (0..n).map(move |i| {
+        let j = if i + 1 >= n { i + 1 - n } else { i + 1 };
+        let k = if j + 1 >= n { j + 1 - n } else { j + 1 };
+        (&r[i], &r[j], &r[k])
+    })
+}
+
 /// The open ring of a piece (without the closing repeat).
 #[inline]
 pub fn ring(p: &Polygon<f64>) -> &[Coord<f64>] {
@@ -87,8 +107,7 @@ pub fn ring_signed_area(r: &[Coord<f64>]) -> f64 {
         return 0.0;
     }
     let mut s = 0.0;
-    for i in 0..n {
-        let (a, b) = (r[i], r[(i + 1) % n]);
+    for (a, b) in ring_edges(r) {
         s += a.x * b.y - b.x * a.y;
     }
     0.5 * s
@@ -225,12 +244,98 @@ fn rings_touch(a: &[Coord<f64>], b: &[Coord<f64>], tol: f64) -> bool {
 /// few nanometre-long edges passes every local corner test but not this
 /// one), and it winds once.
 pub(crate) fn ring_is_convex(r: &[Coord<f64>], tol: f64) -> bool {
-    let n = r.len();
-    if n < 3 || ring_signed_area(r) <= 0.0 {
+    if r.len() < 3 {
         return false;
     }
-    for i in 0..n {
-        let (p, q) = (&r[i], &r[(i + 1) % n]);
+    // a corner that fails says false whatever the area
+    match corners_decide(r, tol) {
+        Corners::Fail => false,
+        Corners::Left { turns } => ring_signed_area(r) > 0.0 && turns == 1,
+        Corners::Undecided => ring_signed_area(r) > 0.0 && edges_pass(r, tol) && winds_once(r),
+    }
+}
+
+/// What the corners of a ring say of [`ring_is_convex`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Corners {
+    /// A vertex lies more than `tol` outside the line of the edge before
+    /// it (an edge longer than `tol`): [`edges_pass`] is false.
+    Fail,
+    /// Every corner turns left by more than rounding, in both products
+    /// below, and `tol` exceeds the rounding of every product of
+    /// [`edges_pass`]. The ring's edge directions then turn round `turns`
+    /// times exactly, and [`winds_once`] is whether `turns` is 1; when it
+    /// is, the ring is convex, so every vertex is on or left of every
+    /// edge's line and [`edges_pass`] is true.
+    Left { turns: usize },
+    /// Neither: ask [`edges_pass`] and [`winds_once`].
+    Undecided,
+}
+
+/// Unit roundoff of f64.
+const UNIT_ROUNDOFF: f64 = f64::EPSILON / 2.0;
+
+/// The corners' test of [`ring_is_convex`], linear in the ring's length.
+///
+/// Corner `p, q, v` (consecutive) is `cross(p, q, v)`, the product
+/// [`edges_pass`] forms for edge `p`-`q` and vertex `v`, and
+/// `(q - p) x (v - q)`, the one [`winds_once`] forms. Computed from
+/// rounded differences, each is within `4 u` (`u` the unit roundoff) of
+/// the sum of its two terms' magnitudes of the exact value, so a corner
+/// above `8 u` of that sum turns left exactly. When every corner does, the
+/// edge directions turn round a whole number of times, once for each
+/// corner where the direction passes from the lower half-plane (angle in
+/// `[pi, 2 pi)`) to the upper one (the signs of rounded differences are
+/// exact). Each angle of [`winds_once`] then has a positive sine and lies
+/// within `20 u` of the exact one, so its sum is within 1e-6 of one turn
+/// exactly when `turns` is 1. A ring turning left at every corner and
+/// round once is convex; then each exact `cross(p, q, v)` of
+/// [`edges_pass`] is at least 0 and its computed value at least
+/// `-8 u w len(p, q)` (`w` the ring's width or height), which is above
+/// `-tol len` when `tol > 32 u w`.
+fn corners_decide(r: &[Coord<f64>], tol: f64) -> Corners {
+    let upper = |x: f64, y: f64| y > 0.0 || (y == 0.0 && x > 0.0);
+    let mut left = r.len() <= 1 << 20;
+    let mut turns = 0;
+    // from the corner at r[0]: where `try_merge` joins the two rings, so
+    // where a merged ring that is not convex most often bends (the order
+    // does not change the outcome)
+    let n = r.len();
+    for k in 0..n {
+        let (p, q, v) = (&r[if k == 0 { n - 1 } else { k - 1 }], &r[k], &r[if k + 1 == n { 0 } else { k + 1 }]);
+        let c = cross(p, q, v);
+        if c < 0.0 {
+            let len = (q.x - p.x).hypot(q.y - p.y);
+            if len > tol && c < -tol * len {
+                return Corners::Fail;
+            }
+        }
+        if !left {
+            continue;
+        }
+        let terms = ((q.x - p.x) * (v.y - p.y)).abs() + ((q.y - p.y) * (v.x - p.x)).abs();
+        let (e1x, e1y) = (q.x - p.x, q.y - p.y);
+        let (e2x, e2y) = (v.x - q.x, v.y - q.y);
+        let turn = e1x * e2y - e1y * e2x;
+        // both also false for NaN
+        left = c > 8.0 * UNIT_ROUNDOFF * terms && turn > 8.0 * UNIT_ROUNDOFF * ((e1x * e2y).abs() + (e1y * e2x).abs());
+        turns += usize::from(!upper(e1x, e1y) && upper(e2x, e2y));
+    }
+    if !left {
+        return Corners::Undecided;
+    }
+    let (mut lo, mut hi) = (r[0], r[0]);
+    for c in r {
+        (lo.x, lo.y, hi.x, hi.y) = (lo.x.min(c.x), lo.y.min(c.y), hi.x.max(c.x), hi.y.max(c.y));
+    }
+    let width = (hi.x - lo.x).max(hi.y - lo.y);
+    if tol > 32.0 * UNIT_ROUNDOFF * width { Corners::Left { turns } } else { Corners::Undecided }
+}
+
+/// Whether every vertex of `r` lies at most `tol` outside the line of
+/// every edge longer than `tol` (quadratic in the ring's length).
+fn edges_pass(r: &[Coord<f64>], tol: f64) -> bool {
+    for (p, q) in ring_edges(r) {
         // every vertex on or left of the edge's line passes whatever the
         // edge's length: its square root only when one is right of it
         if tol >= 0.0 && r.iter().all(|v| cross(p, q, v) >= 0.0) {
@@ -244,9 +349,14 @@ pub(crate) fn ring_is_convex(r: &[Coord<f64>], tol: f64) -> bool {
             return false;
         }
     }
+    true
+}
+
+/// Whether the ring's turning (each corner's signed angle) sums to one
+/// counter-clockwise turn, within 1e-6 rad.
+fn winds_once(r: &[Coord<f64>]) -> bool {
     let mut total = 0.0;
-    for k in 0..n {
-        let (a, b, c) = (&r[k], &r[(k + 1) % n], &r[(k + 2) % n]);
+    for (a, b, c) in ring_corners(r) {
         let (e1x, e1y) = (b.x - a.x, b.y - a.y);
         let (e2x, e2y) = (c.x - b.x, c.y - b.y);
         total += (e1x * e2y - e1y * e2x).atan2(e1x * e2x + e1y * e2y);
@@ -262,9 +372,10 @@ pub(crate) fn try_merge(a: &[Coord<f64>], b: &[Coord<f64>], eps: f64) -> Option<
     let close = |p: &Coord<f64>, q: &Coord<f64>| (p.x - q.x).abs() <= eps && (p.y - q.y).abs() <= eps;
     let (na, nb) = (a.len(), b.len());
     for i in 0..na {
+        let (a_i, a_next) = (&a[i], &a[if i + 1 == na { 0 } else { i + 1 }]);
         for j in 0..nb {
             // edge a[i] -> a[i+1] is edge b[j+1] -> b[j] reversed
-            if !(close(&b[j], &a[(i + 1) % na]) && close(&b[(j + 1) % nb], &a[i])) {
+            if !(close(&b[j], a_next) && close(&b[if j + 1 == nb { 0 } else { j + 1 }], a_i)) {
                 continue;
             }
             // grow the shared chain: forward along a (backward along b) ...
@@ -1063,6 +1174,73 @@ mod tests {
             }
         }
         assert!(convex > 100 && not > 100, "{convex} convex, {not} not");
+    }
+
+    #[test]
+    fn the_corner_test_decides_as_every_edge_against_every_vertex() {
+        // ring_is_convex against its definition (positive area, every
+        // vertex within tol of every edge line, one turn), on rings of
+        // every kind the corner test sorts: convex ones, ones bent in or
+        // out by about the tolerance, ones wound twice, stars, clockwise
+        // ones, ones with repeated or collinear vertices and spikes, far
+        // from the origin and near it, at tolerances down to rounding
+        use rand::Rng;
+        let by_definition = |r: &[Coord<f64>], tol: f64| {
+            r.len() >= 3 && ring_signed_area(r) > 0.0 && edges_pass(r, tol) && winds_once(r)
+        };
+        let mut rng = swarmtrack_core::stream_rng(6, swarmtrack_core::RngStream::Study);
+        let mut seen = [0usize; 4];
+        let mut agree = [0usize; 2];
+        for case in 0..20_000 {
+            let n = rng.random_range(3..24);
+            let tol = 10f64.powi(rng.random_range(-16..-1));
+            let (cx, cy) = [(0.0, 0.0), (5e5, 5e6), (-3e3, 1e2)][case % 3];
+            let scale = 10f64.powi(rng.random_range(-2..4));
+            let mut ring: Vec<Coord<f64>> = (0..n)
+                .map(|k| {
+                    let a = std::f64::consts::TAU * (k as f64 + rng.random_range(-0.3..0.3)) / n as f64;
+                    let bend = tol / scale * rng.random_range(-3.0..3.0) * f64::from(rng.random_range(0..2));
+                    let r = 1.0 + bend;
+                    Coord { x: cx + scale * r * a.cos(), y: cy + scale * r * a.sin() }
+                })
+                .collect();
+            match case % 8 {
+                // wound twice
+                1 => ring = ring.iter().chain(ring.iter()).copied().collect(),
+                // a star: every second vertex
+                2 if n % 2 == 1 => ring = (0..n).map(|k| ring[(2 * k) % n]).collect(),
+                // clockwise
+                3 => ring.reverse(),
+                // a repeated vertex
+                4 => ring.insert(1, ring[1]),
+                // a vertex on the middle of an edge
+                5 => ring.insert(1, Coord { x: 0.5 * (ring[0].x + ring[1].x), y: 0.5 * (ring[0].y + ring[1].y) }),
+                // a spike out and back
+                6 => ring.insert(1, Coord { x: ring[0].x + scale, y: ring[0].y }),
+                // a sliver: corners turning by nearly half a turn
+                7 => {
+                    let h = scale * 10f64.powi(rng.random_range(-15..-3));
+                    ring = vec![
+                        Coord { x: cx, y: cy },
+                        Coord { x: cx + scale, y: cy },
+                        Coord { x: cx + 0.5 * scale, y: cy + h },
+                    ];
+                }
+                _ => {}
+            }
+            let decided = corners_decide(&ring, tol);
+            seen[match decided {
+                Corners::Fail => 0,
+                Corners::Left { turns: 1 } => 1,
+                Corners::Left { .. } => 2,
+                Corners::Undecided => 3,
+            }] += 1;
+            let want = by_definition(&ring, tol);
+            assert_eq!(ring_is_convex(&ring, tol), want, "{decided:?} at tol {tol}: {ring:?}");
+            agree[usize::from(want)] += 1;
+        }
+        assert!(seen.iter().all(|&k| k > 100), "fail, one turn, more turns, undecided: {seen:?}");
+        assert!(agree.iter().all(|&k| k > 1000), "not convex, convex: {agree:?}");
     }
 
     #[test]
