@@ -886,6 +886,18 @@ impl Region {
         Some((lo, hi))
     }
 
+    /// [`Region::bounding_box`] from the box kept since construction when
+    /// it is finite (the same least and greatest coordinates, but for the
+    /// sign of a zero, which no comparison sees), else computed.
+    fn kept_box(&self) -> Option<(Vec2, Vec2)> {
+        let [x0, y0, x1, y1] = self.bounds;
+        if !self.is_empty() && [x0, y0, x1, y1].iter().all(|c| c.is_finite()) {
+            Some((Vec2::new(x0, y0), Vec2::new(x1, y1)))
+        } else {
+            self.bounding_box()
+        }
+    }
+
     /// The union with a region whose interior is disjoint from this one:
     /// the pieces of both.
     pub fn union_disjoint(&self, other: &Region) -> Region {
@@ -1026,7 +1038,7 @@ impl Region {
     /// Whether the two regions are within `tol` of each other (their
     /// boundaries touch, Definition 16, or they overlap).
     pub fn touches(&self, other: &Region, tol: f64) -> bool {
-        let (Some((alo, ahi)), Some((blo, bhi))) = (self.bounding_box(), other.bounding_box()) else {
+        let (Some((alo, ahi)), Some((blo, bhi))) = (self.kept_box(), other.kept_box()) else {
             return false;
         };
         if alo.x > bhi.x + tol || blo.x > ahi.x + tol || alo.y > bhi.y + tol || blo.y > ahi.y + tol {
@@ -1241,6 +1253,31 @@ mod tests {
         }
         assert!(seen.iter().all(|&k| k > 100), "fail, one turn, more turns, undecided: {seen:?}");
         assert!(agree.iter().all(|&k| k > 1000), "not convex, convex: {agree:?}");
+    }
+
+    #[test]
+    fn the_kept_box_is_the_computed_one() {
+        // what touches reads instead of walking the vertices again: Voronoi
+        // cells of random points, unions of two split by a line, and
+        // the empty region
+        use rand::Rng;
+        let mut rng = swarmtrack_core::stream_rng(8, swarmtrack_core::RngStream::Study);
+        let area = swarmtrack_core::Area::default();
+        let mut regions = vec![Region::empty()];
+        for _ in 0..20 {
+            let points: Vec<Vec2> =
+                (0..12).map(|_| Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0))).collect();
+            let p = crate::Partition::voronoi(&area, &points);
+            let h = HalfPlane::power_bisector(&points[0], 0.0, &points[1], 0.0).expect("distinct points");
+            for (r, s) in p.regions.iter().zip(p.regions.iter().skip(1)) {
+                let (a, b) = r.union_disjoint(s).split(&h, 1e-8, 1e-10);
+                regions.extend([r.clone(), a, b]);
+            }
+        }
+        for r in &regions {
+            assert_eq!(r.kept_box(), r.bounding_box());
+        }
+        assert!(regions.iter().filter(|r| r.pieces().len() > 1).count() > 10);
     }
 
     #[test]
