@@ -875,7 +875,21 @@ impl Region {
     }
 
     /// Axis-aligned bounding box `(min, max)`, `None` when empty.
+    ///
+    /// The box kept since construction when it is finite: the least and
+    /// greatest coordinates of the vertices, as walking them finds (but
+    /// for the sign of a zero, which no comparison or difference sees).
     pub fn bounding_box(&self) -> Option<(Vec2, Vec2)> {
+        let [x0, y0, x1, y1] = self.bounds;
+        if !self.is_empty() && [x0, y0, x1, y1].iter().all(|c| c.is_finite()) {
+            Some((Vec2::new(x0, y0), Vec2::new(x1, y1)))
+        } else {
+            self.walked_box()
+        }
+    }
+
+    /// [`Region::bounding_box`] from the vertices.
+    fn walked_box(&self) -> Option<(Vec2, Vec2)> {
         let mut it = self.shape.0.iter().flat_map(|p| ring(p).iter());
         let first = it.next()?;
         let (mut lo, mut hi) = (v(first), v(first));
@@ -884,18 +898,6 @@ impl Region {
             hi = hi.sup(&v(c));
         }
         Some((lo, hi))
-    }
-
-    /// [`Region::bounding_box`] from the box kept since construction when
-    /// it is finite (the same least and greatest coordinates, but for the
-    /// sign of a zero, which no comparison sees), else computed.
-    fn kept_box(&self) -> Option<(Vec2, Vec2)> {
-        let [x0, y0, x1, y1] = self.bounds;
-        if !self.is_empty() && [x0, y0, x1, y1].iter().all(|c| c.is_finite()) {
-            Some((Vec2::new(x0, y0), Vec2::new(x1, y1)))
-        } else {
-            self.bounding_box()
-        }
     }
 
     /// The union with a region whose interior is disjoint from this one:
@@ -1038,7 +1040,7 @@ impl Region {
     /// Whether the two regions are within `tol` of each other (their
     /// boundaries touch, Definition 16, or they overlap).
     pub fn touches(&self, other: &Region, tol: f64) -> bool {
-        let (Some((alo, ahi)), Some((blo, bhi))) = (self.kept_box(), other.kept_box()) else {
+        let (Some((alo, ahi)), Some((blo, bhi))) = (self.bounding_box(), other.bounding_box()) else {
             return false;
         };
         if alo.x > bhi.x + tol || blo.x > ahi.x + tol || alo.y > bhi.y + tol || blo.y > ahi.y + tol {
@@ -1256,8 +1258,8 @@ mod tests {
     }
 
     #[test]
-    fn the_kept_box_is_the_computed_one() {
-        // what touches reads instead of walking the vertices again: Voronoi
+    fn the_kept_box_is_the_walked_one() {
+        // what bounding_box gives instead of walking the vertices again: Voronoi
         // cells of random points, unions of two split by a line, and
         // the empty region
         use rand::Rng;
@@ -1275,7 +1277,7 @@ mod tests {
             }
         }
         for r in &regions {
-            assert_eq!(r.kept_box(), r.bounding_box());
+            assert_eq!(r.bounding_box(), r.walked_box());
         }
         assert!(regions.iter().filter(|r| r.pieces().len() > 1).count() > 10);
     }
