@@ -18,8 +18,9 @@ use geo::{Coord, LineString, Polygon, TriangulateEarcut};
 /// the outline cannot be rebuilt reliably (then keep the old pieces).
 pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<Coord<f64>>>> {
     // 1. identify vertices within eps
-    let mut pts: Vec<Coord<f64>> = Vec::new();
-    let mut order: Vec<usize> = Vec::new();
+    let total: usize = rings.iter().map(Vec::len).sum();
+    let mut pts: Vec<Coord<f64>> = Vec::with_capacity(total);
+    let mut order: Vec<usize> = Vec::with_capacity(total);
     for r in rings {
         pts.extend_from_slice(r);
     }
@@ -53,7 +54,8 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
         }
     }
     let vertices: Vec<usize> = {
-        let mut v: Vec<usize> = idx_rings.iter().flatten().copied().collect();
+        let mut v: Vec<usize> = Vec::with_capacity(idx_rings.iter().map(Vec::len).sum());
+        v.extend(idx_rings.iter().flatten().copied());
         v.sort_unstable();
         v.dedup();
         v
@@ -68,7 +70,7 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
     by_x.sort_unstable_by(|p, q| p.0.total_cmp(&q.0));
     let mut near: Vec<usize> = Vec::new();
     // the directed boundary edges, counted: an edge and its reverse cancel
-    let mut directed: Vec<(usize, usize)> = Vec::new();
+    let mut directed: Vec<(usize, usize)> = Vec::with_capacity(2 * total);
     let mut on: Vec<(f64, usize)> = Vec::new();
     for ir in &idx_rings {
         let n = ir.len();
@@ -219,7 +221,8 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
     }
 
     // 6. triangulate and merge
-    let mut pieces: Vec<Vec<Coord<f64>>> = Vec::new();
+    // (a triangulation has two triangles fewer than its vertices per outline)
+    let mut pieces: Vec<Vec<Coord<f64>>> = Vec::with_capacity(total);
     for (outer, interiors) in outers {
         let poly = Polygon::new(LineString(outer), interiors);
         for t in poly.earcut_triangles_iter() {

@@ -515,8 +515,8 @@ fn insert_t_junctions(rings: &mut [Vec<Coord<f64>>], eps: f64) {
     // (which ones lie on it does not depend on the order they are looked
     // at: equal t give equal points, and `on` is sorted by t)
     // (a point that is not finite is never on an edge)
-    let mut all: Vec<Coord<f64>> =
-        rings.iter().flatten().filter(|p| p.x.is_finite() && p.y.is_finite()).copied().collect();
+    let mut all: Vec<Coord<f64>> = Vec::with_capacity(rings.iter().map(Vec::len).sum());
+    all.extend(rings.iter().flatten().filter(|p| p.x.is_finite() && p.y.is_finite()).copied());
     all.sort_unstable_by(|p, q| p.x.total_cmp(&q.x));
     let mut on: Vec<(f64, Coord<f64>)> = Vec::new();
     for r in rings.iter_mut() {
@@ -959,14 +959,15 @@ impl Region {
             merged_any = true;
         }
         if merged_any {
-            *self = Region::from_shape(MultiPolygon(
-                rings.into_iter().filter_map(|r| make_piece(drop_collinear(r, eps), eps)).collect(),
-            ));
+            let mut pieces = Vec::with_capacity(rings.len());
+            pieces.extend(rings.into_iter().filter_map(|r| make_piece(drop_collinear(r, eps), eps)));
+            *self = Region::from_shape(MultiPolygon(pieces));
         }
     }
 
     fn convex_hull_if_filled(&self, eps: f64) -> Option<Polygon<f64>> {
-        let mut pts: Vec<Coord<f64>> = self.shape.0.iter().flat_map(|p| ring(p).iter().copied()).collect();
+        let mut pts: Vec<Coord<f64>> = Vec::with_capacity(self.vertex_count());
+        pts.extend(self.shape.0.iter().flat_map(|p| ring(p).iter().copied()));
         pts.sort_unstable_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
         pts.dedup();
         if pts.len() < 3 {
