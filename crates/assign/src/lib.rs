@@ -67,22 +67,87 @@ impl RegionMessage {
 
     /// Size of its serde (JSON) encoding in bytes.
     pub fn encoded_len(&self) -> usize {
-        // counted as written, not kept
-        struct Count(usize);
-        impl std::io::Write for Count {
-            fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-                self.0 += buf.len();
-                Ok(buf.len())
-            }
-            fn flush(&mut self) -> std::io::Result<()> {
-                Ok(())
+        let rings = self.region.iter().map(|r| r.iter().map(|p| (p[0], p[1])));
+        message_json_len(self.from, self.to, self.centroid, rings)
+    }
+
+    /// [`RegionMessage::encoded_len`] of `RegionMessage::new(from, to,
+    /// centroid, region)`, without building it.
+    pub fn encoded_len_of(from: usize, to: usize, centroid: &Vec2, region: &Region) -> usize {
+        let rings = region.pieces().iter().map(|p| crate::region::ring(p).iter().map(|c| (c.x, c.y)));
+        message_json_len(from, to, [centroid.x, centroid.y], rings)
+    }
+}
+
+/// The length of the compact JSON that serde writes for a
+/// [`RegionMessage`] with these fields: the field names and punctuation
+/// of its derived `Serialize`, the integers' digits, and each number's
+/// own encoding (serde_json's, asked once per value and thread and then
+/// remembered: a region sends mostly the vertices it sent before).
+fn message_json_len<R, P>(from: usize, to: usize, centroid: [f64; 2], rings: R) -> usize
+where
+    R: Iterator<Item = P>,
+    P: Iterator<Item = (f64, f64)>,
+{
+    let digits = |k: usize| k.checked_ilog10().map_or(1, |d| d as usize + 1);
+    // {"from":F,"to":T,"centroid":[x,y],"region":[ rings ]}
+    let mut len = "{\"from\":".len() + digits(from) + ",\"to\":".len() + digits(to);
+    len += ",\"centroid\":".len() + 3 + number_len(centroid[0]) + number_len(centroid[1]);
+    len += ",\"region\":".len() + 2 + "}".len();
+    let mut ring_count = 0usize;
+    for ring in rings {
+        // [[x,y],[x,y]]
+        let mut point_count = 0usize;
+        len += 2;
+        for (x, y) in ring {
+            len += 3 + number_len(x) + number_len(y);
+            point_count += 1;
+        }
+        len += point_count.saturating_sub(1);
+        ring_count += 1;
+    }
+    len + ring_count.saturating_sub(1)
+}
+
+/// Bytes of serde_json's encoding of `x` (`null` when not finite),
+/// remembered per thread in a table indexed by a hash of its bits.
+fn number_len(x: f64) -> usize {
+    const SLOTS: usize = 1 << 12;
+    thread_local! {
+        static LENGTHS: std::cell::RefCell<Vec<(u64, u8)>> = std::cell::RefCell::new(vec![(0, 0); SLOTS]);
+    }
+    let bits = x.to_bits();
+    let slot = (bits.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - 12)) as usize;
+    LENGTHS.with(|table| {
+        let mut table = table.borrow_mut();
+        match table[slot] {
+            // a length is never 0, so a slot holding one is filled
+            (b, n) if n != 0 && b == bits => usize::from(n),
+            _ => {
+                let n = serde_json_len(&x);
+                table[slot] = (bits, u8::try_from(n).unwrap_or(0));
+                n
             }
         }
-        let mut count = Count(0);
-        match serde_json::to_writer(&mut count, self) {
-            Ok(()) => count.0,
-            Err(_) => 0,
+    })
+}
+
+/// Bytes serde_json writes for `value`, counted as written, not kept.
+fn serde_json_len<T: Serialize + ?Sized>(value: &T) -> usize {
+    struct Count(usize);
+    impl std::io::Write for Count {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            self.0 += buf.len();
+            Ok(buf.len())
         }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+    let mut count = Count(0);
+    match serde_json::to_writer(&mut count, value) {
+        Ok(()) => count.0,
+        Err(_) => 0,
     }
 }
 
@@ -276,5 +341,47 @@ impl AssignmentKind {
 impl fmt::Display for AssignmentKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.as_str())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Partition, Region, RegionMessage};
+    use rand::{Rng, SeedableRng};
+    use swarmtrack_core::{Area, Vec2};
+
+    #[test]
+    fn message_lengths_are_those_of_the_encoding() {
+        // Voronoi cells of random points (vertices shared between cells,
+        // so the remembered lengths are asked again), the empty region,
+        // centroids of every kind of number, ids of every width; more
+        // distinct numbers than the table has slots, so slots are taken
+        // over and asked again
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let area = Area::default();
+        let specials = [0.0, -0.0, 1.0, -1.5, 1e-300, 1e300, 5e-324, f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+        let ids = [0, 7, 9, 10, 99, 100, 12_345, usize::MAX];
+        let mut regions = vec![Region::empty()];
+        let mut checked = 0;
+        for round in 0..40 {
+            let points: Vec<Vec2> =
+                (0..30).map(|_| Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0))).collect();
+            regions.extend(Partition::voronoi(&area, &points).regions);
+            for (k, region) in regions.iter().enumerate() {
+                let centroid = if k % 3 == 0 {
+                    Vec2::new(specials[k % specials.len()], specials[(k + round) % specials.len()])
+                } else {
+                    Vec2::new(rng.random_range(-1e6..1e6), rng.random_range(-1e-3..1e-3))
+                };
+                let (from, to) = (ids[k % ids.len()], ids[(k + round) % ids.len()]);
+                let message = RegionMessage::new(from, to, &centroid, region);
+                let written = serde_json::to_vec(&message).expect("encodes").len();
+                assert_eq!(message.encoded_len(), written, "{message:?}");
+                assert_eq!(RegionMessage::encoded_len_of(from, to, &centroid, region), written);
+                checked += 1;
+            }
+            regions.truncate(1);
+        }
+        assert!(checked > 1000);
     }
 }

@@ -27,8 +27,8 @@ impl AssignmentAlgorithm for LloydAssignment {
         for (&i, cell) in members.iter().zip(&cells.regions) {
             // up: the centroid alone; down: the new region
             let c = &centroids[i];
-            stats.bytes += RegionMessage::new(i, usize::MAX, c, &crate::Region::empty()).encoded_len();
-            stats.bytes += RegionMessage::new(usize::MAX, i, c, cell).encoded_len();
+            stats.bytes += RegionMessage::encoded_len_of(i, usize::MAX, c, &crate::Region::empty());
+            stats.bytes += RegionMessage::encoded_len_of(usize::MAX, i, c, cell);
         }
         // keep the old regions where a new one would be empty (centroids
         // nudged apart cannot produce one, but stay a partition regardless)

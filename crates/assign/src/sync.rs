@@ -70,8 +70,8 @@ fn exchange_of(
     let (ci, cj) = (centre(i, vi), centre(j, vj));
     stats.exchanges += 1;
     stats.messages += 2;
-    stats.bytes += RegionMessage::new(i, j, &ci, vi).encoded_len();
-    stats.bytes += RegionMessage::new(j, i, &cj, vj).encoded_len();
+    stats.bytes += RegionMessage::encoded_len_of(i, j, &ci, vi);
+    stats.bytes += RegionMessage::encoded_len_of(j, i, &cj, vj);
     Some(split_pair(vi, vj, &ci, ctx.weights[i], &cj, ctx.weights[j], area))
 }
 
