@@ -740,8 +740,7 @@ fn split_unmerged(
 ) -> Option<(HalfPlane, Region, Region)> {
     let eps = eps_for(area);
     let h = HalfPlane::power_bisector(ci, wi, cj, wj)?;
-    let union = vi.union_disjoint(vj);
-    let (a, b) = union.split(&h, snap_for(area), eps);
+    let (a, b) = vi.split_union(vj, &h, snap_for(area), eps);
     let tiny = 1e-14 * area.measure();
     if a.area() <= tiny || b.area() <= tiny {
         return None;

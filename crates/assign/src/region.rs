@@ -914,9 +914,25 @@ impl Region {
     /// through it, off the line by at most `snap`, on both sides alike);
     /// pieces narrower than `eps` are dropped.
     pub fn split(&self, h: &HalfPlane, snap: f64, eps: f64) -> (Region, Region) {
-        let mut inside = Vec::new();
-        let mut outside = Vec::new();
-        for p in &self.shape.0 {
+        Self::split_pieces(self.shape.0.iter(), h, snap, eps)
+    }
+
+    /// `self.union_disjoint(other).split(h, snap, eps)`, without building
+    /// the union: the same pieces in the same order.
+    pub fn split_union(&self, other: &Region, h: &HalfPlane, snap: f64, eps: f64) -> (Region, Region) {
+        Self::split_pieces(self.shape.0.iter().chain(&other.shape.0), h, snap, eps)
+    }
+
+    /// [`Region::split`] of the region made of `pieces`.
+    fn split_pieces<'a>(
+        pieces: impl Iterator<Item = &'a Polygon<f64>>,
+        h: &HalfPlane,
+        snap: f64,
+        eps: f64,
+    ) -> (Region, Region) {
+        let mut inside = Vec::with_capacity(pieces.size_hint().0);
+        let mut outside = Vec::with_capacity(pieces.size_hint().0);
+        for p in pieces {
             let r = ring(p);
             let (a, b) = split_ring(r, h, eps, snap);
             if let Some(pa) = make_piece(a, eps) {
@@ -1259,7 +1275,7 @@ mod tests {
     }
 
     #[test]
-    fn the_kept_box_is_the_walked_one() {
+    fn the_kept_box_is_the_walked_one_and_unions_split_alike() {
         // what bounding_box gives instead of walking the vertices again: Voronoi
         // cells of random points, unions of two split by a line, and
         // the empty region
@@ -1274,6 +1290,8 @@ mod tests {
             let h = HalfPlane::power_bisector(&points[0], 0.0, &points[1], 0.0).expect("distinct points");
             for (r, s) in p.regions.iter().zip(p.regions.iter().skip(1)) {
                 let (a, b) = r.union_disjoint(s).split(&h, 1e-8, 1e-10);
+                // the split of the union, without building it
+                assert_eq!(r.split_union(s, &h, 1e-8, 1e-10), (a.clone(), b.clone()));
                 regions.extend([r.clone(), a, b]);
             }
         }
