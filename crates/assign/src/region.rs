@@ -73,6 +73,11 @@ fn cross(o: &Coord<f64>, a: &Coord<f64>, b: &Coord<f64>) -> f64 {
     (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
 }
 
+#[inline]
+fn is_finite(p: &Coord<f64>) -> bool {
+    p.x.is_finite() && p.y.is_finite()
+}
+
 /// The edges of an open ring in order, `(r[i], r[i + 1])` for each `i`,
 /// the last closing back to `r[0]` (none for an empty ring).
 #[inline]
@@ -506,24 +511,23 @@ pub(crate) fn edge_box(a: &Coord<f64>, b: &Coord<f64>, eps: f64) -> (f64, f64, f
 /// Splits every edge of every ring at the vertices of the other rings that
 /// lie on it (within `eps`), inserting their projections, so that pieces
 /// meeting along part of an edge (a T-junction) share whole edges and can be
-/// merged. The shapes are unchanged up to `eps`.
-fn insert_t_junctions(rings: &mut [Vec<Coord<f64>>], eps: f64) {
+/// merged. The shapes are unchanged up to `eps`. `all` holds the rings'
+/// finite vertices sorted by x (repeats may be among them: a repeat finds
+/// what its first copy found); a vertex that is not finite is never on an
+/// edge.
+fn insert_t_junctions(rings: &mut [Vec<Coord<f64>>], all: &[Coord<f64>], eps: f64) {
     if rings.len() < 2 {
         return;
     }
-    // every vertex, by x: an edge looks only at those in its box's x range
-    // (which ones lie on it does not depend on the order they are looked
-    // at: equal t give equal points, and `on` is sorted by t)
-    // (a point that is not finite is never on an edge)
-    let mut all: Vec<Coord<f64>> = Vec::with_capacity(rings.iter().map(Vec::len).sum());
-    all.extend(rings.iter().flatten().filter(|p| p.x.is_finite() && p.y.is_finite()).copied());
-    all.sort_unstable_by(|p, q| p.x.total_cmp(&q.x));
+    // an edge looks only at the vertices in its box's x range (which ones
+    // lie on it does not depend on the order they are looked at: equal t
+    // give equal points, and `on` is sorted by t and rid of repeats)
     let mut on: Vec<(f64, Coord<f64>)> = Vec::new();
     for r in rings.iter_mut() {
         let n = r.len();
         let mut out = Vec::with_capacity(n + 4);
         for i in 0..n {
-            let (a, b) = (r[i], r[(i + 1) % n]);
+            let (a, b) = (r[i], r[if i + 1 == n { 0 } else { i + 1 }]);
             out.push(a);
             let (dx, dy) = (b.x - a.x, b.y - a.y);
             let l2 = dx * dx + dy * dy;
@@ -960,12 +964,23 @@ impl Region {
         if self.shape.0.len() < 2 {
             return;
         }
-        if let Some(hull) = self.convex_hull_if_filled(eps) {
+        // the vertices by x, then y, without repeats: for the hull, then
+        // for the T-junctions
+        let mut pts: Vec<Coord<f64>> = Vec::with_capacity(self.vertex_count());
+        pts.extend(self.shape.0.iter().flat_map(|p| ring(p).iter().copied()));
+        pts.sort_unstable_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+        pts.dedup();
+        if let Some(hull) = self.convex_hull_if_filled(&pts, eps) {
             *self = Region::from_shape(MultiPolygon(vec![hull]));
             return;
         }
         let mut rings: Vec<Vec<Coord<f64>>> = self.shape.0.iter().map(|p| ring(p).to_vec()).collect();
-        insert_t_junctions(&mut rings, eps);
+        if pts.iter().all(is_finite) {
+            insert_t_junctions(&mut rings, &pts, eps);
+        } else {
+            let finite: Vec<Coord<f64>> = pts.iter().filter(|p| is_finite(p)).copied().collect();
+            insert_t_junctions(&mut rings, &finite, eps);
+        }
         let mut merged_any = merge_greedily(&mut rings, eps);
         if rings.len() > RECOMPOSE_ABOVE
             && let Some(fewer) = crate::recompose::recompose(&rings, eps)
@@ -981,11 +996,9 @@ impl Region {
         }
     }
 
-    fn convex_hull_if_filled(&self, eps: f64) -> Option<Polygon<f64>> {
-        let mut pts: Vec<Coord<f64>> = Vec::with_capacity(self.vertex_count());
-        pts.extend(self.shape.0.iter().flat_map(|p| ring(p).iter().copied()));
-        pts.sort_unstable_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
-        pts.dedup();
+    /// The convex hull of the region's vertices `pts` (sorted by x, then
+    /// y, without repeats), when the pieces fill it.
+    fn convex_hull_if_filled(&self, pts: &[Coord<f64>], eps: f64) -> Option<Polygon<f64>> {
         if pts.len() < 3 {
             return None;
         }
@@ -1299,6 +1312,46 @@ mod tests {
             assert_eq!(r.bounding_box(), r.walked_box());
         }
         assert!(regions.iter().filter(|r| r.pieces().len() > 1).count() > 10);
+    }
+
+    #[test]
+    fn t_junctions_do_not_depend_on_the_vertex_list_order_or_repeats() {
+        // what merge_pieces leans on to hand the hull's sorted vertices to
+        // the T-junction search: the x-sorted vertices with their repeats,
+        // and those sorted by x then y without repeats, split the same
+        // edges at the same points; unions of two Voronoi cells cut by a
+        // line, one side cut again by another
+        use rand::Rng;
+        let mut rng = swarmtrack_core::stream_rng(9, swarmtrack_core::RngStream::Study);
+        let area = swarmtrack_core::Area::default();
+        let eps = 1e-10;
+        let mut inserted = 0;
+        for _ in 0..30 {
+            let points: Vec<Vec2> =
+                (0..10).map(|_| Vec2::new(rng.random_range(0.0..100.0), rng.random_range(0.0..100.0))).collect();
+            let p = crate::Partition::voronoi(&area, &points);
+            let h = HalfPlane::power_bisector(&points[0], 0.0, &points[1], 0.0).expect("distinct points");
+            let g = HalfPlane::power_bisector(&points[2], 0.0, &points[3], 0.0).expect("distinct points");
+            for (r, s) in p.regions.iter().zip(p.regions.iter().skip(1)) {
+                // one side of the cut by h cut again by g: g's crossings of
+                // the first cut lie on the other side's whole edge
+                let (inside, outside) = r.split_union(s, &h, 1e-8, eps);
+                let (o1, o2) = outside.split(&g, 1e-8, eps);
+                let a = inside.union_disjoint(&o1).union_disjoint(&o2);
+                let rings: Vec<Vec<Coord<f64>>> = a.pieces().iter().map(|q| ring(q).to_vec()).collect();
+                let mut by_x: Vec<Coord<f64>> = rings.iter().flatten().copied().collect();
+                by_x.sort_unstable_by(|p, q| p.x.total_cmp(&q.x));
+                let mut by_xy = by_x.clone();
+                by_xy.sort_unstable_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+                by_xy.dedup();
+                let (mut one, mut other) = (rings.clone(), rings.clone());
+                insert_t_junctions(&mut one, &by_x, eps);
+                insert_t_junctions(&mut other, &by_xy, eps);
+                assert_eq!(one, other);
+                inserted += one.iter().map(Vec::len).sum::<usize>() - rings.iter().map(Vec::len).sum::<usize>();
+            }
+        }
+        assert!(inserted > 10, "{inserted} vertices inserted");
     }
 
     #[test]
