@@ -53,21 +53,22 @@ pub(crate) fn recompose(rings: &[Vec<Coord<f64>>], eps: f64) -> Option<Vec<Vec<C
             idx_rings.push(ir);
         }
     }
-    let vertices: Vec<usize> = {
-        let mut v: Vec<usize> = Vec::with_capacity(idx_rings.iter().map(Vec::len).sum());
-        v.extend(idx_rings.iter().flatten().copied());
-        v.sort_unstable();
-        v.dedup();
-        v
-    };
+    // the vertices the rings use
+    let mut is_vertex = vec![false; pts.len()];
+    for &c in idx_rings.iter().flatten() {
+        is_vertex[c] = true;
+    }
 
     // 2. split edges at T-junctions, 3. cancel shared edges. An edge looks
     // at the vertices in its box (by x, then y; 2 eps and rounding around
     // it: one farther out cannot lie on the edge within eps), in the order
-    // of `vertices` as before, so `on` is filled alike
-    let mut by_x: Vec<(f64, usize)> =
-        vertices.iter().map(|&c| (pts[c].x, c)).filter(|(x, c)| x.is_finite() && pts[*c].y.is_finite()).collect();
-    by_x.sort_unstable_by(|p, q| p.0.total_cmp(&q.0));
+    // of their indices, so `on` is filled alike whatever the order of
+    // equal x in `by_x` (the finite vertices in `order`, which is by x)
+    let by_x: Vec<(f64, usize)> = order
+        .iter()
+        .filter(|&&c| is_vertex[c] && pts[c].x.is_finite() && pts[c].y.is_finite())
+        .map(|&c| (pts[c].x, c))
+        .collect();
     let mut near: Vec<usize> = Vec::new();
     // the directed boundary edges, counted: an edge and its reverse cancel
     let mut directed: Vec<(usize, usize)> = Vec::with_capacity(2 * total);
