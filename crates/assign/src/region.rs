@@ -73,6 +73,13 @@ fn cross(o: &Coord<f64>, a: &Coord<f64>, b: &Coord<f64>) -> f64 {
     (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
 }
 
+/// The box `[x_min, y_min, x_max, y_max]` of a ring's vertices.
+fn ring_box(r: &[Coord<f64>]) -> [f64; 4] {
+    r.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |b, c| {
+        [b[0].min(c.x), b[1].min(c.y), b[2].max(c.x), b[3].max(c.y)]
+    })
+}
+
 #[inline]
 fn is_finite(p: &Coord<f64>) -> bool {
     p.x.is_finite() && p.y.is_finite()
@@ -329,11 +336,10 @@ fn corners_decide(r: &[Coord<f64>], tol: f64) -> Corners {
     if !left {
         return Corners::Undecided;
     }
-    let (mut lo, mut hi) = (r[0], r[0]);
-    for c in r {
-        (lo.x, lo.y, hi.x, hi.y) = (lo.x.min(c.x), lo.y.min(c.y), hi.x.max(c.x), hi.y.max(c.y));
-    }
-    let width = (hi.x - lo.x).max(hi.y - lo.y);
+    // (every coordinate is finite here: a corner with one that is not fails
+    // the test above)
+    let b = ring_box(r);
+    let width = (b[2] - b[0]).max(b[3] - b[1]);
     if tol > 32.0 * UNIT_ROUNDOFF * width { Corners::Left { turns } } else { Corners::Undecided }
 }
 
@@ -524,10 +530,8 @@ fn insert_t_junctions(rings: &mut [Vec<Coord<f64>>], all: &[Coord<f64>], eps: f6
     // give equal points, and `on` is sorted by t and rid of repeats)
     let mut on: Vec<(f64, Coord<f64>)> = Vec::new();
     for r in rings.iter_mut() {
-        let n = r.len();
-        let mut out = Vec::with_capacity(n + 4);
-        for i in 0..n {
-            let (a, b) = (r[i], r[if i + 1 == n { 0 } else { i + 1 }]);
+        let mut out = Vec::with_capacity(r.len() + 4);
+        for (&a, &b) in ring_edges(r) {
             out.push(a);
             let (dx, dy) = (b.x - a.x, b.y - a.y);
             let l2 = dx * dx + dy * dy;
@@ -705,15 +709,7 @@ impl Region {
     }
 
     fn from_shape(shape: MultiPolygon<f64>) -> Self {
-        let boxes = shape
-            .0
-            .iter()
-            .map(|p| {
-                ring(p).iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |b, c| {
-                    [b[0].min(c.x), b[1].min(c.y), b[2].max(c.x), b[3].max(c.y)]
-                })
-            })
-            .collect::<Vec<_>>();
+        let boxes = shape.0.iter().map(|p| ring_box(ring(p))).collect::<Vec<_>>();
         let bounds = boxes.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |b, c| {
             [b[0].min(c[0]), b[1].min(c[1]), b[2].max(c[2]), b[3].max(c[3])]
         });
@@ -975,12 +971,8 @@ impl Region {
             return;
         }
         let mut rings: Vec<Vec<Coord<f64>>> = self.shape.0.iter().map(|p| ring(p).to_vec()).collect();
-        if pts.iter().all(is_finite) {
-            insert_t_junctions(&mut rings, &pts, eps);
-        } else {
-            let finite: Vec<Coord<f64>> = pts.iter().filter(|p| is_finite(p)).copied().collect();
-            insert_t_junctions(&mut rings, &finite, eps);
-        }
+        pts.retain(is_finite);
+        insert_t_junctions(&mut rings, &pts, eps);
         let mut merged_any = merge_greedily(&mut rings, eps);
         if rings.len() > RECOMPOSE_ABOVE
             && let Some(fewer) = crate::recompose::recompose(&rings, eps)
